@@ -1,0 +1,38 @@
+# The two commands of the README. Each does all of its own set-up on a fresh machine:
+# create .venv if missing, install the pinned environment and the package, then run.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.hydrolab-installed
+export HYDROLAB_FAST ?= 0
+export MPLBACKEND := Agg
+
+.PHONY: test reproduce install lint bench clean
+
+$(STAMP): environment.txt pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r environment.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 >/dev/null
+	touch $(STAMP)
+
+install: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check hydrolab tests benchmarks
+
+test: $(STAMP)
+	$(BIN)/ruff check hydrolab tests benchmarks
+	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
+
+# Generate the synthetic data, then run every notebook and build the report.
+reproduce: $(STAMP)
+	$(BIN)/python -m hydrolab.data_build
+	$(BIN)/hydrolab report --out reports
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_simulator.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
