@@ -1,0 +1,1 @@
+"""Headless notebook execution and the HTML report."""
