@@ -1,0 +1,324 @@
+"""``sample()``: independent AM/DRAM chains, in parallel, checkpointed and resumable."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import multiprocessing
+import os
+import pickle
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrolab.errors import ParameterError
+from hydrolab.mcmc import checkpoint as ckpt
+from hydrolab.mcmc.chain import BLOCK_ROWS, advance, initial_state
+from hydrolab.mcmc.initial_cov import resolve_initial_cov
+from hydrolab.mcmc.models import SumOfSquaresModel
+from hydrolab.mcmc.posterior import Posterior
+from hydrolab.mcmc.result import MCMCResult
+from hydrolab.mcmc.settings import METHODS, DRAMSettings, EmceeSettings
+from hydrolab.mcmc.space import ParameterSpace
+
+SAMPLERS = (*METHODS, "emcee")
+
+
+def seed_sequence(seed) -> np.random.SeedSequence:
+    """A :class:`numpy.random.SeedSequence` from ``None``, an int, a SeedSequence or a Generator.
+
+    A Generator contributes one 63-bit integer drawn from it (so the call advances it).
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        return seed
+    if seed is None:
+        return np.random.SeedSequence()
+    if isinstance(seed, np.random.Generator):
+        return np.random.SeedSequence(int(seed.integers(0, 2**63)))
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
+        return np.random.SeedSequence(int(seed))
+    raise ParameterError(f"seed must be None, a non-negative int, a SeedSequence or a Generator, "
+                         f"got {seed!r}")
+
+
+def _model_description(model) -> dict:
+    if isinstance(model, SumOfSquaresModel):
+        return {"kind": "sum_of_squares", "n_obs": list(model.n_obs),
+                "sigma2": list(model.sigma2), "update_sigma": model.update_sigma,
+                "n0": list(model.n0), "s20": list(model.s20),
+                "channel_names": list(model.channel_names)}
+    return {"kind": "log_density"}
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj))
+
+
+@dataclass(frozen=True, eq=False)
+class ChainTask:
+    """Everything one worker needs to run (or resume) one chain; picklable."""
+
+    model: object
+    space: ParameterSpace
+    settings: DRAMSettings
+    n_total: int
+    index: int
+    seed: np.random.SeedSequence
+    r0: np.ndarray
+    fingerprint: dict
+    checkpoint_dir: str | None
+    checkpoint_interval: float
+    resume: bool
+    progress: bool
+
+
+def run_chain(task: ChainTask) -> dict:
+    """Run one chain to the end (resuming from its checkpoint if asked); module level so that
+    process pools can call it. Returns plain arrays (internal coordinates mapped to natural)."""
+    post = Posterior(task.model, task.space)
+    settings = task.settings
+    t0 = time.perf_counter()
+    path = None if task.checkpoint_dir is None else ckpt.chain_path(task.checkpoint_dir, task.index)
+    st = None
+    if path is not None and task.resume:
+        st = ckpt.load_chain(path, task.fingerprint, settings.n_try, post.n_channels)
+    if st is None:
+        rng = np.random.Generator(np.random.PCG64(task.seed))
+        st = initial_state(post, settings, task.r0, task.n_total, rng)
+    bar = None
+    if task.progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=task.n_total, initial=st.i, desc=f"chain {task.index}",
+                   position=task.index, leave=True, mininterval=0.5)
+    last = [time.monotonic()]
+
+    def callback(state, n_new):
+        if bar is not None:
+            bar.update(n_new)
+        if path is not None:
+            now = time.monotonic()
+            if state.done or now - last[0] >= task.checkpoint_interval:
+                ckpt.save_chain(path, state, task.fingerprint)
+                last[0] = now
+
+    try:
+        if not st.done:
+            advance(st, post, settings, callback)
+    finally:
+        if bar is not None:
+            bar.close()
+    return {
+        "draws": task.space.to_natural(st.chain), "lp": st.lp_chain.copy(),
+        "stage": st.stage.copy(), "evals": st.evals.copy(),
+        "sigma2": st.s2_chain.copy(), "ss": st.ss_chain.copy(),
+        "n_accept": st.n_accept.copy(), "n_evals": st.n_evals,
+        "cov": st.R.T @ st.R, "elapsed": time.perf_counter() - t0,
+    }
+
+
+def _cholesky(cov, d):
+    cov = np.asarray(cov, dtype=float)
+    if cov.shape != (d, d) or not np.all(np.isfinite(cov)):
+        raise ParameterError(f"the initial proposal covariance must be a finite ({d}, {d}) "
+                             f"matrix, got shape {cov.shape}")
+    try:
+        return np.ascontiguousarray(np.linalg.cholesky(0.5 * (cov + cov.T)).T)
+    except np.linalg.LinAlgError:
+        raise ParameterError("the initial proposal covariance is not positive definite") from None
+
+
+def _check_picklable(model):
+    try:
+        pickle.dumps(model)
+    except Exception as exc:
+        raise ParameterError(
+            "chains run in worker processes, so the model's function must be picklable by "
+            "reference (a module-level function or an instance of a module-level class, not a "
+            f"lambda or closure); pass workers=1 to run in this process ({exc})"
+        ) from exc
+
+
+def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int = 5000,
+           n_tune: int = 5000, n_chains: int = 4, seed=None, settings: DRAMSettings | None = None,
+           init_cov=None, residuals=None, initial_points=None, workers: int | None = None,
+           executor: cf.Executor | None = None, checkpoint_dir=None,
+           checkpoint_interval: float = 30.0, resume: bool = False, progress: bool = True,
+           emcee_settings: EmceeSettings | None = None) -> MCMCResult:
+    """Sample a posterior with independent AM/DRAM chains (or the emcee comparison backend).
+
+    Parameters
+    ----------
+    model : LogDensityModel or SumOfSquaresModel
+        The target. With ``n_chains > 1`` and more than one worker its callable is sent to
+        worker processes and must be picklable by reference (module-level function or
+        module-level class instance).
+    space : ParameterSpace
+        Names, start, bounds, Gaussian priors and transforms.
+    sampler : {"dram", "am", "dr", "mh", "emcee"}
+        Algorithm; overrides ``settings.method``.
+    n_draws, n_tune : int
+        Kept rows and warm-up rows per chain (the start is warm-up row 0). AM/DRAM adapt over
+        the whole run unless ``settings.adapt_end`` says otherwise (mcmcstat default).
+    n_chains : int
+        Independent chains, seeded by ``SeedSequence(seed).spawn(n_chains)``.
+    seed : None, int, SeedSequence or Generator
+        Same seed, same draws (bit for bit), whatever the number of workers or interruptions.
+    settings : DRAMSettings, optional
+        Defaults are mcmcstat's.
+    init_cov : None, "diag", "laplace", LaplaceInit or array_like
+        Initial proposal covariance. ``None``: a Laplace fit when ``residuals`` is given, else
+        mcmcstat's 5 % diagonal. ``"laplace"`` without residuals: Laplace approximation of the
+        log-posterior (:func:`~hydrolab.mcmc.initial_cov.laplace_from_log_density`). An array
+        is a natural-scale covariance (or variances), linearised at ``x0``. The model calls of
+        a Laplace fit are counted in :attr:`MCMCResult.init_evals`.
+    residuals : callable, optional
+        ``residuals(theta)`` for the least-squares Laplace initialisation.
+    initial_points : array_like (n_chains, d), optional
+        Natural-scale start of each chain; default ``space.x0`` for all.
+    workers : int, optional
+        Processes for the chains (default ``min(n_chains, os.cpu_count())``); 1 runs them one
+        after another in this process.
+    executor : concurrent.futures.Executor, optional
+        Run the chains on this executor instead (e.g. ``dask.distributed.Client(...)
+        .get_executor()``); it is not shut down.
+    checkpoint_dir : path, optional
+        Directory for checkpoints of the whole sampler state, written atomically at block
+        boundaries at most every ``checkpoint_interval`` seconds and at the end.
+    checkpoint_interval : float, default 30
+        Seconds between checkpoints of a chain (0: at every block boundary).
+    resume : bool
+        Continue from ``checkpoint_dir``; the result equals an uninterrupted run bit for bit.
+        Without a checkpoint there, start afresh.
+    progress : bool
+        One tqdm bar per chain.
+    emcee_settings : EmceeSettings, optional
+        For ``sampler="emcee"``.
+
+    Returns
+    -------
+    MCMCResult
+
+    Raises
+    ------
+    ParameterError
+        On invalid arguments, an unusable start (non-finite log-density, wrong SS shape),
+        an unpicklable model with worker processes, or a checkpoint directory holding another
+        run (or, without ``resume``, any run).
+
+    References
+    ----------
+    H. Haario, E. Saksman, J. Tamminen (2001), Bernoulli 7(2), 223-242.
+    H. Haario, M. Laine, A. Mira, E. Saksman (2006), Statistics and Computing 16, 339-354.
+    M. Laine, mcmcstat, ``mcmcrun.m``.
+    """
+    if sampler not in SAMPLERS:
+        raise ParameterError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+    for name, value, minimum in (("n_draws", n_draws, 1), ("n_tune", n_tune, 0),
+                                 ("n_chains", n_chains, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+            raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ParameterError(f"workers must be a positive integer, got {workers!r}")
+    if checkpoint_interval < 0:
+        raise ParameterError(f"checkpoint_interval must be >= 0, got {checkpoint_interval!r}")
+    post = Posterior(model, space)
+    d = space.dim
+    n_total = int(n_tune) + int(n_draws)
+    starts = None
+    if initial_points is not None:
+        starts = np.asarray(initial_points, dtype=float)
+        if starts.shape != (n_chains, d):
+            raise ParameterError(f"initial_points must have shape ({n_chains}, {d}), "
+                                 f"got {starts.shape}")
+    if sampler == "emcee":
+        from hydrolab.mcmc.emcee_backend import sample_emcee
+
+        return sample_emcee(post, n_draws=n_draws, n_tune=n_tune, seed=seed_sequence(seed),
+                            settings=emcee_settings or EmceeSettings(), init_cov=init_cov,
+                            residuals=residuals, progress=progress)
+    if settings is None:
+        settings = DRAMSettings(method=sampler)
+    elif not isinstance(settings, DRAMSettings):
+        raise ParameterError(f"settings must be a DRAMSettings, got {type(settings).__name__}")
+    elif settings.method != sampler:
+        raise ParameterError(f"sampler={sampler!r} disagrees with settings.method="
+                             f"{settings.method!r}; pass the same method to both")
+    spaces = [space if starts is None else dataclasses.replace(space, x0=starts[k])
+              for k in range(n_chains)]
+    for sp in spaces[1:] if starts is not None else []:
+        Posterior(model, sp).check_start(sp.u0)
+    if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
+            checkpoint_dir):
+        entropy = ckpt.stored_fingerprint(checkpoint_dir)["seed_entropy"]
+        seed = np.random.SeedSequence(int(entropy))
+    ss = seed_sequence(seed)
+    fingerprint = _jsonable({
+        "format": ckpt.FORMAT_VERSION, "block_rows": BLOCK_ROWS, "sampler": sampler,
+        "settings": settings.to_dict(), "space": space.to_dict(),
+        "model": _model_description(model), "n_total": n_total, "n_tune": int(n_tune),
+        "n_chains": int(n_chains), "seed_entropy": str(ss.entropy),
+        "spawn_key": list(ss.spawn_key),
+        "initial_points": None if starts is None else starts.tolist(),
+        "init_cov": init_cov if isinstance(init_cov, str) or init_cov is None else "given",
+    })
+    stored = None
+    if checkpoint_dir is not None and ckpt.has_checkpoint(checkpoint_dir):
+        if not resume:
+            raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
+                                 "run; pass resume=True to continue it or use another directory")
+        stored = ckpt.load_run(checkpoint_dir, fingerprint)
+    if stored is not None:
+        r0, run_info = stored
+        init_evals, init_desc = int(run_info["init_evals"]), run_info["init_desc"]
+    else:
+        post.check_start(space.u0)
+        cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
+        r0 = _cholesky(cov, d)
+        if checkpoint_dir is not None:
+            ckpt.save_run(checkpoint_dir, fingerprint, r0,
+                          {"init_evals": int(init_evals), "init_desc": init_desc})
+    children = ss.spawn(n_chains)
+    tasks = [ChainTask(model, spaces[k], settings, n_total, k, children[k], r0, fingerprint,
+                       None if checkpoint_dir is None else str(checkpoint_dir),
+                       float(checkpoint_interval), bool(resume), bool(progress))
+             for k in range(n_chains)]
+    outs = _execute(tasks, model, workers, executor)
+    info = {"settings": settings.to_dict(), "space": space.to_dict(),
+            "model": _model_description(model), "seed_entropy": str(ss.entropy),
+            "init_cov": init_desc, "block_rows": BLOCK_ROWS}
+    return _assemble(outs, space, model, sampler, int(n_tune), init_evals, info, True)
+
+
+def _execute(tasks, model, workers, executor):
+    n = len(tasks)
+    if executor is not None:
+        _check_picklable(model)
+        return [f.result() for f in [executor.submit(run_chain, t) for t in tasks]]
+    n_workers = min(n, workers or os.cpu_count() or 1)
+    if n == 1 or n_workers == 1:
+        return [run_chain(t) for t in tasks]
+    _check_picklable(model)
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
+        futures = [pool.submit(run_chain, t) for t in tasks]
+        return [f.result() for f in futures]
+
+
+def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent):
+    is_ss = isinstance(model, SumOfSquaresModel)
+    stack = {k: np.stack([o[k] for o in outs]) for k in
+             ("draws", "lp", "stage", "evals", "sigma2", "ss", "n_accept", "cov", "elapsed")}
+    return MCMCResult(
+        names=space.names, draws=stack["draws"], n_tune=n_tune, lp=stack["lp"],
+        dr_stage=stack["stage"], evals=stack["evals"].astype(np.int16),
+        sigma2=stack["sigma2"] if is_ss else None, ss=stack["ss"] if is_ss else None,
+        n_accept=stack["n_accept"], n_evals=np.array([o["n_evals"] for o in outs]),
+        init_evals=int(init_evals), proposal_cov=stack["cov"], elapsed=stack["elapsed"],
+        sampler=sampler, chains_independent=independent, info=_jsonable(info),
+        channel_names=model.channel_names if is_ss else (),
+    )
+
+

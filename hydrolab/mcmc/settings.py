@@ -1,0 +1,161 @@
+"""Frozen, validated settings of the samplers (defaults are mcmcstat's, SPEC §3.4)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from hydrolab.errors import ParameterError
+
+METHODS = ("dram", "am", "dr", "mh")
+
+
+@dataclass(frozen=True)
+class DRAMSettings:
+    """Settings of the adaptive Metropolis / delayed-rejection sampler.
+
+    Parameters
+    ----------
+    method : {"dram", "am", "dr", "mh"}
+        ``"dram"`` (default): adaptation and delayed rejection; ``"am"``: adaptation only;
+        ``"dr"``: delayed rejection only; ``"mh"``: plain random-walk Metropolis.
+    adapt_interval : int, default 100
+        mcmcstat ``adaptint``: the covariance is updated after every ``adapt_interval``
+        chain rows (the start counts as row 1).
+    n_try : int, optional
+        Number of delayed-rejection stages including the first (mcmcstat ``ntry``); default 2
+        for ``dram``/``dr``, forced to 1 for ``am``/``mh``.
+    dr_scale : tuple of float, default (5, 4, 3)
+        Stage ``k+1`` Cholesky factor is stage ``k``'s divided by ``dr_scale[k-1]``.
+    adapt_scale : float, optional
+        Factor applied to the Cholesky factor of the chain covariance; default
+        ``2.4 / sqrt(d)`` (covariance scaled by 2.4^2/d, Haario et al. 2001).
+    qcov_adjust : float, default 1e-8
+        Added to the covariance diagonal (internal units) when its Cholesky factorisation
+        fails; if it fails again the adaptation step is skipped.
+    adapt_end : int, optional
+        Last row at which adaptation happens (mcmcstat ``adaptend``); default: the whole run.
+    burnin_time : int, default 0
+        Rows before which, instead of adapting, the proposal is scaled down by
+        ``burnin_scale`` when more than 95 % of the proposals since the last adaptation point
+        were rejected, and up when fewer than 5 % were.
+    burnin_scale : float, default 10
+        The factor of the burn-in scaling.
+
+    References
+    ----------
+    H. Haario, E. Saksman, J. Tamminen, "An adaptive Metropolis algorithm", Bernoulli 7(2),
+    223-242, 2001.
+    H. Haario, M. Laine, A. Mira, E. Saksman, "DRAM: Efficient adaptive MCMC", Statistics and
+    Computing 16, 339-354, 2006.
+    M. Laine, mcmcstat toolbox, ``mcmcrun.m`` and ``covupd.m``.
+    """
+
+    method: str = "dram"
+    adapt_interval: int = 100
+    n_try: int | None = None
+    dr_scale: tuple = (5.0, 4.0, 3.0)
+    adapt_scale: float | None = None
+    qcov_adjust: float = 1e-8
+    adapt_end: int | None = None
+    burnin_time: int = 0
+    burnin_scale: float = 10.0
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ParameterError(f"method must be one of {METHODS}, got {self.method!r}")
+        _int("adapt_interval", self.adapt_interval, 1)
+        if self.n_try is None:
+            object.__setattr__(self, "n_try", 2 if self.method in ("dram", "dr") else 1)
+        _int("n_try", self.n_try, 1)
+        if self.method in ("am", "mh") and self.n_try != 1:
+            raise ParameterError(f"n_try must be 1 for method {self.method!r}, got {self.n_try}")
+        if self.method in ("dram", "dr") and self.n_try < 2:
+            raise ParameterError(f"n_try must be >= 2 for method {self.method!r}")
+        scales = tuple(float(s) for s in self.dr_scale)
+        if not scales or any(not math.isfinite(s) or s <= 0 for s in scales):
+            raise ParameterError(f"dr_scale must be positive numbers, got {self.dr_scale!r}")
+        object.__setattr__(self, "dr_scale", scales)
+        if self.adapt_scale is not None and not (
+            math.isfinite(self.adapt_scale) and self.adapt_scale > 0
+        ):
+            raise ParameterError(f"adapt_scale must be > 0, got {self.adapt_scale!r}")
+        if not (math.isfinite(self.qcov_adjust) and self.qcov_adjust > 0):
+            raise ParameterError(f"qcov_adjust must be > 0, got {self.qcov_adjust!r}")
+        if self.adapt_end is not None:
+            _int("adapt_end", self.adapt_end, 0)
+        _int("burnin_time", self.burnin_time, 0)
+        if not (math.isfinite(self.burnin_scale) and self.burnin_scale > 1):
+            raise ParameterError(f"burnin_scale must be > 1, got {self.burnin_scale!r}")
+
+    @property
+    def adaptive(self) -> bool:
+        """True for ``dram`` and ``am``."""
+        return self.method in ("dram", "am")
+
+    def stage_divisors(self) -> tuple:
+        """Cumulative divisors of the Cholesky factor per DR stage (stage 1 -> 1.0)."""
+        out = [1.0]
+        for k in range(1, self.n_try):
+            out.append(out[-1] * self.dr_scale[min(k - 1, len(self.dr_scale) - 1)])
+        return tuple(out)
+
+    def to_dict(self) -> dict:
+        """Plain dict (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class EmceeSettings:
+    """Settings of the emcee comparison backend.
+
+    Parameters
+    ----------
+    n_walkers : int, optional
+        Walkers of the ensemble; default ``max(2 d, 8)`` rounded up to even.
+    moves : {"stretch", "de", "de-snooker"}
+        ``"stretch"`` (Goodman & Weare 2010, emcee's default), ``"de"`` (``DEMove``,
+        ter Braak 2006) or ``"de-snooker"`` (0.8 DE + 0.2 DE-snooker, emcee docs).
+    init_spread : float, default 1.0
+        Walkers start at ``u0 + init_spread * sd * N(0, 1)`` where ``sd`` is the initial
+        proposal standard deviation (internal coordinates).
+
+    References
+    ----------
+    D. Foreman-Mackey et al., "emcee: The MCMC Hammer", PASP 125, 306, 2013.
+    """
+
+    n_walkers: int | None = None
+    moves: str = "stretch"
+    init_spread: float = 1.0
+
+    def __post_init__(self):
+        if self.n_walkers is not None:
+            _int("n_walkers", self.n_walkers, 4)
+            if self.n_walkers % 2:
+                raise ParameterError(f"n_walkers must be even, got {self.n_walkers}")
+        if self.moves not in ("stretch", "de", "de-snooker"):
+            raise ParameterError(
+                f"moves must be 'stretch', 'de' or 'de-snooker', got {self.moves!r}"
+            )
+        if not (math.isfinite(self.init_spread) and self.init_spread > 0):
+            raise ParameterError(f"init_spread must be > 0, got {self.init_spread!r}")
+
+    def walkers_for(self, d: int) -> int:
+        """Number of walkers for dimension ``d``."""
+        if self.n_walkers is not None:
+            if self.n_walkers < 2 * d:
+                raise ParameterError(f"n_walkers must be >= 2 d = {2 * d}, got {self.n_walkers}")
+            return self.n_walkers
+        n = max(2 * d, 8)
+        return n + (n % 2)
+
+    def to_dict(self) -> dict:
+        """Plain dict (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+
+def _int(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
