@@ -1,0 +1,61 @@
+"""Re-calibration of 6-axis force/torque sensors in place (SPEC §9–10; thesis ch. 5–6).
+
+Modules: :mod:`~hydrolab.calibration.sensor` (sensor model, synthetic Omega160),
+:mod:`~hydrolab.calibration.envelope` (compound-load rule), :mod:`~hydrolab.calibration.designs`
+(CCD and other loading designs), :mod:`~hydrolab.calibration.fits` (traditional fit, response
+surfaces, % FS errors), :mod:`~hydrolab.calibration.recalibrate` (online CCD and ridge
+re-calibration, gravity loadings), :mod:`~hydrolab.calibration.validity` (validity tests of
+§6.3) and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).
+"""
+
+from hydrolab.calibration.designs import (
+    CCDSettings,
+    Design,
+    axes_design,
+    ccd,
+    random_design,
+    scale_into_envelope,
+    standard_loadings,
+)
+from hydrolab.calibration.envelope import (
+    ATI_COMPOUND_LIMIT,
+    CompoundLoadCheck,
+    SensorRanges,
+    check_compound_load,
+    envelope_boundary,
+)
+from hydrolab.calibration.fits import (
+    ErrorReport,
+    ResponseSurface,
+    TraditionalFit,
+    error_report,
+    fit_response_surface,
+    fit_traditional,
+)
+from hydrolab.calibration.recalibrate import (
+    RecalibrationResult,
+    RecalibrationSettings,
+    gravity_loads,
+    gravity_orientations,
+    recalibrate,
+    ridge_update,
+)
+from hydrolab.calibration.sensor import (
+    OMEGA160_RANGES,
+    SPEC_UNVERIFIED,
+    SensorModel,
+    drift_matrix,
+    drifted,
+    synthetic_omega160,
+    tool_transform,
+)
+
+__all__ = [
+    "ATI_COMPOUND_LIMIT", "CCDSettings", "CompoundLoadCheck", "Design", "ErrorReport",
+    "OMEGA160_RANGES", "RecalibrationResult", "RecalibrationSettings", "ResponseSurface",
+    "SPEC_UNVERIFIED", "SensorModel", "SensorRanges", "TraditionalFit", "axes_design", "ccd",
+    "check_compound_load", "drift_matrix", "drifted", "envelope_boundary", "error_report",
+    "fit_response_surface", "fit_traditional", "gravity_loads", "gravity_orientations",
+    "random_design", "recalibrate", "ridge_update", "scale_into_envelope", "standard_loadings",
+    "synthetic_omega160", "tool_transform",
+]
