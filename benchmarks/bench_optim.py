@@ -1,0 +1,235 @@
+"""Benchmark of hydrolab's optimisation engines against established peers (issue 4, item 7).
+
+One run prints one table per section. Sections are listed in ``SECTIONS``; each is a function
+``section(args) -> str`` that returns its table (later sections, such as the closed-loop tuning
+problem and the swarm throughput of the control kernel, append themselves to that list).
+
+Section "functions": BF-PSO, PSO and BFO of :func:`hydrolab.optim.minimize` (library defaults)
+against pyswarms ``GlobalBestPSO`` and scipy ``differential_evolution`` (``polish=False``) at an
+equal, exactly counted evaluation budget, on 10-D Sphere, Rosenbrock, Rastrigin and Ackley;
+median and spread (25th-75th percentile, worst) of the best cost over the seeds.
+
+Fairness rules. Every method gets the same budget and the same box; the counting wrapper fails
+the run if a method uses more. The optima are moved off the box centre by a fixed offset (a
+centre-biased method gains nothing). Peers run with their documented, standard settings:
+pyswarms with Clerc-Kennedy constants (w = 0.7298, c1 = c2 = 1.49618, 40 particles), scipy DE
+with its defaults (best1bin, popsize 15, mutation (0.5, 1), recombination 0.7) and ``tol=0`` so
+that it spends the whole budget rather than stopping early.
+
+Usage::
+
+    python benchmarks/bench_optim.py            # 20 000 evaluations, 10 seeds, 10-D
+    python benchmarks/bench_optim.py --quick    # 2 000 evaluations, 3 seeds (smoke test)
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+import numpy as np
+from scipy.optimize import differential_evolution
+
+from hydrolab.optim import minimize
+
+# ---------------------------------------------------------------- test functions (batch form)
+
+#: fixed offset of the optimum, as a fraction of the half-width (same for every function)
+SHIFT_FRACTION = 0.23
+
+
+def sphere(Z):
+    return np.sum(Z * Z, axis=1)
+
+
+def rosenbrock(Z):
+    Y = Z + 1.0  # optimum at Z = 0
+    return np.sum(100.0 * (Y[:, 1:] - Y[:, :-1] ** 2) ** 2 + (1.0 - Y[:, :-1]) ** 2, axis=1)
+
+
+def rastrigin(Z):
+    return 10.0 * Z.shape[1] + np.sum(Z * Z - 10.0 * np.cos(2.0 * np.pi * Z), axis=1)
+
+
+def ackley(Z):
+    d = Z.shape[1]
+    a = -20.0 * np.exp(-0.2 * np.sqrt(np.sum(Z * Z, axis=1) / d))
+    return a - np.exp(np.sum(np.cos(2.0 * np.pi * Z), axis=1) / d) + 20.0 + np.e
+
+
+#: name -> (function of the offset variable Z = X - x_opt, half-width of the box)
+FUNCTIONS = {
+    "Sphere": (sphere, 5.12),
+    "Rosenbrock": (rosenbrock, 5.0),
+    "Rastrigin": (rastrigin, 5.12),
+    "Ackley": (ackley, 32.768),
+}
+
+
+def problem(name, dim):
+    """Batch cost ``f(X)`` and bounds of a benchmark function with its optimum off-centre.
+
+    The optimum sits at ``x_opt = s h (1, -1, 1, ...)`` with ``s = SHIFT_FRACTION``, ``h`` the
+    half-width; every function's minimum value is 0.
+    """
+    f, h = FUNCTIONS[name]
+    x_opt = SHIFT_FRACTION * h * np.where(np.arange(dim) % 2 == 0, 1.0, -1.0)
+
+    def cost(X):
+        return f(np.atleast_2d(X) - x_opt)
+
+    return cost, [(-h, h)] * dim
+
+
+class Counter:
+    """Counts evaluations of a batch cost and refuses to exceed the budget."""
+
+    def __init__(self, cost, budget):
+        self.cost, self.budget, self.n, self.best = cost, budget, 0, np.inf
+
+    def __call__(self, X):
+        X = np.atleast_2d(X)
+        self.n += X.shape[0]
+        if self.n > self.budget:
+            raise RuntimeError(f"budget exceeded: {self.n} > {self.budget}")
+        J = self.cost(X)
+        self.best = min(self.best, float(np.min(J)))
+        return J
+
+
+# ---------------------------------------------------------------- methods (uniform signature)
+
+
+def run_hydrolab(method):
+    def run(cost, bounds, budget, seed):
+        c = Counter(cost, budget)
+        res = minimize(c, bounds, method, max_evals=budget, seed=seed)
+        assert res.nfev == c.n
+        return c.best, c.n
+
+    return run
+
+
+def run_pyswarms(cost, bounds, budget, seed):
+    import pyswarms as ps
+
+    logging.getLogger("pyswarms").setLevel(logging.ERROR)
+    n = 40
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    np.random.seed(seed)  # noqa: NPY002 - pyswarms draws from numpy's global stream
+    c = Counter(cost, budget)
+    opt = ps.single.GlobalBestPSO(
+        n_particles=n, dimensions=len(bounds), bounds=(lo, hi),
+        options={"c1": 1.49618, "c2": 1.49618, "w": 0.7298},
+    )
+    opt.optimize(c, iters=budget // n, verbose=False)
+    return c.best, c.n
+
+
+def run_de(cost, bounds, budget, seed):
+    c = Counter(cost, budget)
+    d = len(bounds)
+    pop = 15 * d
+    differential_evolution(
+        lambda x: float(c(x[None, :])[0]), bounds, maxiter=budget // pop - 1, popsize=15,
+        tol=0.0, atol=0.0, polish=False, seed=seed,
+    )
+    return c.best, c.n
+
+
+def peers():
+    """Peer methods available in this environment (pyswarms is optional)."""
+    out = {}
+    try:
+        import pyswarms  # noqa: F401
+
+        out["pyswarms GlobalBestPSO"] = run_pyswarms
+    except ImportError:
+        print("pyswarms not installed: its column is skipped "
+              "(pip install -r benchmarks/requirements.txt)", file=sys.stderr)
+    out["scipy DE"] = run_de
+    return out
+
+
+def methods():
+    return {
+        "hydrolab bfpso": run_hydrolab("bfpso"),
+        "hydrolab pso": run_hydrolab("pso"),
+        "hydrolab bfo": run_hydrolab("bfo"),
+        **peers(),
+    }
+
+
+# ---------------------------------------------------------------- section: test functions
+
+
+def function_section(args) -> str:
+    """Median and spread of the best cost per method and function at an equal budget."""
+    meths = methods()
+    rows = []
+    verdict = []
+    for fname in FUNCTIONS:
+        cost, bounds = problem(fname, args.dim)
+        med = {}
+        for mname, run in meths.items():
+            t0 = time.perf_counter()
+            best = []
+            for seed in range(args.seeds):
+                b, n = run(cost, bounds, args.budget, seed)
+                if n > args.budget:
+                    raise RuntimeError(f"{mname} used {n} > {args.budget} evaluations")
+                best.append(b)
+            best = np.array(best)
+            q25, q50, q75 = np.percentile(best, [25, 50, 75])
+            med[mname] = q50
+            rows.append((fname, mname, q50, q25, q75, best.max(), time.perf_counter() - t0))
+        peer_best = min(v for k, v in med.items() if not k.startswith("hydrolab"))
+        ok = med["hydrolab bfpso"] <= peer_best
+        verdict.append(ok)
+    lines = [
+        f"functions: {args.dim}-D, {args.budget} evaluations, {args.seeds} seeds "
+        "(best cost: median [25 %, 75 %] worst; time = all seeds)",
+        f"{'function':<11} {'method':<24} {'median':>10} {'q25':>10} {'q75':>10} "
+        f"{'worst':>10} {'time s':>7}",
+    ]
+    for fname, mname, q50, q25, q75, worst, t in rows:
+        lines.append(
+            f"{fname:<11} {mname:<24} {q50:10.3e} {q25:10.3e} {q75:10.3e} {worst:10.3e} {t:7.1f}"
+        )
+    wins = ", ".join(f"{f}: {'yes' if ok else 'no'}" for f, ok in zip(FUNCTIONS, verdict,
+                                                                       strict=True))
+    lines.append(f"BF-PSO median at or ahead of the best peer: {wins} "
+                 f"({sum(verdict)}/4; target >= 3)")
+    return "\n".join(lines)
+
+
+#: The sections of one benchmark run, in order.
+SECTIONS = [function_section]
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--budget", type=int, default=20_000, help="evaluations per run")
+    p.add_argument("--seeds", type=int, default=10, help="seeds per method and function")
+    p.add_argument("--dim", type=int, default=10, help="dimension of the test functions")
+    p.add_argument("--quick", action="store_true", help="2 000 evaluations, 3 seeds")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.budget, args.seeds = 2_000, 3
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    for section in SECTIONS:
+        t0 = time.perf_counter()
+        print(section(args))
+        print(f"({section.__name__}: {time.perf_counter() - t0:.1f} s)\n", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
