@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydrolab.errors import ParameterError
 
 
 def as_generator(seed=None) -> np.random.Generator:
@@ -22,8 +21,14 @@ def as_generator(seed=None) -> np.random.Generator:
 
     Raises
     ------
-    ParameterError
-        If ``seed`` is of another type or a negative integer.
+    TypeError
+        If ``seed`` is of another type.
+    ValueError
+        If ``seed`` is a negative integer.
+
+    Notes
+    -----
+    Layer 1 of DESIGN.md imports nothing of hydrolab, so plain builtins are raised here.
     """
     if isinstance(seed, np.random.Generator):
         return seed
@@ -31,8 +36,8 @@ def as_generator(seed=None) -> np.random.Generator:
         return np.random.default_rng(seed)
     if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
         if seed < 0:
-            raise ParameterError(f"seed must be a non-negative integer, got {seed}")
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
         return np.random.default_rng(int(seed))
-    raise ParameterError(
+    raise TypeError(
         f"seed must be None, a non-negative int, a SeedSequence or a Generator, got {type(seed).__name__}"
     )
