@@ -90,8 +90,13 @@ class ChainState:
         return self.i >= self.n_total
 
 
-def initial_state(post: Posterior, settings: DRAMSettings, R0, n_total, rng) -> ChainState:
-    """Start a chain at the space's ``u0`` with proposal factor ``R0`` (internal units)."""
+def initial_state(post: Posterior, settings: DRAMSettings, R0, n_total, rng,
+                  init_weight: int = 0) -> ChainState:
+    """Start a chain at the space's ``u0`` with proposal factor ``R0`` (internal units).
+
+    With ``init_weight > 0`` the adaptation recursion starts from mean ``u0`` and covariance
+    ``R0^T R0 / scale^2`` carrying that weight (mcmcstat ``initqcovn``).
+    """
     space = post.space
     st = ChainState(space.dim, n_total, settings.n_try, post.n_channels, rng)
     u0 = np.array(space.u0, dtype=float)
@@ -99,6 +104,10 @@ def initial_state(post: Posterior, settings: DRAMSettings, R0, n_total, rng) -> 
     st.x = u0
     st.rest = rest
     st.R = np.array(R0, dtype=float)
+    if init_weight > 0:
+        st.mean = u0.copy()
+        st.cov = (st.R.T @ st.R) / settings.scale_for(space.dim) ** 2
+        st.weight = float(init_weight)
     st.n_evals = 1
     if post.is_ss:
         st.ss = ss
@@ -137,8 +146,7 @@ def advance(st: ChainState, post: Posterior, settings: DRAMSettings, callback=No
     callback : callable, optional
         ``callback(st, n_new)`` after every block (state consistent: a checkpoint may be taken).
     """
-    d = st.d
-    scale = settings.adapt_scale if settings.adapt_scale is not None else 2.4 / math.sqrt(d)
+    scale = settings.scale_for(st.d)
     adapt_end = st.n_total if settings.adapt_end is None else settings.adapt_end
     while st.i < st.n_total:
         end = next_boundary(st.i, st.n_total, settings)
@@ -190,8 +198,9 @@ def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
     for k in range(1, ntry):
         steps.append((z[:, k, :] @ R) / divs[k])
     s1 = steps[0]
-    if ntry == 2:
+    if ntry >= 2:
         s2 = steps[1]
+    if ntry == 2:
         z1 = z[:, 0, :]
         w = z1 - z[:, 1, :] / divs[1]
         qlog = -0.5 * (np.einsum("ij,ij->i", w, w) - np.einsum("ij,ij->i", z1, z1))

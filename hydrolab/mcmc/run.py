@@ -67,6 +67,7 @@ class ChainTask:
     index: int
     seed: np.random.SeedSequence
     r0: np.ndarray
+    init_weight: int
     fingerprint: dict
     checkpoint_dir: str | None
     checkpoint_interval: float
@@ -86,7 +87,7 @@ def run_chain(task: ChainTask) -> dict:
         st = ckpt.load_chain(path, task.fingerprint, settings.n_try, post.n_channels)
     if st is None:
         rng = np.random.Generator(np.random.PCG64(task.seed))
-        st = initial_state(post, settings, task.r0, task.n_total, rng)
+        st = initial_state(post, settings, task.r0, task.n_total, rng, task.init_weight)
     bar = None
     if task.progress:
         from tqdm.auto import tqdm
@@ -276,12 +277,19 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     else:
         post.check_start(space.u0)
         cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
+        if init_desc.startswith("laplace"):
+            # a Laplace covariance estimates the target; the proposal is 2.4^2/d times it
+            cov = cov * settings.scale_for(d) ** 2
         r0 = _cholesky(cov, d)
         if checkpoint_dir is not None:
             ckpt.save_run(checkpoint_dir, fingerprint, r0,
                           {"init_evals": int(init_evals), "init_desc": init_desc})
+    init_weight = settings.init_weight
+    if init_weight is None:
+        init_weight = 20 * d if init_desc.startswith("laplace") else 0
     children = ss.spawn(n_chains)
-    tasks = [ChainTask(model, spaces[k], settings, n_total, k, children[k], r0, fingerprint,
+    tasks = [ChainTask(model, spaces[k], settings, n_total, k, children[k], r0, init_weight,
+                       fingerprint,
                        None if checkpoint_dir is None else str(checkpoint_dir),
                        float(checkpoint_interval), bool(resume), bool(progress))
              for k in range(n_chains)]

@@ -42,6 +42,12 @@ class DRAMSettings:
         were rejected, and up when fewer than 5 % were.
     burnin_scale : float, default 10
         The factor of the burn-in scaling.
+    init_weight : int, optional
+        mcmcstat ``initqcovn``: weight, in chain rows, of the initial covariance in the
+        adaptation recursion (the running covariance starts at ``qcov / adapt_scale^2`` with
+        weight ``init_weight``, mean ``x0``). Default: 0 (mcmcstat), except when the initial
+        covariance comes from a Laplace fit, where ``sample`` uses ``20 d``: a good initial
+        covariance is then not thrown away for the noisy covariance of the first 100 rows.
 
     References
     ----------
@@ -61,6 +67,7 @@ class DRAMSettings:
     adapt_end: int | None = None
     burnin_time: int = 0
     burnin_scale: float = 10.0
+    init_weight: int | None = None
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -88,6 +95,12 @@ class DRAMSettings:
         _int("burnin_time", self.burnin_time, 0)
         if not (math.isfinite(self.burnin_scale) and self.burnin_scale > 1):
             raise ParameterError(f"burnin_scale must be > 1, got {self.burnin_scale!r}")
+        if self.init_weight is not None:
+            _int("init_weight", self.init_weight, 0)
+
+    def scale_for(self, d: int) -> float:
+        """The factor applied to the Cholesky factor: ``adapt_scale`` or ``2.4/sqrt(d)``."""
+        return self.adapt_scale if self.adapt_scale is not None else 2.4 / math.sqrt(d)
 
     @property
     def adaptive(self) -> bool:
