@@ -49,24 +49,36 @@ BOX_SCALE = 1.0 / 50.0
 class BFPSOOptions:
     """Options of :func:`run_bfpso` (``minimize(..., method="bfpso", **options)``).
 
+    The defaults are INFERRED (SPEC §7.4 leaves them open): S1's values (``S=10, Nc=10, Ns=4,
+    Ped=0.25, w=0.9, c1=1.2, c2=0.5``) suit its 2-D PID problem but, in 10-D, converge
+    prematurely (median 4.4 on Ackley, 20 on Rastrigin at 20 000 evaluations). The defaults
+    below come from a random search over ``S, Nc, Ns, Ped, C, w, c1, c2`` scored jointly on
+    10-D Sphere, Rosenbrock, Rastrigin and Ackley (one setting for all functions, checked on
+    seeds not used in the search; ``benchmarks/bench_optim.py``): a larger population, a longer
+    chemotactic block, a shorter swim, rarer dispersal and a stronger social term. With the
+    swim the effective step is up to ``(1 + Ns) C v``, so ``C (1 + Ns)`` near 2 with
+    ``w ~ 0.77`` keeps the PSO recursion stable; ``C = 0.5`` is S1's run length.
+    :meth:`script` gives S1's settings.
+
     Parameters
     ----------
     S : int
-        Number of bacteria (one cost batch per tumble). S1: 10.
+        Number of bacteria (one cost batch per tumble). Default 24; S1: 10.
     Nc, Ns, Nre : int
         Chemotactic steps per reproduction, swim length, reproductions per dispersal.
-        S1: 10, 4, 4.
+        Default 50, 3, 4; S1: 10, 4, 4.
     Ned : int, optional
         Elimination-dispersal blocks. ``None`` (default): repeat blocks until ``max_evals`` is
         spent (2 without a budget). S1: 2.
     Ped : float
-        Dispersal probability. S1: 0.25.
+        Dispersal probability. Default 0.1; S1: 0.25.
     C : float or sequence of float
         Run length: multiplies ``Delta`` (dimensionless, ``Delta`` is a velocity in box units)
         or, with ``normalize_delta``, is the step length in box units (one per dimension
-        allowed). S1: 0.5.
+        allowed). Default and S1: 0.5.
     w, c1, c2 : float
-        Inertia and accelerations of the velocity update. S1: 0.9, 1.2, 0.5.
+        Inertia and accelerations of the velocity update. Default 0.77, 1.22, 1.18;
+        S1: 0.9, 1.2, 0.5.
     normalize_delta : bool
         Use ``Delta / |Delta|`` (Passino) instead of the raw velocity (Korani script,
         default False; SPEC Q12 and the CHECKED comparison in §7.4).
@@ -88,16 +100,16 @@ class BFPSOOptions:
         Bound handling (S1 has none; SPEC §7.3 asks for clipping). Default ``"clip"``.
     """
 
-    S: int = 10
-    Nc: int = 10
-    Ns: int = 4
+    S: int = 24
+    Nc: int = 50
+    Ns: int = 3
     Nre: int = 4
     Ned: int | None = None
-    Ped: float = 0.25
+    Ped: float = 0.1
     C: float | tuple = 0.5
-    w: float = 0.9
-    c1: float = 1.2
-    c2: float = 0.5
+    w: float = 0.77
+    c1: float = 1.22
+    c2: float = 1.18
     normalize_delta: bool = False
     redraw_R: bool = True
     reevaluate: bool = False

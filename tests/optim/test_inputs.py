@@ -44,7 +44,7 @@ BAD = [
     (dict(opts=dict(ftol=-1.0)), "ftol must be"),
     (dict(opts=dict(x0=[1.0, 2.0, 3.0])), "x0 must have shape \\(2,\\)"),
     (dict(opts=dict(x0=[11.0, 0.0])), "x0 point 0 .* outside the bounds"),
-    (dict(opts=dict(x0=np.zeros((11, 2)))), "x0 has 11 points but the population holds only"),
+    (dict(opts=dict(x0=np.zeros((30, 2)))), "x0 has 30 points but the population holds only 24"),
 ]
 
 
