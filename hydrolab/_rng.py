@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def as_generator(seed=None) -> np.random.Generator:
     """Return a :class:`numpy.random.Generator` for ``seed``.
 
@@ -39,5 +38,6 @@ def as_generator(seed=None) -> np.random.Generator:
             raise ValueError(f"seed must be a non-negative integer, got {seed}")
         return np.random.default_rng(int(seed))
     raise TypeError(
-        f"seed must be None, a non-negative int, a SeedSequence or a Generator, got {type(seed).__name__}"
+        "seed must be None, a non-negative int, a SeedSequence or a Generator, "
+        f"got {type(seed).__name__}"
     )

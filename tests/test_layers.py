@@ -69,7 +69,9 @@ def test_layering(path):
         parts = name.split(".")
         if len(parts) == 1:
             target = "__init__"
-            assert unit in {"cli", "commands", "report"}, f"{path}:{lineno}: imports the top package"
+            assert unit in {"cli", "commands", "report"}, (
+                f"{path}:{lineno}: imports the top package"
+            )
             continue
         target = parts[1]
         if target == unit:
