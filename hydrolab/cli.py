@@ -17,7 +17,6 @@ import sys
 from hydrolab.errors import HydrolabError
 
 
-
 def _command_modules():
     """Every module of :mod:`hydrolab.commands`, sorted by its ``ORDER`` then name."""
     import hydrolab.commands as pkg
