@@ -78,6 +78,9 @@ class RecalibrationSettings:
     selection_rtol : float
         CCD: an element is not selected when its pivoted-QR diagonal is below this fraction of
         the first (it would be nearly collinear with those already chosen).
+    min_relative_sensitivity : float
+        CCD: elements whose sensitivity (Fig. 29) is below this fraction of the row's largest
+        are never factors.
     max_iterations : int
         CCD: flowchart-loop iterations per row.
     tol_step : float
@@ -97,7 +100,8 @@ class RecalibrationSettings:
     step_pct: float = 2.0
     alpha: str = "rotatable"
     max_factors_per_row: int = 6
-    selection_rtol: float = 1e-3
+    selection_rtol: float = 0.05
+    min_relative_sensitivity: float = 0.1
     max_iterations: int = 20
     tol_step: float = 1e-8
     weighting: str = "relative"
@@ -124,7 +128,7 @@ class RecalibrationSettings:
         if self.lam is not None and not (math.isfinite(self.lam) and self.lam >= 0):
             raise ParameterError(f"lam must be >= 0, got {self.lam}")
         for k in ("drift_prior_pct", "noise_std", "load_std_pct_fs", "selection_rtol",
-                  "tol_step"):
+                  "tol_step", "min_relative_sensitivity"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{k} must be >= 0, got {v}")
@@ -302,11 +306,18 @@ def trust_region_step(b, B, radius: float):
     return -Q @ (g / (lam + hi)), False
 
 
-def _select(A, m_max, rtol):
-    """Column-pivoted QR: up to m_max well-conditioned columns of A (n, 6), in order."""
+def _select(A, m_max, rtol, min_rel):
+    """Column-pivoted QR: up to m_max well-conditioned columns of A (n, 6), in order.
+
+    Columns whose RMS is below ``min_rel`` of the largest are never candidates (Fig. 29: only
+    influential elements become factors).
+    """
     if not np.any(A):
         return []
-    _, R, piv = scipy.linalg.qr(A, mode="economic", pivoting=True)
+    cn = np.sqrt(np.mean(A ** 2, axis=0))
+    cand = np.flatnonzero(cn >= min_rel * cn.max())
+    _, R, piv = scipy.linalg.qr(A[:, cand], mode="economic", pivoting=True)
+    piv = cand[piv]
     d = np.abs(np.diag(R))
     keep = [int(piv[i]) for i in range(min(m_max, d.size)) if d[i] > rtol * d[0]]
     return keep
@@ -329,7 +340,7 @@ def _ccd_rows(C0, dU, dV, fs, st: RecalibrationSettings, n_eff):
     m_max = min(st.max_factors_per_row, n_eff)
     for i in range(6):
         A_full = 100 * (C0[i][:, None] * dV).T / fs[i]      # (n, 6): error change per unit δ
-        S = _select(A_full, m_max, st.selection_rtol)
+        S = _select(A_full, m_max, st.selection_rtol, st.min_relative_sensitivity)
         if not S:
             continue
         selected[i, S] = True

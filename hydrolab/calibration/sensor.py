@@ -267,7 +267,7 @@ class SensorModel:
         return (np.atleast_2d(voltages) - self.bias) @ self.matrix.T
 
     def session(self, loads, *, seed=None, tare_rows: int = 1, run_ids=None, t=None,
-                metadata=None) -> CalibrationSession:
+                metadata=None, load_error_pct_fs: float = 0.0) -> CalibrationSession:
         """A calibration session: ``tare_rows`` no-load rows then one row per load.
 
         Loads that are exactly zero (e.g. CCD centre points) are tare rows too.
@@ -284,12 +284,30 @@ class SensorModel:
             Times of the rows (tare rows included) for the zero drift.
         metadata : dict, optional
             Extra ``# key: value`` entries.
+        load_error_pct_fs : float
+            Uncertainty of the applied standard loads: the sensor feels the nominal load plus
+            ``N(0, (load_error_pct_fs/100·FS)²)`` per component (alignment, mass and lever-arm
+            errors of the loading equipment) while the session records the nominal load.
+
+        Returns
+        -------
+        CalibrationSession
+            Loads as recorded (nominal), voltages as measured.
         """
         U = np.atleast_2d(np.asarray(loads, float))
         if tare_rows < 0:
             raise ParameterError(f"tare_rows must be >= 0, got {tare_rows}")
+        if not (np.isfinite(load_error_pct_fs) and load_error_pct_fs >= 0):
+            raise ParameterError(f"load_error_pct_fs must be >= 0, got {load_error_pct_fs}")
+        rng = as_generator(seed)
         full = np.vstack([np.zeros((tare_rows, 6)), U]) if tare_rows else U
-        V = self.voltages(full, seed=seed, t=t)
+        require_in_envelope(full, self.ranges)
+        felt = full
+        if load_error_pct_fs > 0:
+            err = rng.normal(0.0, load_error_pct_fs / 100.0, full.shape) * self.ranges.vector
+            err[np.all(full == 0, axis=1)] = 0.0          # a tare is exactly no load
+            felt = full + err
+        V = self.voltages(felt, seed=rng, t=t, check_envelope=False)
         md = {"sensor": self.name, "serial": self.serial, "units": "N, N-m"}
         md.update(metadata or {})
         ids = None

@@ -1,0 +1,285 @@
+"""CLI sub-commands of the F/T sensor calibration workflow (issue 5, SPEC §9–10).
+
+``hydrolab sensor simulate``   a synthetic calibration session from a ``.cal`` sensor
+``hydrolab sensor omega160``   write the synthetic Omega160 ``.cal`` (SPEC §10.3)
+``hydrolab calibrate``         traditional calibration of a session -> ``.cal``
+``hydrolab recalibrate``       online re-calibration of a prior ``.cal`` with a few loadings
+``hydrolab design ccd``        a central composite design (coded and, with ranges, physical)
+
+Each prints the per-axis error in % FS (on ``--validate SESSION.csv`` when given). Inputs are
+parsed and checked before anything is written; outputs are written atomically.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+import numpy as np
+
+from hydrolab.calibration.designs import (
+    CCDSettings,
+    axes_design,
+    ccd,
+    random_design,
+    scale_into_envelope,
+    standard_loadings,
+    write_design_csv_text,
+)
+from hydrolab.calibration.envelope import SensorRanges
+from hydrolab.calibration.fits import error_report, fit_traditional
+from hydrolab.calibration.recalibrate import recalibrate
+from hydrolab.calibration.sensor import (
+    OMEGA160_RANGES,
+    SensorModel,
+    drifted,
+    synthetic_omega160,
+)
+from hydrolab.errors import ParameterError
+from hydrolab.io.atical import AXES, CalFile, read_cal, write_cal
+from hydrolab.io.atomic import write_text_atomic
+from hydrolab.io.calsession import read_session, write_session
+
+ORDER = 50
+
+
+def _provenance(args) -> str:
+    """The command line that regenerates a simulated session (written into its metadata)."""
+    parts = ["hydrolab sensor simulate", "--matrix", shlex.quote(str(args.matrix)),
+             "--design", args.design]
+    if args.loads is not None:
+        parts += ["--loads", str(args.loads)]
+    parts += ["--drift", f"{args.drift:g}", "--drift-mode", args.drift_mode, "--seed",
+              str(args.seed)]
+    if args.sensor_seed is not None:
+        parts += ["--sensor-seed", str(args.sensor_seed)]
+    parts += ["--noise-mv", f"{args.noise_mv:g}", "--load-error-pct",
+              f"{args.load_error_pct:g}", "--tare", str(args.tare), "--alpha", args.alpha,
+              "--fill", f"{args.fill:g}"]
+    if args.fraction:
+        parts += ["--fraction", shlex.quote(args.fraction)]
+    return " ".join(parts)
+
+
+def _print_errors(title, rep, out=sys.stdout):
+    print(title, file=out)
+    print("  axis   " + " ".join(f"{a:>8}" for a in AXES), file=out)
+    print("  RMS %FS" + " ".join(f"{x:8.3f}" for x in rep.rms_pct_fs), file=out)
+    print("  max %FS" + " ".join(f"{x:8.3f}" for x in rep.max_pct_fs), file=out)
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise ParameterError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise ParameterError(f"expected a positive integer, got {v}")
+    return v
+
+
+# ------------------------------------------------------------------------------------------------
+def _cmd_sensor_simulate(args) -> int:
+    cal = read_cal(args.matrix)
+    if args.drift < 0 or args.drift > 50:
+        raise ParameterError(f"--drift must be a percentage in [0, 50], got {args.drift}")
+    if args.noise_mv < 0:
+        raise ParameterError(f"--noise-mv must be >= 0, got {args.noise_mv}")
+    base = SensorModel.from_calfile(cal, noise_std=args.noise_mv * 1e-3)
+    sensor_seed = args.seed if args.sensor_seed is None else args.sensor_seed
+    rng_sensor = np.random.default_rng(sensor_seed)
+    base = SensorModel(matrix=base.matrix, bias=0.05 * rng_sensor.standard_normal(6),
+                       ranges=base.ranges, noise_std=base.noise_std, v_range=base.v_range,
+                       name=base.name, serial=base.serial)
+    true = drifted(base, args.drift, mode=args.drift_mode, seed=rng_sensor) if args.drift \
+        else base
+    ranges = base.ranges
+    if args.design == "ccd":
+        if args.loads is not None:
+            raise ParameterError("--loads does not apply to --design ccd (use --fraction, "
+                                 "--center)")
+        d = scale_into_envelope(ccd(CCDSettings(6, alpha=args.alpha, center=(2, 2),
+                                                fraction=args.fraction), seed=args.seed,
+                                    factor_names=AXES), ranges, fill=args.fill)
+        ids, loads = d.in_run_order()
+    elif args.design == "axes":
+        n = 12 if args.loads is None else args.loads
+        if n % 12:
+            raise ParameterError("--design axes needs --loads a multiple of 12 (± on 6 axes)")
+        levels = np.linspace(1.0, 0.0, n // 12, endpoint=False)[::-1] if n > 12 else [1.0]
+        d = axes_design(levels, seed=args.seed)
+        phys = d.coded * ranges.vector * args.fill
+        ids = tuple(d.run_ids[i] for i in d.run_order)
+        loads = phys[d.run_order]
+    elif args.design == "random":
+        n = 20 if args.loads is None else args.loads
+        d = scale_into_envelope(random_design(n, seed=args.seed), ranges, fill=args.fill)
+        ids, loads = d.in_run_order()
+    else:  # standard
+        n = 6 if args.loads is None else args.loads
+        loads = standard_loadings(n, ranges, fill=args.fill, seed=args.seed)
+        ids = tuple(f"S{i + 1}" for i in range(n))
+    md = {"design": args.design, "drift_pct": f"{args.drift:g}",
+          "drift_mode": args.drift_mode, "sensor_seed": str(sensor_seed),
+          "source": _provenance(args)}
+    ses = true.session(loads, seed=np.random.default_rng([args.seed, 1]), run_ids=ids,
+                       tare_rows=args.tare, metadata=md,
+                       load_error_pct_fs=args.load_error_pct)
+    write_session(args.out, ses)
+    print(f"wrote {args.out}: {ses.n_loadings} loadings + {ses.n_rows - ses.n_loadings} tare "
+          f"({args.design}), sensor {cal.serial} drifted {args.drift:g} % ({args.drift_mode})")
+    _print_errors(f"error of {args.matrix} on this session (prior vs drifted sensor):",
+                  error_report(cal.matrix_si, ses, ranges=ranges))
+    return 0
+
+
+def _cmd_sensor_omega160(args) -> int:
+    s = synthetic_omega160(args.calibration, seed=args.seed)
+    cal = s.to_calfile(attributes={"Calibration": {"CalDate": "synthetic",
+                                                   "Note": "hydrolab synthetic Omega160; "
+                                                           "SPEC_UNVERIFIED numbers"}})
+    write_cal(args.out, cal)
+    print(f"wrote {args.out}: synthetic Omega160 {args.calibration} (seed {args.seed}); "
+          "ranges are unverified placeholders (SPEC §10.1)")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------
+def _ranges_for(cal: CalFile | None, session) -> SensorRanges | None:
+    if cal is not None:
+        return SensorRanges.from_vector(cal.full_scale_si, name=cal.part_number)
+    return None
+
+
+def _cmd_calibrate(args) -> int:
+    ses = read_session(args.session)
+    template = read_cal(args.template) if args.template else None
+    val = read_session(args.validate) if args.validate else None
+    ranges = _ranges_for(template, ses)
+    fit = fit_traditional(ses, ranges=ranges, method=args.method)
+    fs = ranges.vector if ranges is not None else fit.residual.full_scale
+    if template is not None:
+        out = template.with_matrix_si(fit.matrix)
+    else:
+        md = ses.metadata
+        out = CalFile.from_matrix_si(fit.matrix, fs, serial=md.get("serial", ""),
+                                     body_style=md.get("sensor", ""),
+                                     part_number="hydrolab-traditional")
+    print(fit.summary())
+    if val is not None:
+        _print_errors(f"validation on {args.validate}:",
+                      error_report(fit.matrix, val, ranges=SensorRanges.from_vector(fs)))
+    write_cal(args.out, out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_recalibrate(args) -> int:
+    prior = read_cal(args.prior)
+    ses = read_session(args.session)
+    val = read_session(args.validate) if args.validate else None
+    res = recalibrate(prior, ses, args.method)
+    ranges = SensorRanges.from_vector(prior.full_scale_si, name=prior.part_number)
+    print(res.summary())
+    if val is not None:
+        _print_errors(f"validation on {args.validate}: prior", error_report(
+            prior.matrix_si, val, ranges=ranges))
+        _print_errors("validation: re-calibrated", error_report(res.matrix, val, ranges=ranges))
+    else:
+        _print_errors("error on the recorded loadings (re-calibrated):", res.final)
+    note = dict(prior.attributes.get("Calibration", {}))
+    note["Note"] = (f"re-calibrated in place by hydrolab ({args.method}, {res.n_loadings} "
+                    f"loadings) from {prior.serial} {prior.part_number}")
+    attrs = dict(prior.attributes)
+    attrs["Calibration"] = note
+    write_cal(args.out, prior.with_matrix_si(res.matrix, attributes=attrs))
+    print(f"wrote {args.out} (UserAxis in {prior.force_units}, {prior.torque_units})")
+    return 0
+
+
+def _cmd_design_ccd(args) -> int:
+    names = AXES if args.factors == 6 else None
+    st = CCDSettings(args.factors, alpha=args.alpha, center=tuple(args.center),
+                     fraction=args.fraction)
+    d = ccd(st, seed=args.seed, factor_names=names)
+    if args.ranges or args.omega160:
+        if args.factors != 6:
+            raise ParameterError("physical loads need --factors 6 (Fx..Tz)")
+        if args.ranges:
+            cal = read_cal(args.ranges)
+            r = SensorRanges.from_vector(cal.full_scale_si, name=cal.part_number)
+        else:
+            r = OMEGA160_RANGES[args.omega160]
+        d = scale_into_envelope(d, r, fill=args.fill)
+    write_text_atomic(args.out, write_design_csv_text(d))
+    print(d.summary())
+    print(f"wrote {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------
+def register(subparsers) -> None:
+    """Add ``sensor``, ``calibrate``, ``recalibrate`` and ``design`` to the CLI."""
+    p = subparsers.add_parser("sensor", help="simulate F/T sensors and calibration sessions")
+    sp = p.add_subparsers(dest="sensor_command", metavar="ACTION",
+                          parser_class=subparsers._parser_class)
+    s = sp.add_parser("simulate", help="a synthetic calibration session (CSV) from a .cal sensor")
+    s.add_argument("--matrix", required=True, help="the sensor's prior .cal file")
+    s.add_argument("--design", choices=("ccd", "random", "axes", "standard"), default="ccd")
+    s.add_argument("--loads", type=_positive_int, default=None,
+                   help="number of loadings (random: 20, standard: 6, axes: 12·k)")
+    s.add_argument("--drift", type=float, default=0.0,
+                   help="drift of the true matrix from --matrix, %% (default 0)")
+    s.add_argument("--drift-mode", choices=("element", "gauge", "mixed"), default="element")
+    s.add_argument("--seed", type=int, default=0, help="loads order and noise")
+    s.add_argument("--sensor-seed", type=int, default=None,
+                   help="drift and bias of the simulated sensor (default --seed); reuse it to "
+                        "simulate a validation session of the same sensor")
+    s.add_argument("--noise-mv", type=float, default=1.0, help="gauge noise, mV (default 1)")
+    s.add_argument("--load-error-pct", type=float, default=0.0,
+                   help="uncertainty of each applied load component, %% FS (default 0)")
+    s.add_argument("--tare", type=int, default=1, help="no-load rows first (default 1)")
+    s.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable")
+    s.add_argument("--fraction", default=None, help="ccd core: 'half' or pydoe generators")
+    s.add_argument("--fill", type=float, default=0.9,
+                   help="fraction of the compound envelope used (default 0.9)")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=_cmd_sensor_simulate)
+    o = sp.add_parser("omega160", help="write the synthetic Omega160 .cal (unverified ranges)")
+    o.add_argument("--calibration", choices=sorted(OMEGA160_RANGES), default="SI-1500-240")
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--out", required=True)
+    o.set_defaults(func=_cmd_sensor_omega160)
+
+    c = subparsers.add_parser("calibrate", help="traditional calibration of a session -> .cal")
+    c.add_argument("session")
+    c.add_argument("--out", required=True)
+    c.add_argument("--validate", default=None, help="independent session to score on")
+    c.add_argument("--template", default=None,
+                   help=".cal whose units, transform and ranges the output takes")
+    c.add_argument("--method", choices=("mvls", "ols"), default="mvls")
+    c.set_defaults(func=_cmd_calibrate)
+
+    r = subparsers.add_parser("recalibrate",
+                              help="online re-calibration of a prior .cal with a few loadings")
+    r.add_argument("session")
+    r.add_argument("--prior", required=True)
+    r.add_argument("--method", choices=("ccd", "ridge"), default="ccd")
+    r.add_argument("--validate", default=None)
+    r.add_argument("--out", required=True)
+    r.set_defaults(func=_cmd_recalibrate)
+
+    d = subparsers.add_parser("design", help="experimental designs")
+    dp = d.add_subparsers(dest="design_kind", metavar="KIND",
+                          parser_class=subparsers._parser_class)
+    dc = dp.add_parser("ccd", help="central composite design (pydoe) with stable run IDs")
+    dc.add_argument("--factors", type=int, default=6)
+    dc.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable")
+    dc.add_argument("--center", type=int, nargs=2, default=(2, 2), metavar=("NF", "NA"))
+    dc.add_argument("--fraction", default=None, help="'half' or pydoe generator string")
+    dc.add_argument("--seed", type=int, default=0, help="randomised run order")
+    dc.add_argument("--ranges", default=None, help=".cal whose full scale sets the loads")
+    dc.add_argument("--omega160", choices=sorted(OMEGA160_RANGES), default=None)
+    dc.add_argument("--fill", type=float, default=0.9)
+    dc.add_argument("--out", required=True)
+    dc.set_defaults(func=_cmd_design_ccd)
