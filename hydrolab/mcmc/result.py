@@ -187,8 +187,9 @@ class MCMCResult:
         Groups: ``posterior`` (one variable per parameter name, plus ``sigma2`` with dimension
         ``channel`` for sum-of-squares models), ``sample_stats`` (``lp``, ``accepted``,
         ``dr_stage``, ``n_evals`` = model calls of the iteration) and, with ``warmup``, the
-        ``warmup_posterior``/``warmup_sample_stats`` of the tuning rows. ``attrs`` hold the
-        provenance (:attr:`info`, totals, sampler, hydrolab version) as JSON strings/numbers.
+        ``warmup_posterior``/``warmup_sample_stats`` of the tuning rows. The posterior group's
+        ``attrs`` hold the provenance (:attr:`info`, totals, sampler, hydrolab version) as
+        JSON strings and numbers (netCDF attributes).
         """
         az = _arviz()
 
@@ -227,7 +228,8 @@ class MCMCResult:
             "info": json.dumps(self.info),
         }
         idata = az.from_dict(posterior=post, sample_stats=stats, coords=coords, dims=dims,
-                             attrs=attrs, **kwargs)
+                             **kwargs)
+        idata.posterior.attrs.update(attrs)
         return idata
 
     def save(self, path) -> None:

@@ -174,7 +174,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         mcmcstat's 5 % diagonal. ``"laplace"`` without residuals: Laplace approximation of the
         log-posterior (:func:`~hydrolab.mcmc.initial_cov.laplace_from_log_density`). An array
         is a natural-scale covariance (or variances), linearised at ``x0``. The model calls of
-        a Laplace fit are counted in :attr:`MCMCResult.init_evals`.
+        a Laplace fit (and the start checks made before the chains run) are counted in
+        :attr:`MCMCResult.init_evals`.
     residuals : callable, optional
         ``residuals(theta)`` for the least-squares Laplace initialisation.
     initial_points : array_like (n_chains, d), optional
@@ -250,7 +251,7 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     spaces = [space if starts is None else dataclasses.replace(space, x0=starts[k])
               for k in range(n_chains)]
     for sp in spaces[1:] if starts is not None else []:
-        Posterior(model, sp).check_start(sp.u0)
+        Posterior(model, sp).check_start(sp.u0)  # counted below as initialisation calls
     if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
             checkpoint_dir):
         entropy = ckpt.stored_fingerprint(checkpoint_dir)["seed_entropy"]
@@ -277,6 +278,11 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     else:
         post.check_start(space.u0)
         cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
+        # every call made here counts: the start checks, and the Laplace fit (which calls
+        # either ``post`` or, for residual fits, the residual function)
+        if residuals is None or not init_desc.startswith("laplace"):
+            init_evals = 0
+        init_evals += post.n_calls + (n_chains - 1 if starts is not None else 0)
         if init_desc.startswith("laplace"):
             # a Laplace covariance estimates the target; the proposal is 2.4^2/d times it
             cov = cov * settings.scale_for(d) ** 2
