@@ -106,7 +106,7 @@ class SimResult:
             "mass_kg": float(self.mass[0]),
             "supply_pressure_pa": float(self.ps[0]),
             "tank_pressure_pa": float(self.pt[0]),
-            "sample_rate_hz": 1.0 / self.dt,
+            "sample_rate_hz": round(1.0 / self.dt, 6),
             "source": source,
             "params": json.dumps(self.params.to_dict()),
         }
