@@ -133,3 +133,12 @@ def test_posterior_log_prob_adds_jacobian_and_prior():
     u = np.log(np.array([3.0]) / 2.0)
     expect = -0.5 * ((3.0 - 2.0) / 0.5) ** 2 + np.log(3.0)
     assert post.log_prob(u) == pytest.approx(expect)
+
+
+def test_progress_bars_run(capsys):
+    t = correlated_gaussian(2, 0.5)
+    space = ParameterSpace(names=("a", "b"), x0=[0.1, 0.2])
+    res = sample(LogDensityModel(t), space, n_draws=600, n_tune=0, n_chains=2, seed=1,
+                 workers=1, progress=True)
+    assert res.draws.shape == (2, 600, 2)
+    assert "chain 1" in capsys.readouterr().err
