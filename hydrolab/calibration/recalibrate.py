@@ -36,7 +36,8 @@ loads and voltages are centred, which removes the unknown bias at the cost of on
 Gravity loadings (:func:`gravity_loads`): a known tool mass held by the manipulator in several
 orientations loads the sensor with ``F = Rᵀ·m·g`` and ``T = r × F`` — the in-situ approach used for
 F/T sensors on humanoid robots — without external equipment. One payload spans only three load
-directions (``T`` is tied to ``F``); two payloads with different centres of mass span six.
+directions (``T`` is tied to ``F``), a second adds the two of ``(r2 − r1) × F``, and a third with
+a non-collinear centre of mass completes the six.
 """
 
 from __future__ import annotations
@@ -551,6 +552,8 @@ def gravity_loads(payloads, orientations, *, g: float = STANDARD_GRAVITY,
     -------
     numpy.ndarray, shape (len(payloads)·n, 6)
         ``F = Rᵀ·(0, 0, −m·g)``, ``T = r × F`` per payload and orientation (payload-major).
+        One payload spans 3 load directions, two span 5, three with non-collinear centres of
+        mass span 6.
     """
     R = np.asarray(orientations, float)
     if R.ndim != 3 or R.shape[1:] != (3, 3):

@@ -421,13 +421,6 @@ def parse_cal(text, *, path=None) -> CalFile:
     ngauges = root.get("NumGages", "6")
     if ngauges.strip() != "6":
         raise DataError(f"NumGages={ngauges!r}; only 6-gauge sensors are supported", path=path)
-    user = _rows(cal, "UserAxis", path, with_scale=False)
-    axis = _rows(cal, "Axis", path, with_scale=True)
-    if user is None and axis is None:
-        raise DataError("neither <UserAxis> nor <Axis> rows found", path=path)
-    bt = cal.find("BasicTransform")
-    transform = tuple(_attr_float(bt, k, path, default=0.0) for k in _TRANSFORM_KEYS) \
-        if bt is not None else (0.0,) * 6
     force_units = cal.get("ForceUnits", "N")
     torque_units = cal.get("TorqueUnits", "N-m")
     dist_units = cal.get("DistUnits", "mm")
@@ -437,6 +430,13 @@ def parse_cal(text, *, path=None) -> CalFile:
                               ("DistUnits", DIST_UNITS, dist_units),
                               ("AngleUnits", ANGLE_UNITS, angle_units)):
         _unit_factor(table, name, what, path)
+    user = _rows(cal, "UserAxis", path, with_scale=False)
+    axis = _rows(cal, "Axis", path, with_scale=True)
+    if user is None and axis is None:
+        raise DataError("neither <UserAxis> nor <Axis> rows found", path=path)
+    bt = cal.find("BasicTransform")
+    transform = tuple(_attr_float(bt, k, path, default=0.0) for k in _TRANSFORM_KEYS) \
+        if bt is not None else (0.0,) * 6
     skip_s = {"Serial", "BodyStyle", "NumGages"}
     skip_c = {"PartNumber", "ForceUnits", "TorqueUnits", "DistUnits", "AngleUnits",
               "OutputRange"}
