@@ -61,7 +61,8 @@ def _provenance(args) -> str:
     return " ".join(parts)
 
 
-def _print_errors(title, rep, out=sys.stdout):
+def _print_errors(title, rep, out=None):
+    out = sys.stdout if out is None else out
     print(title, file=out)
     print("  axis   " + " ".join(f"{a:>8}" for a in AXES), file=out)
     print("  RMS %FS" + " ".join(f"{x:8.3f}" for x in rep.rms_pct_fs), file=out)
