@@ -26,10 +26,10 @@ test: $(STAMP)
 	$(BIN)/ruff check hydrolab tests benchmarks
 	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
 
-# Generate the synthetic data, then run every notebook and build the report.
+# Regenerate the synthetic data, then run every notebook and build the report in reports/.
 reproduce: $(STAMP)
-	$(BIN)/python -m hydrolab.data_build
-	$(BIN)/hydrolab report --out reports
+	HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
+	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulator.py

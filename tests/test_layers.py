@@ -29,7 +29,6 @@ ALLOWED = {
     "report": BASE | ENGINES | {"plant", "figures"} | WORKFLOWS,
     "commands": BASE | ENGINES | {"plant", "figures", "report", "cli"} | WORKFLOWS,
     "cli": BASE | ENGINES | {"plant", "figures", "report", "commands"} | WORKFLOWS,
-    "data_build": BASE | ENGINES | {"plant"} | WORKFLOWS,
 }
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from hydrolab.commands._common import load_params, out_path, positive_float
 
 ORDER = 10
@@ -27,22 +25,6 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def initial_state(columns, params):
-    """State at the first row from the file's xp, p1, p2, us (SPEC decision), else rest."""
-    from hydrolab.plant.model import equilibrium_state
-
-    x = equilibrium_state(params)
-    if "xp" in columns:
-        x[0] = float(np.clip(columns["xp"][0], 0.0, params.L))
-    if "p1" in columns and "p2" in columns:
-        x[2] = max(float(columns["p1"][0]), 0.0)
-        x[3] = max(float(columns["p2"][0]), 0.0)
-        x[6] = 0.0
-    if "us" in columns:
-        x[4] = float(columns["us"][0])
-    return x
-
-
 def plant_for(program, args):
     """ServoParams with mass/pressures from the arguments, else the file, else the params."""
     params = load_params(args.params)
@@ -59,6 +41,7 @@ def run(args) -> int:
     from hydrolab.errors import ParameterError
     from hydrolab.io.inputs import read_input
     from hydrolab.io.logs import write_log
+    from hydrolab.plant.replay import initial_state_from
     from hydrolab.plant.simulate import simulate
 
     program = read_input(args.input)
@@ -67,7 +50,7 @@ def run(args) -> int:
     if args.dt is not None and abs(args.dt - dt) > 0.01 * dt:
         raise ParameterError(f"--dt {args.dt} s does not match the input's sample period "
                              f"{dt:g} s (the input is held per sample)")
-    res = simulate(program.u, params, dt=dt, x0=initial_state(program.columns, params),
+    res = simulate(program.u, params, dt=dt, x0=initial_state_from(program.columns, params),
                    t0=float(program.t[0]))
     log = res.to_log(meta={"input": str(args.input)},
                      source=f"simulated (hydrolab simulate) from {args.input}")
