@@ -60,7 +60,9 @@ def friction_curve(params: ServoParams | None = None, vmax: float = 0.6) -> Figu
     return fig
 
 
-_CASE_CHANNEL = {1: ("p2", 1e-6, "p2 (MPa)"), 2: ("xp", 1e3, "xp (mm)"), 3: ("p1", 1e-6, "p1 (MPa)")}
+_CASE_CHANNEL = {
+    1: ("p2", 1e-6, "p2 (MPa)"), 2: ("xp", 1e3, "xp (mm)"), 3: ("p1", 1e-6, "p1 (MPa)"),
+}
 
 
 def fig2(cases, bands=None) -> Figure:
