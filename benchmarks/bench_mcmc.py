@@ -35,6 +35,7 @@ import warnings
 import numpy as np
 
 warnings.simplefilter("ignore", FutureWarning)
+warnings.filterwarnings("ignore", category=RuntimeWarning, module="pints")
 
 import arviz as az  # noqa: E402
 

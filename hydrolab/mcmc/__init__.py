@@ -17,6 +17,25 @@ nothing of the plant (DESIGN.md layer 2). Typical use::
 ``my_ss`` and ``my_residuals`` must be module-level functions (or module-level class
 instances) when chains run in worker processes.
 
+Contract for workflow packages (``hydrolab.ident``):
+
+* ``ParameterSpace`` — natural-scale ``x0``, hard ``lower``/``upper`` (uniform prior; out of
+  bounds is rejected without a model call), Gaussian ``prior_mean``/``prior_sd``, and
+  ``transform`` per parameter (``"log"`` for 1e-13 leakages, ``"scale"`` for the rest; the
+  log-Jacobian is added to the target automatically).
+* ``SumOfSquaresModel(ss, n_obs, sigma2, update_sigma=True, n0=1, s20=None, channel_names)``
+  — ``ss(theta) -> (n_channels,)``; return ``inf``/``nan`` for a diverged simulation (counted
+  as an evaluation, rejected). ``LogDensityModel(log_density)`` for anything else.
+* ``laplace_from_residuals(residuals, space)`` — LS fit; its ``theta`` is a good ``x0``, its
+  ``sigma2`` a good ``SumOfSquaresModel.sigma2``; pass the result as ``init_cov=``, or pass
+  ``residuals=`` to :func:`sample` and it is done there (calls counted in ``init_evals``).
+* :func:`sample` returns an :class:`MCMCResult`; ``to_inference_data()`` gives the arviz
+  groups ``posterior`` (parameter names + ``sigma2[channel]``), ``sample_stats`` (``lp``,
+  ``accepted``, ``dr_stage``, ``n_evals``, ``ss``) and warm-up groups; provenance is in
+  ``posterior.attrs``. A workflow adds ``observed_data``/``posterior_predictive`` itself.
+* ``checkpoint_dir=..., resume=True`` continues a killed run bit-identically; a checkpoint of
+  a different run (other data description, seed, settings) is refused.
+
 References
 ----------
 H. Haario, E. Saksman, J. Tamminen, "An adaptive Metropolis algorithm", Bernoulli 7(2), 2001.
