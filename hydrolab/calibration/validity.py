@@ -25,7 +25,8 @@ from hydrolab.errors import ParameterError
 from hydrolab.io.atical import AXES
 
 __all__ = ["RawRecord", "raw_record", "noise_control", "ResolutionTable", "resolution_table",
-           "AppliedVsMeasured", "applied_vs_measured", "RepetitionResult", "repetition_test"]
+           "AppliedVsMeasured", "applied_vs_measured", "applied_vs_measured_session",
+           "RepetitionResult", "repetition_test"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,6 +220,21 @@ def applied_vs_measured(sensor: SensorModel, matrix, loads, *, bias=None,
     err = meas - U
     return AppliedVsMeasured(applied=U, measured=meas, error=err,
                              error_pct_fs=100 * err / sensor.ranges.vector)
+
+
+def applied_vs_measured_session(matrix, session, ranges, *, bias=None) -> AppliedVsMeasured:
+    """Fig. 30 from a recorded session (e.g. a real DAQ file): its loads against ``matrix``'s
+    reading of its voltages; the bias from the session's tare rows unless given."""
+    C = np.asarray(matrix, float)
+    if bias is None:
+        bias = session.bias()
+        if bias is None:
+            raise ParameterError("the session has no tare rows; pass bias=")
+    ld = session.loaded()
+    meas = (ld.voltages - bias) @ C.T
+    err = meas - ld.loads
+    return AppliedVsMeasured(applied=ld.loads, measured=meas, error=err,
+                             error_pct_fs=100 * err / ranges.vector)
 
 
 @dataclasses.dataclass(frozen=True)
