@@ -182,7 +182,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         Natural-scale start of each chain; default ``space.x0`` for all.
     workers : int, optional
         Processes for the chains (default ``min(n_chains, os.cpu_count())``); 1 runs them one
-        after another in this process.
+        after another in this process. Worker processes are *spawned*, so a script calling
+        ``sample`` with workers must guard its top level with ``if __name__ == "__main__":``.
     executor : concurrent.futures.Executor, optional
         Run the chains on this executor instead (e.g. ``dask.distributed.Client(...)
         .get_executor()``); it is not shut down.

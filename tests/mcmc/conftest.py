@@ -20,7 +20,7 @@ def _az():
 
 
 def check_moments(result, mean, cov, *, k=5.0, min_ess=100.0, max_rhat=1.05, check_cov=False,
-                  cov_tol=None):
+                  cov_tol=None, only=None):
     """Compare a run's kept draws with exact moments (emcee's ``_test_normal`` idea).
 
     Tolerances: each mean must be within ``k`` Monte-Carlo standard errors
@@ -37,6 +37,8 @@ def check_moments(result, mean, cov, *, k=5.0, min_ess=100.0, max_rhat=1.05, che
     rhat = result.rhat()
     ess = result.ess("bulk")
     for i, name in enumerate(result.names):
+        if only is not None and i not in only:
+            continue
         x = post[..., i]
         assert rhat[name] <= max_rhat, (name, rhat[name])
         assert ess[name] >= min_ess, (name, ess[name])
