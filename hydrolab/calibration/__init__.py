@@ -5,7 +5,8 @@ Modules: :mod:`~hydrolab.calibration.sensor` (sensor model, synthetic Omega160),
 (CCD and other loading designs), :mod:`~hydrolab.calibration.fits` (traditional fit, response
 surfaces, % FS errors), :mod:`~hydrolab.calibration.recalibrate` (online CCD and ridge
 re-calibration, gravity loadings), :mod:`~hydrolab.calibration.validity` (validity tests of
-§6.3) and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).
+§6.3), :mod:`~hydrolab.calibration.dynamic` (the slider squeezing a ball, on hydrolab's plant)
+and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).
 """
 
 from hydrolab.calibration.designs import (

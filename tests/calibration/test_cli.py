@@ -99,3 +99,27 @@ def test_bad_arguments_exit_2(tmp_path, workdir):
                  "--loads", "5", "--out", str(tmp_path / "x.csv")]) == 2
     assert main(["calibrate", str(workdir / "s5.csv"), "--out", str(tmp_path / "x.cal")]) == 2
     assert not list(tmp_path.iterdir())
+
+
+def test_real_style_cal_in_n_mm_round_trips_through_recalibrate(tmp_path, capsys):
+    """A .cal in N and N·mm with a tool transform (FT24092-like rows) works like the synthetic
+    one; the re-calibrated file keeps the prior's units and BasicTransform."""
+    from tests.io.test_atical import _ft24092
+
+    prior_path, prior = _ft24092(tmp_path)
+    common = ["--matrix", str(prior_path), "--drift", "2", "--sensor-seed", "3"]
+    assert main(["sensor", "simulate", *common, "--design", "standard", "--loads", "6",
+                 "--seed", "1", "--out", str(tmp_path / "s.csv")]) == 0
+    assert main(["sensor", "simulate", *common, "--design", "random", "--loads", "30",
+                 "--seed", "2", "--out", str(tmp_path / "v.csv")]) == 0
+    out = tmp_path / "new.cal"
+    assert main(["recalibrate", "--prior", str(prior_path), str(tmp_path / "s.csv"),
+                 "--method", "ridge", "--validate", str(tmp_path / "v.csv"),
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    last_max = [line for line in text.splitlines() if line.startswith("  max %FS")][-1]
+    assert max(float(x) for x in last_max.split()[2:]) < 1.0
+    new = read_cal(out)
+    assert (new.force_units, new.torque_units) == ("N", "N-mm")
+    assert new.transform == prior.transform
+    np.testing.assert_allclose(new.user_axis_from_axis(), new.user_axis, rtol=1e-9, atol=1e-9)
