@@ -31,8 +31,10 @@ reproduce: $(STAMP)
 	HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports
 
+# The side-by-side benchmarks need the peers of benchmarks/requirements.txt.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_simulator.py
+	$(BIN)/python -m pip install --quiet -r benchmarks/requirements.txt
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info

@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "hydrolab"
 
-BASE = {"errors", "_rng"}
+BASE = {"errors", "_rng", "_version"}
 ENGINES = {"io", "mcmc", "optim"}
 WORKFLOWS = {"ident", "control", "calibration", "haptics"}
 
@@ -17,6 +17,7 @@ WORKFLOWS = {"ident", "control", "calibration", "haptics"}
 ALLOWED = {
     "errors": set(),
     "_rng": set(),
+    "_version": set(),
     "io": BASE,
     "mcmc": BASE,
     "optim": BASE,

@@ -319,18 +319,174 @@ def run_open_loop(x0, u, dps, dpt, dm, fext, P, O, h, out, forces):
     return STATUS_OK, -1, total, stops
 
 
+#: Parameter sets integrated in lock-step by one thread in :func:`run_batch`. Interleaving
+#: independent trajectories lets the CPU overlap their (latency-bound) transcendental calls.
+CHUNK = 4
+
+
+@_jit
+def run_chunk(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps, stops):
+    """Integrate ``W = len(PP)`` trajectories in lock-step (same arithmetic as
+    :func:`run_open_loop`, set by set, so the results are bitwise identical).
+
+    Shapes: ``X0`` (W, 7), ``PP`` (W, 32), ``out`` (W, n, 7), ``forces`` (W, n), and
+    ``status``, ``kfail``, ``substeps``, ``stops`` (W,). A set that fails is frozen (NaN from
+    its failing sample on) while the others go on.
+    """
+    W = PP.shape[0]
+    n = out.shape[1]
+    x = X0.copy()
+    cache = np.empty((W, 10))
+    phi = np.empty((W, 8))
+    k1 = np.empty((W, 5))
+    k2 = np.empty((W, 5))
+    k3 = np.empty((W, 5))
+    tg = np.empty(W)
+    e = np.empty(W)
+    de = np.empty(W)
+    psk = np.empty(W)
+    ptk = np.empty(W)
+    invm = np.empty(W)
+    hs = np.empty(W)
+    nsub = np.zeros(W, dtype=np.int64)
+    alive = np.ones(W, dtype=np.bool_)
+    act = np.ones(W, dtype=np.bool_)
+    for j in range(W):
+        cache[j] = valve_cache(PP[j], h)
+        out[j, 0, :] = x[j]
+        forces[j, 0] = contact_force(x[j, 0], x[j, 1], O)
+        status[j] = STATUS_OK
+        kfail[j] = -1
+        substeps[j] = 0
+        stops[j] = 1 if at_stop(x[j], PP[j]) else 0
+    for k in range(n - 1):
+        uk = u[k]
+        if uk > U_MAX:
+            uk = U_MAX
+        elif uk < -U_MAX:
+            uk = -U_MAX
+        nmax = 0
+        for j in range(W):
+            if not alive[j]:
+                nsub[j] = 0
+                continue
+            P = PP[j]
+            psk[j] = P[PS] + dps[k]
+            ptk[j] = P[PT] + dpt[k]
+            mk = P[M_] + dm[k]
+            invm[j] = 1.0 / mk
+            tg[j] = P[KV_GAIN] * uk
+            e[j] = x[j, 4] - tg[j]
+            de[j] = x[j, 5]
+            ns = substeps_needed(x[j], tg[j], psk[j], ptk[j], mk, P, O, h, cache[j])
+            nsub[j] = ns
+            if ns == 1:
+                hs[j] = h
+                for q in range(8):
+                    phi[j, q] = cache[j, q]
+            else:
+                hs[j] = h / ns
+                phi[j, 0], phi[j, 1], phi[j, 2], phi[j, 3] = valve_transition(
+                    P[ZETA], P[WN], 0.5 * hs[j])
+                phi[j, 4], phi[j, 5], phi[j, 6], phi[j, 7] = valve_transition(
+                    P[ZETA], P[WN], hs[j])
+            if ns > nmax:
+                nmax = ns
+        for i in range(nmax):
+            for j in range(W):
+                act[j] = i < nsub[j]
+            for j in range(W):
+                if not act[j]:
+                    continue
+                P = PP[j]
+                a = derivs(x[j, 0], x[j, 1], x[j, 2], x[j, 3], tg[j] + e[j], x[j, 6], psk[j],
+                           ptk[j], invm[j], fext[k], P, O)
+                k1[j, 0], k1[j, 1], k1[j, 2], k1[j, 3], k1[j, 4] = a
+            for j in range(W):
+                if not act[j]:
+                    continue
+                P = PP[j]
+                hh = 0.5 * hs[j]
+                usm = tg[j] + phi[j, 0] * e[j] + phi[j, 1] * de[j]
+                a = derivs(x[j, 0] + hh * k1[j, 0], x[j, 1] + hh * k1[j, 1],
+                           x[j, 2] + hh * k1[j, 2], x[j, 3] + hh * k1[j, 3], usm,
+                           x[j, 6] + hh * k1[j, 4], psk[j], ptk[j], invm[j], fext[k], P, O)
+                k2[j, 0], k2[j, 1], k2[j, 2], k2[j, 3], k2[j, 4] = a
+            for j in range(W):
+                if not act[j]:
+                    continue
+                P = PP[j]
+                hh = 0.5 * hs[j]
+                usm = tg[j] + phi[j, 0] * e[j] + phi[j, 1] * de[j]
+                a = derivs(x[j, 0] + hh * k2[j, 0], x[j, 1] + hh * k2[j, 1],
+                           x[j, 2] + hh * k2[j, 2], x[j, 3] + hh * k2[j, 3], usm,
+                           x[j, 6] + hh * k2[j, 4], psk[j], ptk[j], invm[j], fext[k], P, O)
+                k3[j, 0], k3[j, 1], k3[j, 2], k3[j, 3], k3[j, 4] = a
+            for j in range(W):
+                if not act[j]:
+                    continue
+                P = PP[j]
+                hsj = hs[j]
+                enj = phi[j, 4] * e[j] + phi[j, 5] * de[j]
+                denj = phi[j, 6] * e[j] + phi[j, 7] * de[j]
+                k4x, k4v, k4p, k4q, k4z = derivs(
+                    x[j, 0] + hsj * k3[j, 0], x[j, 1] + hsj * k3[j, 1],
+                    x[j, 2] + hsj * k3[j, 2], x[j, 3] + hsj * k3[j, 3], tg[j] + enj,
+                    x[j, 6] + hsj * k3[j, 4], psk[j], ptk[j], invm[j], fext[k], P, O)
+                s6 = hsj / 6.0
+                xp = x[j, 0] + s6 * (k1[j, 0] + 2.0 * (k2[j, 0] + k3[j, 0]) + k4x)
+                vp = x[j, 1] + s6 * (k1[j, 1] + 2.0 * (k2[j, 1] + k3[j, 1]) + k4v)
+                x[j, 2] += s6 * (k1[j, 2] + 2.0 * (k2[j, 2] + k3[j, 2]) + k4p)
+                x[j, 3] += s6 * (k1[j, 3] + 2.0 * (k2[j, 3] + k3[j, 3]) + k4q)
+                x[j, 6] += s6 * (k1[j, 4] + 2.0 * (k2[j, 4] + k3[j, 4]) + k4z)
+                e[j] = enj
+                de[j] = denj
+                if xp <= 0.0 and vp < 0.0:
+                    xp = 0.0
+                    vp = 0.0
+                elif xp >= P[L_] and vp > 0.0:
+                    xp = P[L_]
+                    vp = 0.0
+                x[j, 0] = xp
+                x[j, 1] = vp
+        for j in range(W):
+            if not alive[j]:
+                continue
+            x[j, 4] = tg[j] + e[j]
+            x[j, 5] = de[j]
+            tot = x[j, 0] + x[j, 1] + x[j, 2] + x[j, 3] + e[j] + de[j] + x[j, 6]
+            bad = 0
+            if not math.isfinite(tot):
+                bad = STATUS_NONFINITE
+            elif (x[j, 2] < P_FAIL_LOW or x[j, 2] > P_FAIL_HIGH or x[j, 3] < P_FAIL_LOW
+                  or x[j, 3] > P_FAIL_HIGH):
+                bad = STATUS_PRESSURE
+            if bad != 0:
+                alive[j] = False
+                status[j] = bad
+                kfail[j] = k + 1
+                out[j, k + 1:, :] = np.nan
+                forces[j, k + 1:] = np.nan
+                continue
+            substeps[j] += nsub[j]
+            out[j, k + 1, :] = x[j]
+            forces[j, k + 1] = contact_force(x[j, 0], x[j, 1], O)
+            if at_stop(x[j], PP[j]):
+                stops[j] += 1
+
+
 @nb.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
 def run_batch(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps, stops):
-    """Integrate one trajectory per row of ``PP`` (parameter sets) in parallel over sets.
+    """Integrate one trajectory per row of ``PP`` (parameter sets), in parallel over chunks
+    of :data:`CHUNK` sets integrated in lock-step (:func:`run_chunk`).
 
     ``X0`` (nsets, 7) initial states; ``out`` (nsets, n, 7); ``forces`` (nsets, n);
     ``status``/``kfail``/``substeps``/``stops`` (nsets,) per-set results.
     """
     nsets = PP.shape[0]
-    for j in nb.prange(nsets):
-        s, kf, tot, st = run_open_loop(X0[j], u, dps, dpt, dm, fext, PP[j], O, h, out[j],
-                                      forces[j])
-        status[j] = s
-        kfail[j] = kf
-        substeps[j] = tot
-        stops[j] = st
+    nchunks = (nsets + CHUNK - 1) // CHUNK
+    for c in nb.prange(nchunks):
+        a = c * CHUNK
+        b = min(a + CHUNK, nsets)
+        run_chunk(X0[a:b], u, dps, dpt, dm, fext, PP[a:b], O, h, out[a:b], forces[a:b],
+                  status[a:b], kfail[a:b], substeps[a:b], stops[a:b])

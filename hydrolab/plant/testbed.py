@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from hydrolab import __version__
+from hydrolab._version import __version__
 from hydrolab._rng import as_generator
 from hydrolab.errors import ParameterError
 from hydrolab.io.logs import ExperimentLog
