@@ -18,8 +18,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from hydrolab._version import __version__
 from hydrolab._rng import as_generator
+from hydrolab._version import __version__
 from hydrolab.errors import ParameterError
 from hydrolab.io.logs import ExperimentLog
 from hydrolab.plant import kernels
