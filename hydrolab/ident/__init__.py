@@ -1,0 +1,45 @@
+"""Bayesian identification of the servo parameters from experiment logs (SPEC §3, issue 3).
+
+Typical use::
+
+    from hydrolab.ident import identify, summary
+
+    idata = identify(["data/fig2_case1.csv", "data/fig2_case2.csv"], free="cs,k,zeta,wn",
+                     n_chains=4, n_draws=5000, n_tune=5000, seed=1, out="post.nc")
+    print(summary(idata))
+
+Modules: :mod:`~hydrolab.ident.priors` (free parameters, bounds, Gaussian terms, TOML),
+:mod:`~hydrolab.ident.experiment` (a log prepared for the likelihood),
+:mod:`~hydrolab.ident.likelihood` (sums of squares per channel, divergences as ``inf``),
+:mod:`~hydrolab.ident.fit` (least squares with batched Jacobians, Laplace covariance),
+:mod:`~hydrolab.ident.identify` (the pipeline, InferenceData, netCDF),
+:mod:`~hydrolab.ident.summary` (tables, correlations), :mod:`~hydrolab.ident.study`
+(N datasets x M chains on any executor, Dask included), :mod:`~hydrolab.ident.executors`.
+
+References
+----------
+H. Haario, E. Saksman, J. Tamminen (2001), Bernoulli 7(2). H. Haario, M. Laine, A. Mira,
+E. Saksman (2006), Statistics and Computing 16. M. Laine, mcmcstat toolbox.
+"""
+
+from hydrolab.ident.experiment import CHANNELS, ObservedExperiment
+from hydrolab.ident.fit import chain_starts, least_squares_fit
+from hydrolab.ident.identify import IdentConfig, build_space, identify, load, save
+from hydrolab.ident.likelihood import HydraulicLikelihood, x0_names
+from hydrolab.ident.priors import TABLE2_PRINTED, PriorSet, load_priors, make_priors
+from hydrolab.ident.summary import (
+    correlations,
+    free_names,
+    interval_contains,
+    provenance,
+    summary,
+    summary_rows,
+    weakly_determined,
+)
+
+__all__ = [
+    "CHANNELS", "HydraulicLikelihood", "IdentConfig", "ObservedExperiment", "PriorSet",
+    "TABLE2_PRINTED", "build_space", "chain_starts", "correlations", "free_names", "identify",
+    "interval_contains", "least_squares_fit", "load", "load_priors", "make_priors",
+    "provenance", "save", "summary", "summary_rows", "weakly_determined", "x0_names",
+]

@@ -1,0 +1,580 @@
+"""``identify()``: Bayesian identification of the servo parameters from experiment logs.
+
+Pipeline (SPEC §3): logs -> :class:`~hydrolab.ident.likelihood.HydraulicLikelihood` (one
+sum of squares per channel) -> weighted least-squares fit with batched Jacobians
+(:func:`~hydrolab.ident.fit.least_squares_fit`: start, error variances, Laplace proposal
+covariance) -> over-dispersed chain starts -> :func:`hydrolab.mcmc.sample` (AM/DRAM chains with
+Gibbs-sampled error variances, or emcee) -> :class:`arviz.InferenceData` with provenance, saved
+as netCDF.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import warnings
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from hydrolab import __version__
+from hydrolab.errors import DataError, ParameterError
+from hydrolab.ident.executors import (
+    CountingExecutor,
+    InlineExecutor,
+    dask_executor,
+    default_workers,
+    process_executor,
+)
+from hydrolab.ident.experiment import ObservedExperiment, check_channels
+from hydrolab.ident.fit import chain_starts, least_squares_fit
+from hydrolab.ident.likelihood import INITIAL_STATES, SUPPLY_MODES, HydraulicLikelihood
+from hydrolab.ident.priors import TABLE2_PRINTED, PriorSet, load_priors, make_priors
+from hydrolab.io.atomic import atomic_path
+from hydrolab.mcmc import (
+    DRAMSettings,
+    EmceeSettings,
+    LaplaceInit,
+    ParameterSpace,
+    SumOfSquaresModel,
+    sample,
+    seed_sequence,
+)
+from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.params import THESIS_VALUES
+
+SAMPLERS = ("dram", "am", "emcee")
+INIT_FILE = "ident_init.npz"
+INIT_FORMAT = 1
+
+
+def _arviz():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz
+
+    return arviz
+
+
+def _int(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class IdentConfig:
+    """What to identify and how to sample it (everything but the data, priors and seed).
+
+    Parameters
+    ----------
+    free : tuple of str
+        Free parameters (canonical names); default the Table 2 parameters of the printed
+        leakage model. Ignored when a :class:`PriorSet` is given to :func:`identify`.
+    channels : tuple of str
+        Observed channels, subset of ``xp, p1, p2, us``; default ``xp, p1, p2``.
+    initial_state : {"first-row", "estimate"}
+        ``"first-row"`` (SPEC decision) or ``"estimate"`` (also sample each experiment's
+        ``xp, p1, p2, us`` at ``t0``; see :mod:`hydrolab.ident.likelihood`).
+    supply : {"nominal", "measured"}
+        Constant supply/tank pressures from the metadata, or the logged columns.
+    sampler : {"dram", "am", "emcee"}
+    n_chains, n_draws, n_tune : int
+        Independent chains (emcee: ignored, the ensemble has its own walkers), kept draws and
+        warm-up rows per chain.
+    adapt_interval : int
+        mcmcstat ``adaptint`` of AM/DRAM.
+    start_spread : float
+        Chain starts ``spread`` Laplace standard deviations around the LS optimum (0: all at
+        the optimum).
+    n_predictive : int
+        Posterior draws (thinned evenly) simulated for ``posterior_predictive`` (0: none).
+    max_predictive_points : int
+        Time points kept per experiment in ``posterior_predictive`` (evenly thinned).
+    fit_rounds : int
+        Reweighting rounds of the least-squares fit.
+    options : ModelOptions
+        Plant model options.
+    """
+
+    free: tuple = TABLE2_PRINTED
+    channels: tuple = ("xp", "p1", "p2")
+    initial_state: str = "first-row"
+    supply: str = "nominal"
+    sampler: str = "dram"
+    n_chains: int = 4
+    n_draws: int = 5000
+    n_tune: int = 5000
+    adapt_interval: int = 100
+    start_spread: float = 2.0
+    n_predictive: int = 0
+    max_predictive_points: int = 1000
+    fit_rounds: int = 2
+    options: ModelOptions = dataclasses.field(default_factory=ModelOptions)
+
+    def __post_init__(self):
+        from hydrolab.plant.params import check_names
+
+        set_ = object.__setattr__
+        set_(self, "free", check_names(self.free))
+        set_(self, "channels", check_channels(self.channels))
+        if self.initial_state not in INITIAL_STATES:
+            raise ParameterError(f"initial_state must be one of {INITIAL_STATES}, "
+                                 f"got {self.initial_state!r}")
+        if self.supply not in SUPPLY_MODES:
+            raise ParameterError(f"supply must be one of {SUPPLY_MODES}, got {self.supply!r}")
+        if self.sampler not in SAMPLERS:
+            raise ParameterError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
+        _int("n_chains", self.n_chains, 1)
+        _int("n_draws", self.n_draws, 1)
+        _int("n_tune", self.n_tune, 0)
+        _int("adapt_interval", self.adapt_interval, 1)
+        _int("n_predictive", self.n_predictive, 0)
+        _int("max_predictive_points", self.max_predictive_points, 2)
+        _int("fit_rounds", self.fit_rounds, 1)
+        if not (isinstance(self.start_spread, (int, float)) and math.isfinite(self.start_spread)
+                and self.start_spread >= 0):
+            raise ParameterError(f"start_spread must be >= 0, got {self.start_spread!r}")
+        if not isinstance(self.options, ModelOptions):
+            raise ParameterError("options must be a ModelOptions")
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        d = dataclasses.asdict(self)
+        d["free"] = list(self.free)
+        d["channels"] = list(self.channels)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> IdentConfig:
+        """Inverse of :meth:`to_dict`."""
+        d = dict(d)
+        d["options"] = ModelOptions(**d.get("options", {}))
+        d["free"] = tuple(d.get("free", TABLE2_PRINTED))
+        d["channels"] = tuple(d.get("channels", ("xp", "p1", "p2")))
+        return cls(**d)
+
+
+def versions() -> dict:
+    """Versions of hydrolab and the numerical stack (provenance)."""
+    out = {"hydrolab": __version__, "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "numba", "arviz", "emcee", "xarray", "netCDF4"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "absent"
+    return out
+
+
+def prepare_experiments(logs) -> tuple:
+    """:class:`ObservedExperiment` (all four channels) for each log (paths or
+    ExperimentLogs); labels made unique."""
+    if isinstance(logs, (str, os.PathLike, ObservedExperiment)) or hasattr(logs, "meta"):
+        logs = [logs]
+    logs = list(logs)
+    if not logs:
+        raise ParameterError("at least one experiment log is needed")
+    exps = [lg if isinstance(lg, ObservedExperiment) else
+            ObservedExperiment.from_log(lg) for lg in logs]
+    labels = [e.label for e in exps]
+    if len(set(labels)) != len(labels):
+        exps = [dataclasses.replace(e, label=f"{e.label}#{i}") for i, e in enumerate(exps)]
+    return tuple(exps)
+
+
+def build_space(lik: HydraulicLikelihood, start=None) -> ParameterSpace:
+    """The sampler's :class:`ParameterSpace`: priors of the free parameters and, with an
+    estimated initial state, uniform priors of width :data:`X0_HALF_WIDTH` around the first
+    rows (``scale`` transform with that width)."""
+    pr = lik.priors
+    x0 = np.array(pr.start, dtype=float)
+    lo = np.array(pr.lower, dtype=float)
+    hi = np.array(pr.upper, dtype=float)
+    mu = np.array(pr.mean, dtype=float)
+    sd = np.array(pr.sd, dtype=float)
+    tr = list(pr.transform)
+    # the scale is fixed by the priors' start, not by ``start``: internal coordinates (and so
+    # a covariance expressed in them) do not depend on where a chain starts
+    scale = list(np.where(x0 == 0, 1.0, np.abs(x0)))
+    if lik.estimate_x0:
+        s0, l0, h0 = lik.x0_bounds()
+        x0 = np.concatenate([x0, s0])
+        lo = np.concatenate([lo, l0])
+        hi = np.concatenate([hi, h0])
+        mu = np.concatenate([mu, np.zeros(s0.size)])
+        sd = np.concatenate([sd, np.full(s0.size, np.inf)])
+        tr += ["scale"] * s0.size
+        scale += list(0.5 * (h0 - l0))
+    if start is not None:
+        x0 = np.asarray(start, dtype=float)
+    return ParameterSpace(names=lik.names, x0=x0, lower=lo, upper=hi, transform=tuple(tr),
+                          scale=np.array(scale), prior_mean=mu, prior_sd=sd)
+
+
+def _inside(space: ParameterSpace, theta):
+    """Nudge ``theta`` strictly inside the bounds (a fit may end on a bound)."""
+    u = space.to_internal(theta)
+    span = np.where(np.isfinite(space.u_upper - space.u_lower),
+                    space.u_upper - space.u_lower, 1.0)
+    eps = 1e-9 * span
+    u = np.clip(u, space.u_lower + eps, space.u_upper - eps)
+    return space.to_natural(u)
+
+
+# ----------------------------------------------------------------------- init file
+def _init_description(lik, cfg, root):
+    """What a checkpoint must match to be resumed (file paths excluded: data by sha256)."""
+    like = lik.describe()
+    for e in like["experiments"]:
+        e.pop("source", None)
+    return json.loads(json.dumps({
+        "format": INIT_FORMAT, "likelihood": like, "config": cfg.to_dict(),
+        "seed_entropy": str(root.entropy), "spawn_key": list(root.spawn_key)}))
+
+
+def _save_init(directory, desc, lap, starts, start_evals):
+    path = Path(directory) / INIT_FILE
+    meta = dict(desc, n_evals=int(lap.n_evals), success=bool(lap.success), message=lap.message,
+                start_evals=int(start_evals))
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), theta=lap.theta, cov=lap.cov,
+                     cov_natural=lap.cov_natural, sigma2=lap.sigma2, starts=starts)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def _load_init(directory, desc):
+    path = Path(directory) / INIT_FILE
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"][()]))
+    stored = {k: meta.get(k) for k in desc}
+    if stored != desc:
+        diff = sorted(k for k in desc if stored.get(k) != desc[k])
+        raise ParameterError(f"checkpoint directory {str(directory)!r} holds an identification "
+                             f"of other data or settings (differs in: {', '.join(diff)}); use "
+                             "another directory or the same inputs")
+    lap = LaplaceInit(theta=arrays["theta"], cov=arrays["cov"], cov_natural=arrays["cov_natural"],
+                      sigma2=arrays["sigma2"], n_evals=int(meta["n_evals"]),
+                      success=bool(meta["success"]), message=str(meta["message"]))
+    return lap, arrays["starts"], int(meta["start_evals"]), meta
+
+
+def _stored_entropy(directory):
+    path = Path(directory) / INIT_FILE
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"][()]))
+    return int(meta["seed_entropy"])
+
+
+# ------------------------------------------------------------------------ identify
+def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=None,
+             n_chains=None, n_draws=None, n_tune=None, seed=None, config: IdentConfig | None
+             = None, settings: DRAMSettings | None = None,
+             emcee_settings: EmceeSettings | None = None, checkpoint_dir=None,
+             resume: bool = False, checkpoint_interval: float = 30.0, workers=None,
+             executor=None, scheduler=None, progress: bool = True, out=None, **overrides):
+    """Identify the servo parameters from experiment logs; return the posterior.
+
+    Parameters
+    ----------
+    logs : path, ExperimentLog or ObservedExperiment, or a sequence of them
+        The experiments; each brings its own mass, supply and tank pressure (metadata) and
+        initial state (first row).
+    free : sequence of str or comma-separated str, optional
+        Free parameters; default ``config.free`` (Table 2 of the printed leakage model).
+    channels : sequence of str, optional
+        Observed channels; default ``config.channels`` (``xp, p1, p2``).
+    priors : PriorSet or path of a TOML prior file, optional
+        Default: uniform :func:`~hydrolab.plant.params.default_bounds` around ``base``.
+    base : ServoParams, optional
+        Values of the fixed parameters (default Table 2).
+    sampler : {"dram", "am", "emcee"}, optional
+    n_chains, n_draws, n_tune : int, optional
+        Override ``config``.
+    seed : None, int or SeedSequence
+        Seeds the chain starts, the chains (``SeedSequence.spawn``) and the predictive noise.
+        The same seed gives the same draws, bit for bit, with any number of workers and
+        across a kill and ``resume``.
+    config : IdentConfig, optional
+        Everything else; keyword ``overrides`` (e.g. ``initial_state="estimate"``) replace
+        its fields.
+    settings : DRAMSettings, optional
+        AM/DRAM settings (default mcmcstat's with ``config.adapt_interval``).
+    emcee_settings : EmceeSettings, optional
+    checkpoint_dir : path, optional
+        Checkpoints of the whole sampler state and of the initialisation (LS fit, starts).
+    resume : bool
+        Continue the run in ``checkpoint_dir`` (bit-identical result); without a checkpoint
+        there, start afresh.
+    checkpoint_interval : float
+        Seconds between checkpoints of a chain.
+    workers : int, optional
+        Local processes for the chains (default ``min(n_chains, cpu_count)``; 1 = in this
+        process).
+    executor : concurrent.futures.Executor, optional
+        Run the chains there instead (e.g. ``dask.distributed.Client.get_executor()``).
+    scheduler : str or dask.distributed.Client, optional
+        Shorthand for a Dask executor (``tcp://HOST:PORT``).
+    progress : bool
+        One progress bar per chain.
+    out : path, optional
+        Write the InferenceData as netCDF there (atomically).
+
+    Returns
+    -------
+    arviz.InferenceData
+        ``posterior``: one variable per free parameter (canonical names, SI units), the
+        initial-state parameters ``x0_<state>[e]`` when estimated, and ``sigma2[channel]``;
+        ``sample_stats``: ``lp``, ``accepted``, ``dr_stage``, ``n_evals``, ``ss``;
+        ``warmup_*`` groups; ``observed_data`` (``<channel>[e]`` over ``t[e]``);
+        ``constant_data`` (``u[e]``); ``posterior_predictive`` when
+        ``config.n_predictive > 0`` (``<channel>[e]`` with noise, ``<channel>_model[e]``
+        without, on a thinned time base ``tp[e]``). ``posterior.attrs["ident"]`` is the
+        provenance (JSON): data files and sha256, seeds, versions, config, priors, sampler
+        settings, LS fit, evaluation and divergence counts.
+
+    Raises
+    ------
+    ParameterError
+        For invalid arguments (unknown names, bad bounds or priors, a checkpoint of another
+        run, a start at which the simulation diverges).
+    DataError
+        For unreadable or invalid logs or prior files.
+
+    References
+    ----------
+    H. Haario, M. Laine, A. Mira, E. Saksman (2006), DRAM, Statistics and Computing 16.
+    M. Laine, mcmcstat ``mcmcrun.m``.
+    A. Vehtari et al. (2021), rank-normalised R-hat, Bayesian Analysis 16(2).
+    """
+    cfg = config or IdentConfig()
+    upd = dict(overrides)
+    for k, v in (("free", free), ("channels", channels), ("sampler", sampler),
+                 ("n_chains", n_chains), ("n_draws", n_draws), ("n_tune", n_tune)):
+        if v is not None:
+            upd[k] = v
+    bad = sorted(set(upd) - {f.name for f in dataclasses.fields(IdentConfig)})
+    if bad:
+        raise ParameterError(f"unknown argument(s) of identify: {', '.join(bad)}")
+    if isinstance(upd.get("free"), str):
+        upd["free"] = tuple(n.strip() for n in upd["free"].split(",") if n.strip())
+    if isinstance(upd.get("channels"), str):
+        upd["channels"] = tuple(c.strip() for c in upd["channels"].split(",") if c.strip())
+    cfg = dataclasses.replace(cfg, **upd)
+    # -- priors
+    if isinstance(priors, PriorSet):
+        pset = priors
+        if free is not None or "free" in overrides:
+            if tuple(pset.names) != cfg.free:
+                raise ParameterError("free names disagree with the given PriorSet; pass one")
+        cfg = dataclasses.replace(cfg, free=tuple(pset.names))
+    elif priors is not None:
+        pset = load_priors(priors, free=cfg.free if (free is not None or "free" in overrides)
+                           else None, base=base)
+        cfg = dataclasses.replace(cfg, free=tuple(pset.names))
+    else:
+        pset = make_priors(cfg.free, base=base)
+    exps = prepare_experiments(logs)
+    lik = HydraulicLikelihood(exps, pset, cfg.channels, initial_state=cfg.initial_state,
+                              supply=cfg.supply, options=cfg.options)
+    space0 = build_space(lik)
+    # -- seeds and the initialisation (LS fit, starts), reused on resume
+    has_ck = checkpoint_dir is not None and (Path(checkpoint_dir) / INIT_FILE).exists()
+    if checkpoint_dir is not None and not resume and (
+            has_ck or (Path(checkpoint_dir) / "run.npz").exists()):
+        raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
+                             "run; pass resume=True (--resume) to continue it or use another "
+                             "directory")
+    if seed is None and resume and has_ck:
+        seed = _stored_entropy(checkpoint_dir)
+    root = seed_sequence(seed)
+    entropy = root.entropy
+    ss_sampler, ss_starts, ss_pred = root.spawn(3)
+    desc = _init_description(lik, cfg, root)
+    loaded = _load_init(checkpoint_dir, desc) if (resume and has_ck) else None
+    if loaded is not None:
+        lap, starts, start_evals, _ = loaded
+    else:
+        lap = least_squares_fit(lik, space0, rounds=cfg.fit_rounds)
+        theta_hat = _inside(space0, lap.theta)
+        lap = dataclasses.replace(lap, theta=theta_hat)
+        space_hat = build_space(lik, start=theta_hat)
+        n_st = 1 if cfg.sampler == "emcee" else cfg.n_chains
+        starts, start_evals = chain_starts(lik, space_hat, lap, n_st, ss_starts,
+                                           spread=cfg.start_spread)
+        if checkpoint_dir is not None:
+            _save_init(checkpoint_dir, desc, lap, starts, start_evals)
+    space = build_space(lik, start=lap.theta)
+    model = SumOfSquaresModel(ss=lik, n_obs=lik.n_obs, sigma2=tuple(lap.sigma2),
+                              update_sigma=True, channel_names=cfg.channels)
+    # -- run
+    client = None
+    own_pool = None
+    chain_stats = None
+    try:
+        if cfg.sampler == "emcee":
+            result = sample(model, space, sampler="emcee", n_draws=cfg.n_draws,
+                            n_tune=cfg.n_tune, seed=ss_sampler, init_cov=lap,
+                            emcee_settings=emcee_settings, progress=progress)
+        else:
+            if settings is None:
+                settings = DRAMSettings(method=cfg.sampler, adapt_interval=cfg.adapt_interval)
+            if scheduler is not None and executor is None:
+                executor, client = dask_executor(scheduler)
+            if executor is None:
+                nw = default_workers(cfg.n_chains) if workers is None else _int(
+                    "workers", workers, 1)
+                if nw == 1:
+                    executor = InlineExecutor()
+                else:
+                    executor = own_pool = process_executor(nw)
+            counting = CountingExecutor(executor)
+            result = sample(model, space, sampler=cfg.sampler, n_draws=cfg.n_draws,
+                            n_tune=cfg.n_tune, n_chains=cfg.n_chains, seed=ss_sampler,
+                            settings=settings, init_cov=lap, initial_points=starts,
+                            executor=counting, checkpoint_dir=checkpoint_dir,
+                            checkpoint_interval=checkpoint_interval, resume=resume,
+                            progress=progress)
+            chain_stats = counting.chain_stats()
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown()
+        if client is not None:
+            client.close()
+    result = dataclasses.replace(result, init_evals=int(result.init_evals + lap.n_evals
+                                                        + start_evals))
+    prov = {
+        "format": 1, "config": cfg.to_dict(), "likelihood": lik.describe(),
+        "experiments": [e.describe() for e in exps],
+        "seed": None if seed is None else str(seed) if not isinstance(
+            seed, np.random.SeedSequence) else str(seed.entropy),
+        "seed_entropy": str(entropy),
+        "versions": versions(),
+        "sampler_settings": (settings.to_dict() if settings is not None else
+                             (emcee_settings or EmceeSettings()).to_dict()),
+        "fit": {"theta": [float(v) for v in lap.theta], "sigma2": [float(v) for v in
+                                                                   lap.sigma2],
+                "n_evals": int(lap.n_evals), "success": bool(lap.success),
+                "message": lap.message, "start_evals": int(start_evals)},
+        "starts": np.asarray(starts).tolist(),
+        "chain_counts": chain_stats,
+        "n_diverged": (None if chain_stats is None or any(c is None for c in chain_stats)
+                       else int(sum(c["n_diverged"] for c in chain_stats))),
+        "resumed": bool(resume and has_ck),
+        "truth": [e.truth for e in exps],
+        "true_x0": [e.true_x0 for e in exps],
+    }
+    idata = to_inference_data(result, lik, prov, pred_seed=ss_pred,
+                              n_predictive=cfg.n_predictive,
+                              max_points=cfg.max_predictive_points)
+    if out is not None:
+        save(idata, out)
+    return idata
+
+
+def to_inference_data(result, lik: HydraulicLikelihood, provenance: dict, *, pred_seed=None,
+                      n_predictive=0, max_points=1000):
+    """Assemble the InferenceData of an identification (see :func:`identify`)."""
+    az = _arviz()
+    idata = result.to_inference_data(warmup=True)
+    obs, obs_dims, obs_coords = {}, {}, {}
+    const, const_dims = {}, {}
+    for e, ex in enumerate(lik.experiments):
+        tname = f"t[{e}]"
+        obs_coords[tname] = ex.t
+        for c in lik.channels:
+            obs[f"{c}[{e}]"] = ex.observed[c]
+            obs_dims[f"{c}[{e}]"] = [tname]
+        const[f"u[{e}]"] = ex.u
+        const_dims[f"u[{e}]"] = [tname]
+    extra = az.from_dict(observed_data=obs, constant_data=const, coords=obs_coords,
+                         dims={**obs_dims, **const_dims})
+    idata.extend(extra)
+    if n_predictive:
+        pp = posterior_predictive(result, lik, n_draws=n_predictive, seed=pred_seed,
+                                  max_points=max_points)
+        idata.extend(pp)
+    idata.posterior.attrs["ident"] = json.dumps(provenance)
+    idata.posterior.attrs["thesis_values"] = json.dumps(
+        {n: THESIS_VALUES[n] for n in lik.priors.names})
+    return idata
+
+
+def posterior_predictive(result, lik: HydraulicLikelihood, *, n_draws=100, seed=None,
+                         max_points=1000):
+    """Posterior-predictive simulations of every experiment (batched).
+
+    ``n_draws`` kept draws, spread evenly over chains and iterations, are simulated with
+    :meth:`HydraulicLikelihood.simulate_batch`; ``<channel>_model[e]`` is the model output,
+    ``<channel>[e]`` adds ``N(0, sigma2_c)`` noise with the draw's error variance (seeded).
+    Time is thinned to at most ``max_points`` per experiment (coordinate ``tp[e]``).
+
+    Returns
+    -------
+    arviz.InferenceData with one group ``posterior_predictive`` (chain = 1, draw = n_draws)
+    """
+    az = _arviz()
+    rng = np.random.Generator(np.random.PCG64(seed_sequence(seed)))
+    post = result.posterior
+    n_chains, n_kept, d = post.shape
+    total = n_chains * n_kept
+    k = min(int(n_draws), total)
+    idx = np.linspace(0, total - 1, k).round().astype(int)
+    flat = post.reshape(-1, d)[idx]
+    s2 = result.sigma2[:, result.n_tune:].reshape(total, -1)[idx]
+    states, ok = lik.simulate_batch(flat)
+    pp, dims, coords = {}, {}, {}
+    for e, (ex, st) in enumerate(zip(lik.experiments, states, strict=True)):
+        stride = max(1, math.ceil(ex.n / max_points))
+        sl = slice(0, None, stride)
+        tname = f"tp[{e}]"
+        coords[tname] = ex.t[sl]
+        for c, ch in enumerate(lik.channels):
+            from hydrolab.plant.model import STATE_NAMES
+
+            y = st[:, sl, STATE_NAMES.index(ch)].copy()
+            y[~ok] = np.nan
+            noisy = y + np.sqrt(s2[:, c])[:, None] * rng.standard_normal(y.shape)
+            pp[f"{ch}_model[{e}]"] = y[None]
+            pp[f"{ch}[{e}]"] = noisy[None]
+            dims[f"{ch}_model[{e}]"] = [tname]
+            dims[f"{ch}[{e}]"] = [tname]
+    return az.from_dict(posterior_predictive=pp, coords=coords, dims=dims)
+
+
+def save(idata, path) -> None:
+    """Write an identification InferenceData as netCDF, atomically."""
+    with atomic_path(path, suffix=".nc") as tmp:
+        idata.to_netcdf(str(tmp))
+
+
+def load(path):
+    """Read an identification netCDF written by :func:`identify`/:func:`save`.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or not a hydrolab identification posterior.
+    """
+    az = _arviz()
+    path = Path(path)
+    if not path.is_file():
+        raise DataError("posterior file not found", path=path)
+    try:
+        idata = az.from_netcdf(str(path))
+    except (OSError, ValueError, KeyError) as exc:
+        raise DataError(f"not a netCDF posterior: {exc}", path=path) from None
+    if not hasattr(idata, "posterior") or "names" not in idata.posterior.attrs:
+        raise DataError("not a hydrolab posterior (no posterior group with names)", path=path)
+    return idata
