@@ -380,8 +380,9 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
                 raise ParameterError("free names disagree with the given PriorSet; pass one")
         cfg = dataclasses.replace(cfg, free=tuple(pset.names))
     elif priors is not None:
-        pset = load_priors(priors, free=cfg.free if (free is not None or "free" in overrides)
-                           else None, base=base)
+        explicit = free is not None or "free" in overrides
+        pset = load_priors(priors, free=cfg.free if explicit else None,
+                           default_free=cfg.free, base=base)
         cfg = dataclasses.replace(cfg, free=tuple(pset.names))
     else:
         pset = make_priors(cfg.free, base=base)

@@ -214,15 +214,17 @@ def make_priors(free=TABLE2_PRINTED, *, base: ServoParams | None = None, bounds=
                     mean=tuple(mu), sd=tuple(sd), transform=tuple(tr), base=base)
 
 
-def load_priors(path, *, free=None, base: ServoParams | None = None) -> PriorSet:
+def load_priors(path, *, free=None, default_free=TABLE2_PRINTED,
+                base: ServoParams | None = None) -> PriorSet:
     """Read a TOML prior file (format in the module docstring).
 
     Parameters
     ----------
     path : path
     free : sequence of str, optional
-        Overrides the file's ``free`` list (the CLI's ``--free``); default the file's list,
-        else :data:`TABLE2_PRINTED`.
+        Overrides the file's ``free`` list (the CLI's ``--free``).
+    default_free : sequence of str
+        Used when neither ``free`` nor the file give a list (default :data:`TABLE2_PRINTED`).
     base : ServoParams, optional
         Base values, updated by the file's ``[fixed]`` table; default the thesis values.
 
@@ -273,7 +275,7 @@ def load_priors(path, *, free=None, base: ServoParams | None = None) -> PriorSet
         if tables["fixed"]:
             base = base.replace(**tables["fixed"])
         if free is None:
-            free = doc.get("free", TABLE2_PRINTED)
+            free = doc.get("free", default_free)
             if not isinstance(free, (list, str)):
                 raise ParameterError(f"free must be a list of names, got {free!r}")
         return make_priors(free, base=base, bounds={k: tuple(v) if isinstance(v, list) else v

@@ -1,0 +1,197 @@
+"""CLI sub-commands of the Bayesian identification (issue 3, SPEC §3).
+
+``hydrolab identify LOG.csv [LOG.csv ...] --out POST.nc``  posterior of the servo parameters
+``hydrolab posterior POST.nc``                              the summary table of a saved run
+``hydrolab study LOG.csv [...] --out-dir DIR``             N datasets x M chains, merged
+
+Inputs are checked before any sampling; outputs are written atomically (a failed or
+interrupted command leaves no partial file; ``--checkpoint DIR --resume`` continues a killed
+run to the same draws, bit for bit).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hydrolab.errors import ParameterError
+
+ORDER = 30
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise ParameterError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise ParameterError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _nonneg_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise ParameterError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise ParameterError(f"expected a non-negative integer, got {v}")
+    return v
+
+
+def _hdi(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise ParameterError(f"--hdi must be a probability, got {text!r}") from None
+    if not 0 < v < 1:
+        raise ParameterError(f"--hdi must be in (0, 1), got {v}")
+    return v
+
+
+def _add_sampling(p):
+    p.add_argument("--free", help="comma-separated canonical parameter names to sample "
+                   "(default: the Table 2 parameters of the printed leakage model)")
+    p.add_argument("--channels", default="xp,p1,p2",
+                   help="observed channels, from xp,p1,p2,us (default xp,p1,p2)")
+    p.add_argument("--priors", metavar="PRIORS.toml", help="prior file (bounds, Gaussian "
+                   "terms, fixed values; see hydrolab.ident.priors)")
+    p.add_argument("--sampler", default="dram", choices=("dram", "am", "emcee"))
+    p.add_argument("--chains", type=_positive_int, default=4)
+    p.add_argument("--draws", type=_positive_int, default=5000, help="kept draws per chain")
+    p.add_argument("--tune", type=_nonneg_int, default=5000, help="warm-up rows per chain")
+    p.add_argument("--seed", type=_nonneg_int, default=None)
+    p.add_argument("--initial-state", default="first-row", choices=("first-row", "estimate"),
+                   help="first-row (SPEC decision) or estimate: also sample xp, p1, p2, us at "
+                   "t0 of each log (removes the bias of a noisy first row)")
+    p.add_argument("--supply", default="nominal", choices=("nominal", "measured"),
+                   help="constant supply/tank pressure from the metadata, or the logged "
+                   "ps/pt columns")
+    p.add_argument("--predictive", type=_nonneg_int, default=0, metavar="N",
+                   help="posterior-predictive simulations to store (default 0)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local processes for the chains (default min(chains, cores))")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the chains on a Dask cluster (tcp://HOST:PORT)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _config(args):
+    from hydrolab.ident.identify import IdentConfig
+
+    kw = dict(channels=args.channels, sampler=args.sampler, n_chains=args.chains,
+              n_draws=args.draws, n_tune=args.tune, initial_state=args.initial_state,
+              supply=args.supply, n_predictive=args.predictive)
+    if args.free:
+        kw["free"] = tuple(n.strip() for n in args.free.split(",") if n.strip())
+    kw["channels"] = tuple(c.strip() for c in args.channels.split(",") if c.strip())
+    return IdentConfig(**kw)
+
+
+def _check_logs(logs):
+    for p in logs:
+        path = Path(p)
+        if not path.is_file():
+            raise ParameterError(f"{p}: log file not found")
+
+
+def cmd_identify(args) -> int:
+    """``hydrolab identify``."""
+    from hydrolab.ident.identify import identify
+    from hydrolab.ident.summary import summary
+
+    _check_logs(args.logs)
+    if Path(args.out).is_dir():
+        raise ParameterError(f"--out {args.out} is a directory; give a .nc file name")
+    if args.resume and not args.checkpoint:
+        raise ParameterError("--resume needs --checkpoint DIR")
+    cfg = _config(args)
+    idata = identify(args.logs, priors=args.priors, config=cfg, seed=args.seed,
+                     free=cfg.free if args.free else None,
+                     checkpoint_dir=args.checkpoint, resume=args.resume,
+                     workers=args.workers, scheduler=args.scheduler,
+                     progress=not args.no_progress, out=args.out)
+    print(summary(idata))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_posterior(args) -> int:
+    """``hydrolab posterior``."""
+    from hydrolab.ident.identify import load
+    from hydrolab.ident.summary import summary, weakly_determined
+
+    idata = load(args.posterior)
+    print(summary(idata, hdi_prob=args.hdi, include_x0=args.x0))
+    pairs = weakly_determined(idata, 0.9)
+    if pairs:
+        print("strongly correlated pairs (|r| >= 0.9; the data fix a combination): "
+              + ", ".join(f"{a}-{b} {r:+.3f}" for a, b, r in pairs[:8]))
+    return 0
+
+
+def cmd_study(args) -> int:
+    """``hydrolab study``."""
+    from hydrolab.ident.study import (
+        merge_study,
+        prior_sweep,
+        run_study,
+        separate_and_joint,
+        study_table,
+    )
+
+    _check_logs(args.logs)
+    cfg = _config(args)
+    seed = 0 if args.seed is None else args.seed
+    if args.prior_sweep:
+        files = [p.strip() for p in args.prior_sweep.split(",") if p.strip()]
+        for f in files:
+            if not Path(f).is_file():
+                raise ParameterError(f"{f}: prior file not found")
+        tasks = prior_sweep(args.logs, files, config=cfg, seed=seed)
+    elif args.design == "joint":
+        tasks = separate_and_joint(args.logs, config=cfg, seed=seed, priors=args.priors)[-1:]
+    else:
+        tasks = separate_and_joint(args.logs, config=cfg, seed=seed, priors=args.priors)
+    res = run_study(tasks, args.out_dir, scheduler=args.scheduler, workers=args.workers,
+                    progress=not args.no_progress)
+    print(res.summary())
+    if res.failed:
+        for n, msg in res.failed.items():
+            print(f"hydrolab: task {n} failed: {msg}", file=sys.stderr)
+    ok = [p for n, p in res.paths.items() if n not in res.failed]
+    if ok:
+        merged = merge_study(ok, out=Path(args.out_dir) / "study.nc")
+        print(study_table(merged))
+        print(f"wrote {Path(args.out_dir) / 'study.nc'}")
+    return 1 if res.failed else 0
+
+
+def register(subparsers) -> None:
+    """Add ``identify``, ``posterior`` and ``study``."""
+    p = subparsers.add_parser("identify", help="Bayesian identification (AM/DRAM) of the "
+                              "servo parameters from experiment logs")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="experiment logs (.csv or .mat)")
+    p.add_argument("--out", required=True, metavar="POST.nc", help="posterior netCDF")
+    _add_sampling(p)
+    p.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --checkpoint")
+    p.set_defaults(func=cmd_identify)
+
+    p = subparsers.add_parser("posterior", help="summary table of a saved identification")
+    p.add_argument("posterior", metavar="POST.nc")
+    p.add_argument("--hdi", type=_hdi, default=0.94, help="HDI probability (default 0.94)")
+    p.add_argument("--x0", action="store_true", help="also list estimated initial states")
+    p.set_defaults(func=cmd_posterior)
+
+    p = subparsers.add_parser("study", help="posterior study: datasets x chains on local "
+                              "processes or a Dask cluster, one netCDF per task, merged")
+    p.add_argument("logs", nargs="+", metavar="LOG")
+    p.add_argument("--out-dir", required=True, metavar="DIR")
+    p.add_argument("--design", default="separate-and-joint",
+                   choices=("separate-and-joint", "joint"),
+                   help="each log separately and all jointly (default), or only jointly")
+    p.add_argument("--prior-sweep", metavar="A.toml,B.toml",
+                   help="instead: all logs jointly under each prior file")
+    _add_sampling(p)
+    p.set_defaults(func=cmd_study)
