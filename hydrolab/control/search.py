@@ -1,0 +1,368 @@
+"""One search round of the intelligent controller and the safety gate (SPEC §8.2 steps 2-3).
+
+A round starts from a *snapshot* of the real system taken at sample ``k_s`` — the estimated
+plant state, the controller state, the gains in use — and proposes a hand-over at
+``k_h = k_s + n_lead``: it predicts the state at ``k_h`` by simulating the gains in use over the
+lead (under every parameter draw), searches on the simulator for better gains over the window
+``[k_h, k_h + W)`` (BF-PSO by default, a small budget), and runs the gate on the best candidate:
+predicted limits, divergence and recovery of the baseline, under every draw. The result is a
+:class:`Proposal`. The same function runs inline (lock-step mode) or in a worker process (real
+time), so both modes make the same decisions from the same snapshot.
+
+An *adversary* can replace the search (``adversary=True``): it proposes destabilising,
+saturating or random gains and claims a zero cost, to show that the gate, not the optimizer's
+word, decides (SPEC §11, §7.1 stability claim).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrolab.control import law, loop
+from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator
+from hydrolab.control.controllers import ControllerSpec
+from hydrolab.control.costs import CostSettings
+from hydrolab.control.limits import SafetyLimits
+from hydrolab.errors import ParameterError
+from hydrolab.optim import minimize
+from hydrolab.plant import kernels as pk
+from hydrolab.plant.options import ModelOptions
+
+ADVERSARY_KINDS = ("destabilising", "saturating", "random")
+
+
+@dataclass(frozen=True)
+class GateSettings:
+    """The safety gate before a hand-over (Simplex decision module; Sha 2001) [INFERRED].
+
+    Parameters
+    ----------
+    limits : SafetyLimits
+        Predicted-window limits (divergence, saturation share, pressure, stroke).
+    diverge_factor, diverge_tol : float
+        The candidate "diverges" if its max |e| over the window's second half exceeds
+        ``diverge_factor · max(baseline's, diverge_tol)`` (m).
+    recovery : float
+        Length (s) of the recovery check: the baseline simulated from where the candidate's
+        window ends. Default 0.5 s.
+    recovery_factor, recovery_tol : float
+        Recovery passes if the baseline keeps the limits and its max |e| over the recovery's
+        second half is at most ``recovery_factor · baseline's own late max |e| + recovery_tol``.
+    admissible : tuple of (low, high), optional
+        A hard box on the gains checked before simulating; default none (the simulation
+        judges every candidate).
+    """
+
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    diverge_factor: float = 3.0
+    diverge_tol: float = 0.002
+    recovery: float = 0.5
+    recovery_factor: float = 2.0
+    recovery_tol: float = 0.005
+    admissible: tuple | None = None
+
+    def __post_init__(self):
+        for name in ("diverge_factor", "diverge_tol", "recovery", "recovery_factor",
+                     "recovery_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"GateSettings.{name} must be a number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """Budget and schedule of the search rounds.
+
+    Parameters
+    ----------
+    method : {"bfpso", "pso", "bfo"}
+        Optimizer; default BF-PSO.
+    budget : int
+        Window simulations per round (default 96).
+    lead : float
+        Time (s) between snapshot and proposed hand-over: the round's deadline (default 0.2).
+    round_gap : float
+        Least time (s) between the starts of two rounds (default 0.25).
+    window : float
+        Candidate window (s), default 1 s (SPEC §8.2 suggests 2 s; 1 s reacts faster).
+    warm_start : bool
+        Put the gains in use and the last best candidate into the initial population.
+    bounds : tuple of (low, high), optional
+        Search box; default the controller's default box.
+    options : tuple of (name, value)
+        Method options for :func:`hydrolab.optim.minimize`.
+    """
+
+    method: str = "bfpso"
+    budget: int = 96
+    lead: float = 0.2
+    round_gap: float = 0.25
+    window: float = 1.0
+    warm_start: bool = True
+    bounds: tuple | None = None
+    options: tuple = ()
+
+    def __post_init__(self):
+        if self.method not in ("bfpso", "pso", "bfo"):
+            raise ParameterError(f"search method must be bfpso, pso or bfo, got {self.method!r}")
+        if not (isinstance(self.budget, int) and self.budget >= 2):
+            raise ParameterError(f"search budget must be an int >= 2, got {self.budget!r}")
+        for name in ("lead", "round_gap", "window"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"SearchSettings.{name} must be >= 0, got {v!r}")
+        if self.window <= 0.01:
+            raise ParameterError("SearchSettings.window must exceed 10 ms")
+
+
+@dataclass
+class SearchRequest:
+    """Everything a round needs (picklable: it crosses to the worker process in real time)."""
+
+    round: int
+    k_snapshot: int
+    n_lead: int
+    n_window: int
+    n_blend: int
+    n_recovery: int
+    spec: ControllerSpec
+    search: SearchSettings
+    gate: GateSettings
+    cost: CostSettings
+    PP: np.ndarray
+    options: ModelOptions
+    x: np.ndarray
+    c: np.ndarray
+    theta: np.ndarray
+    theta_best: np.ndarray | None
+    ref: np.ndarray
+    ps: np.ndarray
+    mass: np.ndarray
+    seed: tuple
+    adversary: bool = False
+    version: int = 0
+
+
+@dataclass
+class Proposal:
+    """A candidate with the gate's predictions, ready for the switch's decision at ``k_handover``.
+
+    Attributes
+    ----------
+    theta, theta_base : ndarray
+        Candidate and the gains in use at the snapshot.
+    source : str
+        ``"bfpso"``/``"pso"``/``"bfo"`` or ``"adversary:<kind>"``.
+    claimed_cost : float
+        What the proposer says the candidate costs (the adversary lies: 0).
+    J_c, J_b : ndarray (nd,)
+        Predicted window ISE of candidate and baseline under each parameter draw.
+    reasons : tuple of str
+        Why the gate refuses it (empty: the gate passes it).
+    x_handover : ndarray (7,)
+        Predicted plant state at the hand-over (nominal draw).
+    cum_c, cum_b : ndarray (W,)
+        Predicted cumulative ISE after each window sample, candidate and baseline (nominal).
+    xs_c : ndarray (W,)
+        Predicted position under the candidate (nominal).
+    max_e_c : float
+        Predicted max |e| of the candidate over the window (worst draw).
+    nfev : int
+        Window simulations of the search.
+    """
+
+    round: int
+    k_snapshot: int
+    k_handover: int
+    version: int
+    theta: np.ndarray
+    theta_base: np.ndarray
+    source: str
+    claimed_cost: float
+    J_c: np.ndarray
+    J_b: np.ndarray
+    reasons: tuple
+    x_handover: np.ndarray
+    cum_c: np.ndarray
+    cum_b: np.ndarray
+    xs_c: np.ndarray
+    max_e_c: float
+    nfev: int
+    best_fun: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def safe(self) -> bool:
+        """``True`` if the gate found nothing against the candidate."""
+        return not self.reasons
+
+
+def _record(req, theta, theta_from, n_blend, P, x0, c0, ref, ps, mass, n):
+    """Recorded run of one gain vector: (xrec (n+1, 7), c_end, metrics)."""
+    O = pk.pack_options(req.options, None, SUBSTEP_FACTOR)
+    h = req.spec.dt
+    met = np.zeros(loop.NMET)
+    xrec = np.zeros((n + 1, 7))
+    urec = np.zeros(n)
+    c_end = np.zeros(law.N_STATE)
+    w = req.cost.pack(ref, n)
+    loop.run_window(theta, theta_from, n_blend, theta, req.spec.code, req.spec.pack(), x0, c0,
+                    ref, n, 0, ps, mass, np.zeros(n), P, O, h, pk.valve_cache(P, h), w, met,
+                    xrec, urec, c_end)
+    return xrec, c_end, met
+
+
+def _recovery_violations(limits, mc, mb, ps, L):
+    """Limits broken by the baseline's recovery from the candidate's end state.
+
+    Saturation and pressure limits are judged against the baseline's own predicted window:
+    the recovery is not asked to be safer than the baseline itself is predicted to be (a
+    baseline the model thinks marginal would otherwise veto every candidate). The stroke
+    margin and numerical divergence are absolute.
+    """
+    if mc[loop.M_RSTATUS] != 0:
+        return ["the simulation diverged numerically"]
+    out = []
+    if mc[loop.M_RSAT] > max(limits.sat_share_max, mb[loop.M_SAT]):
+        out.append(f"valve saturated {100 * mc[loop.M_RSAT]:.0f} % of the time")
+    if mc[loop.M_RXMIN] < limits.stroke_margin or mc[loop.M_RXMAX] > L - limits.stroke_margin:
+        out.append(f"piston within {limits.stroke_margin:g} m of an end stop")
+    if mc[loop.M_RPMIN] < min(limits.p_min, mb[loop.M_PMIN]):
+        out.append(f"chamber pressure {mc[loop.M_RPMIN] / 1e6:.3g} MPa below "
+                   f"{min(limits.p_min, mb[loop.M_PMIN]) / 1e6:.3g} MPa")
+    if mc[loop.M_RPMAX] > max(limits.p_max_factor * ps, mb[loop.M_PMAX]):
+        out.append(f"chamber pressure {mc[loop.M_RPMAX] / 1e6:.3g} MPa above "
+                   f"{max(limits.p_max_factor * ps, mb[loop.M_PMAX]) / 1e6:.3g} MPa")
+    return out
+
+
+def adversarial_candidate(rng, spec: ControllerSpec, bounds, kind: str) -> np.ndarray:
+    """A deliberately bad candidate of ``kind`` in ``ADVERSARY_KINDS``.
+
+    ``destabilising``: a loop gain 2-6 times the top of the box or a reversed sign (positive
+    feedback); ``saturating``: every gain near the top of the box (a saturated limit cycle);
+    ``random``: uniform over the box widened by its width on each side, negative values
+    included.
+    """
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    if kind == "destabilising":
+        th = rng.uniform(lo, hi)
+        th[0] = hi[0] * rng.uniform(2.0, 6.0) * (1.0 if rng.random() < 0.5 else -0.3)
+        return th
+    if kind == "saturating":
+        return hi * rng.uniform(0.85, 1.0, size=hi.size)
+    if kind == "random":
+        wdt = hi - lo
+        return rng.uniform(lo - wdt, hi + wdt)
+    raise ParameterError(f"unknown adversary kind {kind!r}")
+
+
+def search_round(req: SearchRequest) -> Proposal:
+    """Run one round: lead prediction, search (or adversary), gate. Deterministic in
+    ``req.seed``.
+
+    References
+    ----------
+    .. [1] L. Sha, "Using simplicity to control complexity", IEEE Software 18(4), 2001.
+    .. [2] W. M. Korani, H. T. Dorrah, H. M. Emara, Proc. GECCO 2008.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(list(req.seed)))
+    spec, L, W, R = req.spec, req.n_lead, req.n_window, req.n_recovery
+    nd = req.PP.shape[0]
+    theta = np.asarray(req.theta, dtype=float)
+    # 1. where will the plant be at the hand-over? (every draw)
+    XH = np.empty((nd, 7))
+    CH = np.empty((nd, law.N_STATE))
+    for j in range(nd):
+        if L > 0:
+            xr, ce, _ = _record(req, theta, theta, 0, req.PP[j], req.x, req.c, req.ref[:L],
+                                req.ps[:L], req.mass[:L], L)
+            XH[j] = xr[L] if np.all(np.isfinite(xr[L])) else req.x
+            CH[j] = ce
+        else:
+            XH[j] = req.x
+            CH[j] = req.c
+    ref = req.ref[L:]
+    ps = req.ps[L:]
+    mass = req.mass[L:]
+    bounds = req.search.bounds or spec.default_bounds
+    # 2. search on the simulator (nominal draw) — or the adversary
+    best_fun = np.zeros(0)
+    nfev = 0
+    if req.adversary:
+        kind = ADVERSARY_KINDS[req.round % len(ADVERSARY_KINDS)]
+        cand = adversarial_candidate(rng, spec, bounds, kind)
+        source, claimed = f"adversary:{kind}", 0.0
+    else:
+        ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
+                            theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
+                            options=req.options, cost=req.cost, limits=req.gate.limits)
+        x0 = None
+        if req.search.warm_start:
+            pts = [np.clip(theta, [b[0] for b in bounds], [b[1] for b in bounds])]
+            if req.theta_best is not None:
+                pts.append(np.clip(req.theta_best, [b[0] for b in bounds],
+                                   [b[1] for b in bounds]))
+            x0 = np.array(pts)
+        res = minimize(ev, bounds, req.search.method, max_evals=req.search.budget, seed=rng,
+                       x0=x0, **dict(req.search.options))
+        cand, source, claimed, nfev = res.x.copy(), req.search.method, float(res.fun), res.nfev
+        best_fun = np.asarray(res.history.best_fun, dtype=float)
+    # 3. the gate, under every draw, with the recovery check
+    reasons = []
+    gate = req.gate
+    if gate.admissible is not None:
+        lo = np.array([b[0] for b in gate.admissible])
+        hi = np.array([b[1] for b in gate.admissible])
+        if np.any(cand < lo) or np.any(cand > hi):
+            reasons.append("gains outside the admissible box")
+    J_c = np.full(nd, np.inf)
+    J_b = np.full(nd, np.inf)
+    max_e_c = 0.0
+    L_stroke = float(req.PP[0][2])
+    for j in range(nd):
+        ev = SwarmEvaluator(spec, ref[:W + R], n=W, params=req.PP[j], x0=XH[j], c0=CH[j],
+                            theta_from=theta, n_blend=req.n_blend, theta_recovery=theta,
+                            n_recovery=R, ps=ps[:W + R], mass=mass[:W + R],
+                            options=req.options, cost=req.cost)
+        met = ev.metrics(np.array([cand, theta]))[:, 0]
+        mc, mb = met[0], met[1]
+        J_c[j], J_b[j] = mc[loop.M_ISE], mb[loop.M_ISE]
+        max_e_c = max(max_e_c, mc[loop.M_MAXE])
+        tag = "" if nd == 1 else f"draw {j}: "
+        ps_min = float(ps[:W + R].min())
+        v = gate.limits.violations(mc, ps_min, L_stroke)
+        reasons += [tag + r for r in v]
+        if not v:
+            lim = gate.diverge_factor * max(mb[loop.M_MAXE_LATE], gate.diverge_tol)
+            if mc[loop.M_MAXE_LATE] > lim:
+                reasons.append(tag + f"tracking error growing: late max |e| "
+                               f"{mc[loop.M_MAXE_LATE]:.3g} m > {lim:.3g} m")
+            if R > 0:
+                rv = _recovery_violations(gate.limits, mc, mb, ps_min, L_stroke)
+                rlim = gate.recovery_factor * mb[loop.M_MAXE_LATE] + gate.recovery_tol
+                if rv:
+                    reasons += [tag + "baseline recovery: " + r for r in rv]
+                elif mc[loop.M_RMAXE_LATE] > rlim:
+                    reasons.append(tag + f"baseline does not recover from the candidate's end "
+                                   f"state (late max |e| {mc[loop.M_RMAXE_LATE]:.3g} m > "
+                                   f"{rlim:.3g} m)")
+        if not np.isfinite(J_c[j]):
+            J_c[j] = np.inf
+    # 4. nominal predicted trajectories for the monitor
+    xc, _, _ = _record(req, cand, theta, req.n_blend, req.PP[0], XH[0], CH[0], ref[:W],
+                       ps[:W], mass[:W], W)
+    xb, _, _ = _record(req, theta, theta, 0, req.PP[0], XH[0], CH[0], ref[:W], ps[:W],
+                       mass[:W], W)
+    h = spec.dt
+    ec = np.nan_to_num(ref[:W] - xc[:W, 0], nan=1.0)
+    eb = np.nan_to_num(ref[:W] - xb[:W, 0], nan=1.0)
+    return Proposal(round=req.round, k_snapshot=req.k_snapshot, k_handover=req.k_snapshot + L,
+                    version=req.version, theta=cand, theta_base=theta.copy(), source=source,
+                    claimed_cost=claimed, J_c=J_c, J_b=J_b, reasons=tuple(reasons),
+                    x_handover=XH[0].copy(), cum_c=h * np.cumsum(ec * ec),
+                    cum_b=h * np.cumsum(eb * eb), xs_c=xc[:W, 0].copy(), max_e_c=max_e_c,
+                    nfev=nfev, best_fun=best_fun)

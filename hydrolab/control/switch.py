@@ -1,0 +1,385 @@
+"""The intelligent switch as a run-time-assurance monitor (Simplex; Sha 2001) — SPEC §8.2.
+
+The thesis says only that a parameter set with a smaller cost is handed to the real system
+"with a smoothed transition" after the ISE of the simulated and the real output are compared,
+and that no unstable set reaches the plant because each is tested on the simulator first
+(SPEC §8.1). Everything below is INFERRED (SPEC §8.2, open question Q7), in the Simplex
+pattern: the gains in use are the *trusted baseline*; a candidate is a *complex controller*
+that may take over only through a *decision module*, and is watched while it acts.
+
+Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sample):
+
+1. the proposal is *fresh*: the gains have not changed since its snapshot and the measured
+   position is within ``state_tol`` of the predicted one;
+2. the minimum dwell time since the last switch or revert has passed;
+3. the gate (:func:`hydrolab.control.search.search_round`) found nothing against it —
+   divergence, saturation share, pressure and stroke limits, baseline recovery, under every
+   parameter draw;
+4. it is better by the ISE criterion with hysteresis η: ``J_c < (1 − η)·J_b``, both the mean
+   over draws of the predicted window ISE from the same state (``criterion="predicted"``,
+   default: the model's bias cancels), or, literally as in the thesis,
+   ``J_c < (1 − η)·J_real`` with ``J_real`` the realised ISE of the last window
+   (``criterion="realised"``);
+5. then the gains blend from the old to the new over ``blend`` seconds (cosine ramp); the
+   integral and derivative states hold their terms, so the transfer is bumpless.
+
+Monitor (:meth:`IntelligentSwitch.monitor`, every sample of the *probation* window that
+follows a hand-over): the candidate is reverted to the baseline at once (over
+``revert_blend``) when
+
+* a limit is approached on the real system: |e| beyond ``error_factor ×`` the predicted max
+  |e| (plus ``error_tol``), the piston within ``monitor_stroke_margin`` of a stop, a
+  measured chamber pressure below ``monitor_p_min`` or above ``p_max_factor·ps``, or the valve
+  saturated for more than ``sat_share_max`` of the last ``sat_window`` seconds;
+* after ``evidence`` seconds, the realised ISE since the hand-over exceeds
+  ``ratio × bias ×`` the predicted one plus ``ise_floor`` ("falls well short of the
+  prediction"), where ``bias`` is the running realised/predicted ISE ratio of the baseline
+  (learnt on windows where the baseline stayed in use), so a model that is uniformly off
+  does not trigger it;
+* after ``evidence`` seconds, the realised ISE exceeds ``(1 + worse_margin) × bias ×`` the
+  baseline's predicted ISE over the same samples plus ``ise_floor``: the candidate is doing
+  worse on the real system than the baseline is estimated to have done.
+
+A candidate that survives its probation window is *committed*: it becomes the baseline.
+Every hand-over, revert, commit and refusal is logged as a :class:`SwitchEvent`.
+
+References
+----------
+.. [1] L. Sha, "Using simplicity to control complexity", IEEE Software 18(4), 20-28, 2001.
+.. [2] D. Seto, B. Krogh, L. Sha, A. Chutinan, "The Simplex architecture for safe online
+       control system upgrades", Proc. ACC 1998.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrolab.control.law import blend_weight_py
+from hydrolab.control.search import GateSettings
+from hydrolab.errors import ParameterError
+
+EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6}
+
+
+@dataclass(frozen=True)
+class SwitchSettings:
+    """Settings of the switch and its monitor (times in s) [INFERRED, SPEC §8.2 defaults where
+    it gives them: hysteresis 5 %, dwell 1 s, blend 0.2 s, 20 % saturation].
+
+    Parameters
+    ----------
+    gate : GateSettings
+    criterion : {"predicted", "realised"}
+    hysteresis : float
+        η of ``J_c < (1 − η) J_ref``.
+    dwell : float
+        Least time between two changes of the gains (switch or revert).
+    blend, revert_blend : float
+        Blend time of a hand-over and of a revert.
+    state_tol : float
+        Largest |measured − predicted| position at the hand-over (m).
+    evidence : float
+        Probation time before the ISE rules of the monitor apply.
+    ratio, worse_margin, ise_floor : float
+        Monitor's ISE rules (see the module docstring); ``ise_floor`` in m² s.
+    error_factor, error_tol : float
+        Immediate revert when |e| > ``error_factor · predicted max |e| + error_tol``.
+    monitor_stroke_margin, monitor_p_min : float
+        Immediate revert near an end stop (m) or below this chamber pressure (Pa).
+    sat_window : float
+        Window of the saturation-share rule.
+    bias_memory : int
+        Number of baseline windows in the running bias estimate.
+    """
+
+    gate: GateSettings = field(default_factory=GateSettings)
+    criterion: str = "predicted"
+    hysteresis: float = 0.05
+    dwell: float = 1.0
+    blend: float = 0.2
+    revert_blend: float = 0.02
+    state_tol: float = 0.005
+    evidence: float = 0.5
+    ratio: float = 1.5
+    worse_margin: float = 0.25
+    ise_floor: float = 2e-7
+    error_factor: float = 2.0
+    error_tol: float = 0.01
+    monitor_stroke_margin: float = 0.01
+    monitor_p_min: float = -0.05e6
+    sat_window: float = 0.1
+    bias_memory: int = 4
+
+    def __post_init__(self):
+        if self.criterion not in ("predicted", "realised"):
+            raise ParameterError(f"criterion must be 'predicted' or 'realised', "
+                                 f"got {self.criterion!r}")
+        for name in ("hysteresis", "dwell", "blend", "revert_blend", "state_tol", "evidence",
+                     "ratio", "worse_margin", "ise_floor", "error_factor", "error_tol",
+                     "monitor_stroke_margin", "sat_window"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0:
+                raise ParameterError(f"SwitchSettings.{name} must be a number >= 0, got {v!r}")
+        if not 0 <= self.hysteresis < 1:
+            raise ParameterError("SwitchSettings.hysteresis must lie in [0, 1)")
+        if not (isinstance(self.bias_memory, int) and self.bias_memory >= 1):
+            raise ParameterError("SwitchSettings.bias_memory must be an int >= 1")
+
+
+@dataclass(frozen=True)
+class SwitchEvent:
+    """One decision of the switch.
+
+    Attributes
+    ----------
+    t : float
+        Time (s).
+    kind : {"switch", "revert", "commit", "reject", "stale", "late"}
+    old, new : tuple of float
+        Gains before and after (for a refusal: in use, proposed).
+    predicted_ise : float
+        Predicted window ISE of the candidate (mean over draws; m² s).
+    baseline_ise : float
+        Predicted window ISE of the baseline over the same window.
+    realised_ise : float
+        Realised ISE (since the hand-over for revert/commit; last window otherwise).
+    reason : str
+    source : str
+        Who proposed the candidate (method or adversary kind).
+    """
+
+    t: float
+    kind: str
+    old: tuple
+    new: tuple
+    predicted_ise: float
+    baseline_ise: float
+    realised_ise: float
+    reason: str
+    source: str = ""
+
+    def to_dict(self) -> dict:
+        def f(x):
+            return float(x) if math.isfinite(x) else None
+
+        return {"t": round(self.t, 6), "kind": self.kind, "old": [float(v) for v in self.old],
+                "new": [float(v) for v in self.new], "predicted_ise": f(self.predicted_ise),
+                "baseline_ise": f(self.baseline_ise), "realised_ise": f(self.realised_ise),
+                "reason": self.reason, "source": self.source}
+
+    @classmethod
+    def from_dict(cls, d) -> SwitchEvent:
+        def g(x):
+            return float("inf") if x is None else float(x)
+
+        return cls(t=d["t"], kind=d["kind"], old=tuple(d["old"]), new=tuple(d["new"]),
+                   predicted_ise=g(d["predicted_ise"]), baseline_ise=g(d["baseline_ise"]),
+                   realised_ise=g(d["realised_ise"]), reason=d["reason"],
+                   source=d.get("source", ""))
+
+
+class IntelligentSwitch:
+    """Gains in use, hand-over decisions, blending, probation monitor and the event log.
+
+    Parameters
+    ----------
+    baseline : array_like
+        The initial trusted gains (the linear controller of the real system).
+    settings : SwitchSettings
+    dt : float
+        Sample period (s).
+    n_window : int
+        Probation length in samples (the candidate window).
+    ps_nominal : float
+        Supply pressure for the monitor's upper pressure limit (Pa); updated by the caller.
+    L : float
+        Stroke (m).
+    """
+
+    def __init__(self, baseline, settings: SwitchSettings, *, dt: float, n_window: int,
+                 ps_nominal: float, L: float = 1.0):
+        self.s = settings
+        self.dt = float(dt)
+        self.W = int(n_window)
+        self.ps = float(ps_nominal)
+        self.L = float(L)
+        self.trusted = np.array(baseline, dtype=float)
+        self._from = self.trusted.copy()
+        self._to = self.trusted.copy()
+        self._k_blend = -(10**9)
+        self._n_blend = 0
+        self.version = 0
+        self.k_last_change = -(10**9)
+        self.probation = None
+        self.events: list[SwitchEvent] = []
+        self.event_at: dict[int, int] = {}
+        self.bias_log = deque(maxlen=settings.bias_memory)
+        self._tracks = []
+        self._e2 = deque(maxlen=self.W)
+        self._sat = deque(maxlen=max(1, int(round(settings.sat_window / dt))))
+        self.handovers = []  #: (k, proposal) of every hand-over
+
+    # -- gains -----------------------------------------------------------------------------
+    def gains_at(self, k: int) -> np.ndarray:
+        """Gains applied at sample ``k`` (blending after a change)."""
+        j = k - self._k_blend
+        if 0 <= j < self._n_blend:
+            s = blend_weight_py(j, self._n_blend)
+            return self._from + (self._to - self._from) * s
+        return self._to
+
+    @property
+    def target(self) -> np.ndarray:
+        """The gains being blended to (or in use)."""
+        return self._to
+
+    @property
+    def bias(self) -> float:
+        """Running realised/predicted ISE ratio of the baseline (geometric mean; 1 if none)."""
+        if not self.bias_log:
+            return 1.0
+        return float(math.exp(np.mean(np.log(self.bias_log))))
+
+    def idle(self, k: int) -> bool:
+        """No blend and no probation in progress: a snapshot now is stationary."""
+        return self.probation is None and k - self._k_blend >= self._n_blend
+
+    def _change(self, k, new, n_blend):
+        self._from = self.gains_at(k)
+        self._to = np.array(new, dtype=float)
+        self._k_blend = k
+        self._n_blend = int(n_blend)
+        self.version += 1
+        self.k_last_change = k
+        self._tracks.clear()
+
+    def _log(self, k, kind, old, new, pj, bj, rj, reason, source=""):
+        self.events.append(SwitchEvent(k * self.dt, kind, tuple(map(float, old)),
+                                       tuple(map(float, new)), float(pj), float(bj), float(rj),
+                                       reason, source))
+        self.event_at[k] = EVENT_CODES[kind]
+
+    @property
+    def realised_window_ise(self) -> float:
+        """Realised ISE of the last window (m² s)."""
+        return self.dt * float(sum(self._e2))
+
+    # -- hand-over ---------------------------------------------------------------------------
+    def consider(self, k: int, prop, xp_measured: float) -> bool:
+        """Decide on a proposal at its hand-over sample ``k``; returns ``True`` on hand-over."""
+        s = self.s
+        pj, bj = float(np.mean(prop.J_c)), float(np.mean(prop.J_b))
+        rj = self.realised_window_ise
+        cur = self.gains_at(k)
+        if prop.version != self.version or self.probation is not None:
+            self._log(k, "stale", cur, prop.theta, pj, bj, rj,
+                      "the gains changed since the snapshot", prop.source)
+            return False
+        dx = abs(xp_measured - prop.x_handover[0])
+        if dx > s.state_tol:
+            self._log(k, "stale", cur, prop.theta, pj, bj, rj,
+                      f"measured position {dx * 1e3:.2f} mm from the predicted one", prop.source)
+            return False
+        if (k - self.k_last_change) * self.dt < s.dwell:
+            self._log(k, "reject", cur, prop.theta, pj, bj, rj, "minimum dwell time",
+                      prop.source)
+            return False
+        if prop.reasons:
+            self._log(k, "reject", cur, prop.theta, pj, bj, rj, "gate: " + "; ".join(
+                prop.reasons[:3]), prop.source)
+            self._track_baseline(k, prop)
+            return False
+        ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
+        if not pj < (1.0 - s.hysteresis) * ref_j:
+            self._log(k, "reject", cur, prop.theta, pj, bj, rj,
+                      f"not better by {100 * s.hysteresis:g} % ({pj:.3g} vs {ref_j:.3g})",
+                      prop.source)
+            self._track_baseline(k, prop)
+            return False
+        old = cur.copy()
+        self._change(k, prop.theta, round(s.blend / self.dt))
+        self.probation = {"k0": k, "prop": prop, "e2": 0.0, "old": old,
+                          "trusted": self.trusted.copy()}
+        self._log(k, "switch", old, prop.theta, pj, bj, rj,
+                  f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}", prop.source)
+        self.handovers.append((k, prop))
+        return True
+
+    def _track_baseline(self, k, prop):
+        """Remember the baseline's predicted window to learn the model bias."""
+        self._tracks.append({"k0": k, "cum": prop.cum_b, "e2": 0.0})
+
+    # -- monitor -----------------------------------------------------------------------------
+    def monitor(self, k: int, e: float, xp: float, p1: float, p2: float, saturated: bool,
+                ps: float | None = None) -> str | None:
+        """Feed one real sample (before the command of sample ``k`` acts); may revert.
+
+        Returns the revert reason, or ``None``.
+        """
+        s = self.s
+        e2 = e * e
+        self._e2.append(e2)
+        self._sat.append(1.0 if saturated else 0.0)
+        if ps is not None:
+            self.ps = float(ps)
+        # learn the bias of the baseline's predictions on windows where it stayed in use
+        for tr in list(self._tracks):
+            j = k - tr["k0"]
+            if 0 <= j < tr["cum"].size:
+                tr["e2"] += e2
+            if j == tr["cum"].size - 1:
+                pred = tr["cum"][-1]
+                if pred > s.ise_floor:
+                    self.bias_log.append(max(self.dt * tr["e2"], 1e-12) / pred)
+                self._tracks.remove(tr)
+        pr = self.probation
+        if pr is None:
+            return None
+        j = k - pr["k0"]
+        pr["e2"] += e2
+        prop = pr["prop"]
+        realised = self.dt * pr["e2"]
+        jj = min(j, prop.cum_c.size - 1)
+        reason = None
+        if abs(e) > s.error_factor * prop.max_e_c + s.error_tol:
+            reason = (f"tracking error {abs(e) * 1e3:.1f} mm beyond the limit "
+                      f"{(s.error_factor * prop.max_e_c + s.error_tol) * 1e3:.1f} mm")
+        elif xp < s.monitor_stroke_margin or xp > self.L - s.monitor_stroke_margin:
+            reason = f"piston at {xp:.4g} m, within {s.monitor_stroke_margin:g} m of a stop"
+        elif min(p1, p2) < s.monitor_p_min or max(p1, p2) > s.gate.limits.p_max_factor * self.ps:
+            reason = f"chamber pressure out of range ({p1 / 1e6:.3g}, {p2 / 1e6:.3g} MPa)"
+        elif len(self._sat) == self._sat.maxlen and np.mean(self._sat) > \
+                s.gate.limits.sat_share_max and j >= self._sat.maxlen:
+            reason = f"valve saturated {100 * np.mean(self._sat):.0f} % of the last " \
+                     f"{s.sat_window:g} s"
+        elif j * self.dt >= s.evidence:
+            b = self.bias
+            lim_pred = s.ratio * b * prop.cum_c[jj] + s.ise_floor
+            lim_base = (1.0 + s.worse_margin) * b * prop.cum_b[jj] + s.ise_floor
+            if realised > lim_pred:
+                reason = (f"realised ISE {realised:.3g} > {s.ratio:g} x bias {b:.3g} x "
+                          f"predicted {prop.cum_c[jj]:.3g}")
+            elif realised > lim_base:
+                reason = (f"realised ISE {realised:.3g} worse than the baseline's estimate "
+                          f"{b * prop.cum_b[jj]:.3g}")
+        if reason is not None:
+            cur = self.gains_at(k)
+            self._change(k + 1, pr["trusted"], round(s.revert_blend / self.dt))
+            self.probation = None
+            self._log(k, "revert", cur, pr["trusted"], float(np.mean(prop.J_c)),
+                      float(np.mean(prop.J_b)), realised, reason, prop.source)
+            return reason
+        if j >= self.W - 1:
+            self.trusted = prop.theta.copy()
+            self.probation = None
+            self.bias_log.clear()  # the bias belongs to the old baseline
+            self._log(k, "commit", pr["old"], prop.theta, float(np.mean(prop.J_c)),
+                      float(np.mean(prop.J_b)), realised,
+                      f"probation passed (realised {realised:.3g}, predicted "
+                      f"{prop.cum_c[-1]:.3g})", prop.source)
+        return None
