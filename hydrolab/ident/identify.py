@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrolab import __version__
+from hydrolab._version import __version__
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.ident.executors import (
     CountingExecutor,
