@@ -1,0 +1,705 @@
+"""The bilateral teleoperation loop at 1 kHz: PHANTOM master, hydraulic slave, F/T sensor
+force reflection, passivity observer (SPEC §12.3; thesis §7.4–7.8, Fig. 43).
+
+One tick ``k`` (``t_k = k·h``, ``h`` = 1 ms), in this order, for every loop the same:
+
+1. **Master** (servo frame of the device): read the stylus position ``x_m,k`` (quantised);
+   estimate its velocity ``v̂_m`` (dirty derivative, ``τ_v``); command
+   ``F_cmd = clip(F_refl − b·v̂_m, ±F_clip)`` along the mapped axis, where ``F_refl`` is the
+   reflected force computed by the slave in tick ``k−1`` (one-sample delay) and ``b`` the
+   virtual damping; the device then applies it for the tick (saturation, thermal limit).
+2. **Position channel** (master → slave) with the reading of tick ``k−1`` (one-sample delay):
+   ``x_t = x_0 + K_x (x_m,k−1 − x_m,0)``; a backlash deadband of ``K_x·d`` (tremor and encoder
+   chatter); a rate limit ``|Δx_ref| ≤ r·h``; clipped to the stroke less a margin → ``x_ref,k``.
+3. **Slave controller**: :func:`hydrolab.control.law.ctrl_step` — the very law of
+   :class:`hydrolab.control.Controller` — on the measured slider position (encoder noise and
+   quantum of :class:`hydrolab.plant.testbed.SensorModel`), with the gains of the tick (a
+   supervisor such as the intelligent switch may hand over new gains between segments; the
+   hand-over is blended with :func:`hydrolab.control.law.blend_weight`).
+4. **Sensor** (slave → master): the contact force ``F_k`` on the slider (the environment's
+   Hunt–Crossley law, :mod:`hydrolab.haptics.contact`) is the wrench ``(0, 0, F, r×F)`` on the
+   F/T sensor; the sensor model (:class:`hydrolab.calibration.SensorModel`: sensitivity
+   ``K = C_true⁻¹``, second-order terms, zero drift, noise, ±10 V clip, 16-bit ADC) turns it
+   into six gauge voltages; the *calibration matrix in use* ``C`` and the tare ``V̄0`` (mean of
+   no-load readings before the run) give the wrench ``C (V − V̄0)``; its z component, low-pass
+   filtered (first order, ``f_c``), is ``F_sensor``. ``F_refl = K_f·F_sensor`` goes to the master
+   at tick ``k+1``. A miscalibrated ``C`` therefore shows directly as a haptic force error.
+5. **Plant**: :func:`hydrolab.plant.kernels.step_sample` integrates the slider over the tick
+   with the contact force inside its RK4 sub-steps.
+
+Signs: along the slider axis ``+x`` (the device's ``+x``); ``F ≤ 0`` is the environment pushing
+the slider back; so ``F_refl = K_f F_sensor ≤ 0`` pushes the operator's hand back.
+
+**Passivity observer** (Hannaford & Ryu 2002) at the master port: the energy the operator has put
+into the teleoperator (device + loop + slave + environment, seen as a one-port),
+``E_obs(k) = −h Σ_{j≤k} F_cmd,j v̂_m,j``. A passive loop keeps ``E_obs ≥ 0``; ``E_obs < −tol``
+means the loop has *injected* energy into the operator's hand; the first such time is reported.
+
+Lock-step mode runs the whole tick (simulated device, operator, slave, sensor, plant) in one
+compiled kernel (:func:`run_lockstep`) — deterministic: the same seed gives the same bytes.
+The protocol path (:func:`run_device`) drives any :class:`~hydrolab.haptics.device.HapticDevice`
+tick by tick from Python through the same compiled slave tick, optionally against the wall clock
+(``realtime=True``: each tick starts at its 1 ms deadline; jitter and deadline misses are
+measured).
+
+References
+----------
+.. [1] B. Hannaford, J.-H. Ryu, "Time-domain passivity control of haptic interfaces",
+       *IEEE Trans. Robotics and Automation* 18(1), 1–10, 2002.
+.. [2] D. A. Lawrence, "Stability and transparency in bilateral teleoperation",
+       *IEEE Trans. Robotics and Automation* 9(5), 624–637, 1993 (position–force architecture,
+       scaling, the transparency criterion ``x_s → K_x x_m``, ``F_m → K_f F_s``).
+.. [3] J. E. Colgate, G. Schenkel, "Passivity of a class of sampled-data systems: application to
+       haptic interfaces", *J. Robotic Systems* 14(1), 37–47, 1997 (virtual damping).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numba as nb
+import numpy as np
+
+from hydrolab._rng import as_generator
+from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
+from hydrolab.control.controllers import ControllerSpec, Gains
+from hydrolab.control.law import N_STATE, blend_weight, ctrl_step
+from hydrolab.errors import ParameterError, SimulationError
+from hydrolab.haptics import device as dv
+from hydrolab.haptics.contact import SENSOR_OFFSET
+from hydrolab.plant import kernels as pk
+from hydrolab.plant.model import equilibrium_state
+from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.params import ServoParams
+from hydrolab.plant.testbed import SensorModel as RigSensors
+
+__all__ = ["TeleopSettings", "SensorSetup", "run_lockstep", "run_device", "prepare",
+           "COLUMNS", "DEFAULT_GAINS"]
+
+_jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+_jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+
+#: Default slave controller: PI, Kp = 200 V/m, Ki = 2000 V/(m s) [INFERRED: well damped on the
+#: thesis plant at the 3.5 MPa of the haptic tests; the integral removes the steady position
+#: error a P controller keeps in contact (the valve must stay open to feed the leakage,
+#: so ``e = u/Kp ≠ 0``; ≈ 0.3 mm with Kp = 200 on the test ball)].
+DEFAULT_GAINS = (200.0, 2000.0)
+
+# teleop parameter vector TP
+(T_KX, T_KF, T_X0, T_XM0, T_RATE, T_DB, T_CLIP, T_BV, T_AF, T_TAUV, T_XMIN, T_XMAX, T_NBLEND,
+ T_PRES, T_PNOISE) = range(15)
+N_TP = 15
+# teleop state TS
+(S_XMD, S_XREF, S_HELD, S_FS, S_VM, S_XMLAST, S_PEND, S_E, S_BLK, S_FCMD, S_INIT) = range(11)
+N_TS = 11
+# sensor scalar vector SP
+SP_VR, SP_LSB, SP_QUANT, SP_SO = range(4)
+N_SP = 4
+
+#: Recorded columns, in order (SI units): time; hand profile, measured and true master
+#: position (m); reference, true and measured slider position (m), slider velocity (m/s);
+#: raw and saturated valve command (V); spool (V); chamber pressures (Pa); true contact force,
+#: calibrated sensor force (N, slider side); reflected force before damping, force commanded
+#: to the device, force the device exerted (N, master side); master velocity estimate (m/s);
+#: passivity-observer energy (J); device thermal state (N²) and limit flag; six gauge volts.
+COLUMNS = ("t", "xh", "xm", "xm_true", "xref", "xp_true", "xp", "vp", "v", "u", "us_true",
+           "p1_true", "p2_true", "F", "Fsensor", "Frefl", "Fm", "Fdev", "vm", "E", "q_thermal",
+           "limited", "g0", "g1", "g2", "g3", "g4", "g5")
+_C = {name: i for i, name in enumerate(COLUMNS)}
+NCOL = len(COLUMNS)
+
+
+def _num(name, v, *, lo=None, strict=True, hi=None):
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if not ok or (lo is not None and (v <= lo if strict else v < lo)) or (hi is not None
+                                                                           and v > hi):
+        rng = ""
+        if lo is not None:
+            rng += f" {'>' if strict else '>='} {lo:g}"
+        if hi is not None:
+            rng += f" and <= {hi:g}"
+        raise ParameterError(f"{name} must be a finite number{rng}, got {v!r}")
+    return float(v)
+
+
+@dataclasses.dataclass(frozen=True)
+class TeleopSettings:
+    """Settings of the bilateral loop (SPEC §12.3) [INFERRED values unless noted].
+
+    Parameters
+    ----------
+    position_scale : float
+        ``K_x`` (m of slider per m of stylus); 2.5 (SPEC §12.3: 2.5–5).
+    force_scale : float
+        ``K_f`` (N on the hand per N of contact); 5·10⁻⁴, so that 2.8 kN — the largest force of
+        the cylinder at 3.5 MPa (``ps·A1``) — maps to the PHANTOM's continuous 1.4 N.
+    slave_start : float
+        Slider start position ``x_0`` (m); mid-stroke.
+    rate_limit : float
+        Largest reference speed (m/s); 0.3.
+    deadband : float
+        Backlash deadband on the stylus position (m, master side); 0.03 mm — one encoder count,
+        so the reference does not chatter on quantisation.
+    force_clip : float
+        Hard clip of the commanded force (N); the PHANTOM peak force 8.5 N (SPEC §12.3).
+    virtual_damping : float
+        ``b`` (N·s/m) of the master-side damping ``−b v̂_m``; 2.
+    force_cutoff_hz : float
+        Cut-off (Hz) of the first-order low-pass on the sensor force; 100.
+    velocity_tau : float
+        Time constant (s) of the stylus velocity estimate; 5 ms.
+    supply_pressure : float
+        Pa; 3.5 MPa as in the dynamic test of :mod:`hydrolab.calibration.dynamic` (keeps the
+        cylinder's force, ≤ ps·A1 = 2.8 kN, inside the Omega160's Fz range).
+    controller : ControllerSpec
+        Slave position controller (default PI at 1 ms, clamping anti-windup).
+    gains : tuple of float
+        Its θ (default :data:`DEFAULT_GAINS`).
+    stroke_margin : float
+        The reference is kept this far (m) from the end stops.
+    tare_samples : int
+        No-load sensor readings averaged for the tare before the run.
+    passivity_tolerance : float
+        ``E_obs`` below ``−tol`` (J) counts as energy injected (sensor and encoder noise make
+        tiny excursions of a passive loop); 1 mJ.
+    blend : float
+        Seconds over which a gain hand-over by a supervisor is blended (SPEC §8.2 step 5).
+    dt : float
+        Tick (s); 1 ms (the 1 kHz of HDAPI, the slider loop and the sensor, SPEC §12.3).
+    """
+
+    position_scale: float = 2.5
+    force_scale: float = 5e-4
+    slave_start: float = 0.5
+    rate_limit: float = 0.3
+    deadband: float = 0.03e-3
+    force_clip: float = 8.5
+    virtual_damping: float = 2.0
+    force_cutoff_hz: float = 100.0
+    velocity_tau: float = 0.005
+    supply_pressure: float = 3.5e6
+    controller: ControllerSpec = dataclasses.field(
+        default_factory=lambda: ControllerSpec(kind="pi"))
+    gains: tuple = DEFAULT_GAINS
+    stroke_margin: float = 0.02
+    tare_samples: int = 200
+    passivity_tolerance: float = 1e-3
+    blend: float = 0.2
+    dt: float = 1e-3
+
+    def __post_init__(self):
+        _num("position_scale", self.position_scale, lo=0)
+        _num("force_scale", self.force_scale, lo=0, strict=False)
+        _num("slave_start", self.slave_start, lo=0, hi=1.0)
+        _num("rate_limit", self.rate_limit, lo=0)
+        _num("deadband", self.deadband, lo=0, strict=False)
+        _num("force_clip", self.force_clip, lo=0)
+        _num("virtual_damping", self.virtual_damping, lo=0, strict=False)
+        _num("force_cutoff_hz", self.force_cutoff_hz, lo=0)
+        _num("velocity_tau", self.velocity_tau, lo=0)
+        _num("supply_pressure", self.supply_pressure, lo=0.5e6, strict=False, hi=50e6)
+        _num("stroke_margin", self.stroke_margin, lo=0, strict=False, hi=0.4)
+        _num("passivity_tolerance", self.passivity_tolerance, lo=0, strict=False)
+        _num("blend", self.blend, lo=0, strict=False)
+        _num("dt", self.dt, lo=0, hi=0.01)
+        if not isinstance(self.controller, ControllerSpec):
+            raise ParameterError("controller must be a ControllerSpec")
+        if abs(self.controller.dt - self.dt) > 1e-12:
+            raise ParameterError(f"controller.dt = {self.controller.dt} differs from the tick "
+                                 f"dt = {self.dt}")
+        g = self.gains.values if isinstance(self.gains, Gains) else self.gains
+        object.__setattr__(self, "gains", Gains(self.controller.kind, tuple(g)).values)
+        if not (isinstance(self.tare_samples, int) and self.tare_samples >= 1):
+            raise ParameterError(f"tare_samples must be a positive int, got "
+                                 f"{self.tare_samples!r}")
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["controller"] = self.controller.to_dict()
+        d["gains"] = list(self.gains)
+        return d
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorSetup:
+    """The F/T sensor in the loop: the true sensor and the calibration matrix applied to it.
+
+    Parameters
+    ----------
+    true : SensorModel
+        The physical sensor (hidden truth); default a synthetic Omega160 (seed 0).
+    matrix : array_like (6, 6), optional
+        Calibration matrix ``C`` the loop applies; default the true one (a perfectly
+        calibrated sensor).
+    label : str
+        Name of the calibration (e.g. ``"factory"``, ``"recalibrated"``).
+    """
+
+    true: SensorModel = dataclasses.field(default_factory=lambda: synthetic_omega160(seed=0))
+    matrix: np.ndarray | None = None
+    label: str = "true"
+
+    def __post_init__(self):
+        if not isinstance(self.true, SensorModel):
+            raise ParameterError("SensorSetup.true must be a calibration SensorModel")
+        C = self.true.matrix if self.matrix is None else self.matrix
+        C = np.array(C, float)
+        if C.shape != (6, 6) or not np.all(np.isfinite(C)):
+            raise ParameterError(f"calibration matrix must be a finite 6×6, got {C.shape}")
+        C.setflags(write=False)
+        object.__setattr__(self, "matrix", C)
+
+    def axial_gain_error(self) -> float:
+        """Relative error of the z force this calibration reads for a pure axial load at the
+        contact offset: ``(C K w)_z / w_z − 1`` for the unit wrench ``w`` of
+        :func:`~hydrolab.haptics.contact.sensor_wrench` (linear part of the sensor)."""
+        from hydrolab.haptics.contact import sensor_wrench
+
+        w = sensor_wrench(1.0)[0]
+        return float((self.matrix @ self.true.sensitivity @ w)[2] - 1.0)
+
+
+# ------------------------------------------------------------------------------------------
+# the compiled tick
+@_jit_inline
+def master_side(xm, ts, tp, h):
+    """Master-side controller of one tick: velocity estimate, damping, clip, passivity observer.
+
+    ``xm`` is the stylus reading (m) of this tick. Returns the force (N) to command along the
+    mapped axis; updates ``ts`` (velocity estimate, observer energy, last reading).
+    """
+    if ts[S_INIT] == 0.0:
+        ts[S_XMLAST] = xm
+        ts[S_INIT] = 1.0
+    tau = tp[T_TAUV]
+    vm = (tau * ts[S_VM] + (xm - ts[S_XMLAST])) / (tau + h)
+    ts[S_VM] = vm
+    ts[S_XMLAST] = xm
+    f = ts[S_PEND] - tp[T_BV] * vm
+    c = tp[T_CLIP]
+    if f > c:
+        f = c
+    elif f < -c:
+        f = -c
+    ts[S_FCMD] = f
+    ts[S_E] -= h * f * vm
+    return f
+
+
+@_jit_inline
+def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK, SQ, SB,
+               SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
+    """Slave side of tick ``k``: position channel, controller, sensor, reflection, plant step.
+
+    ``xm`` is the stylus reading of this tick (used by the slave at tick ``k+1``). Records row
+    ``k`` of ``rec`` (columns :data:`COLUMNS`; the master-side columns are filled by the
+    caller). Returns the plant step's status (>0 ok, <0 failure).
+    """
+    h = pconst[3]
+    # 2. position channel with the delayed reading
+    xt = tp[T_X0] + tp[T_KX] * (ts[S_XMD] - tp[T_XM0])
+    db = tp[T_DB] * tp[T_KX]
+    held = ts[S_HELD]
+    if xt > held + db:
+        held = xt - db
+    elif xt < held - db:
+        held = xt + db
+    ts[S_HELD] = held
+    dx = held - ts[S_XREF]
+    r = tp[T_RATE] * h
+    if dx > r:
+        dx = r
+    elif dx < -r:
+        dx = -r
+    xref = ts[S_XREF] + dx
+    if xref < tp[T_XMIN]:
+        xref = tp[T_XMIN]
+    elif xref > tp[T_XMAX]:
+        xref = tp[T_XMAX]
+    ts[S_XREF] = xref
+    ts[S_XMD] = xm
+    # 3. controller on the measured slider position, gains blended after a hand-over
+    nb_ = int(tp[T_NBLEND])
+    bk = int(ts[S_BLK])
+    d = g.shape[0]
+    if bk < nb_:
+        s = blend_weight(bk, nb_)
+        for i in range(d):
+            g[i] = gfrom[i] + (gto[i] - gfrom[i]) * s
+        ts[S_BLK] = bk + 1
+    else:
+        for i in range(d):
+            g[i] = gto[i]
+    xmeas = x[0] + tp[T_PNOISE] * NX[k]
+    q = tp[T_PRES]
+    if q > 0.0:
+        xmeas = math.floor(xmeas / q + 0.5) * q
+    e = xref - xmeas
+    v, u = ctrl_step(kind, g, c, e, xmeas, h, cs)
+    # 4. sensor: contact wrench -> gauge volts -> calibrated z force -> low-pass -> reflection
+    F = pk.contact_force(x[0], x[1], O)
+    w0 = 0.0
+    w1 = 0.0
+    w2 = F
+    w3 = SOFF[1] * F
+    w4 = -SOFF[0] * F
+    w5 = 0.0
+    t = k * h
+    vr = sp[SP_VR]
+    lsb = sp[SP_LSB]
+    volts = np.empty(6)
+    for j in range(6):
+        vj = (SB[j] + SK[j, 0] * w0 + SK[j, 1] * w1 + SK[j, 2] * w2 + SK[j, 3] * w3
+              + SK[j, 4] * w4 + SK[j, 5] * w5 + SD[j] * t + NV[k, j])
+        volts[j] = vj
+    if sp[SP_SO] != 0.0:
+        uu = np.empty(6)
+        uu[0] = w0 / SFS[0]
+        uu[1] = w1 / SFS[1]
+        uu[2] = w2 / SFS[2]
+        uu[3] = w3 / SFS[3]
+        uu[4] = w4 / SFS[4]
+        uu[5] = w5 / SFS[5]
+        m = 0
+        for a in range(6):
+            for b in range(a, 6):
+                p = uu[a] * uu[b]
+                for j in range(6):
+                    volts[j] += SQ[j, m] * p
+                m += 1
+    for j in range(6):
+        vj = volts[j]
+        if vj > vr:
+            vj = vr
+        elif vj < -vr:
+            vj = -vr
+        if sp[SP_QUANT] != 0.0:
+            vj = math.floor(vj / lsb + 0.5) * lsb
+            if vj > vr - lsb:
+                vj = vr - lsb
+            elif vj < -vr:
+                vj = -vr
+        volts[j] = vj
+    fz = 0.0
+    for j in range(6):
+        fz += SC[2, j] * (volts[j] - STARE[j])
+    fs = ts[S_FS] + tp[T_AF] * (fz - ts[S_FS])
+    ts[S_FS] = fs
+    ts[S_PEND] = tp[T_KF] * fs
+    # record the slave columns of row k (state at t_k, before the command acts)
+    rec[k, 4] = xref
+    rec[k, 5] = x[0]
+    rec[k, 6] = xmeas
+    rec[k, 7] = x[1]
+    rec[k, 8] = v
+    rec[k, 9] = u
+    rec[k, 10] = x[4]
+    rec[k, 11] = x[2]
+    rec[k, 12] = x[3]
+    rec[k, 13] = F
+    rec[k, 14] = fs
+    rec[k, 15] = ts[S_PEND]
+    for j in range(6):
+        rec[k, 22 + j] = volts[j]
+    # 5. plant
+    return pk.step_sample(x, u, pconst[0], pconst[1], pconst[2], 0.0, P, O, h, cache)
+
+
+@_jit
+def slave_tick_py(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK, SQ,
+                  SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
+    """Callable-from-Python :func:`slave_tick` (the protocol path)."""
+    return slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK,
+                      SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
+
+
+@_jit
+def master_side_py(xm, ts, tp, h):
+    """Callable-from-Python :func:`master_side`."""
+    return master_side(xm, ts, tp, h)
+
+
+@_jit
+def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto, g, c, cs, x,
+                    P, O, pconst, cache, SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
+    """Ticks ``k0 … k1−1`` of the whole loop with the simulated PHANTOM and operator.
+
+    Returns ``(status, k_fail)``: 0 and −1, or the plant's failure status and its tick.
+    """
+    h = pconst[3]
+    res = dp[dv.D_RES]
+    fcmd = np.zeros(3)
+    for k in range(k0, k1):
+        # 1. master frame: read, command, tick the device
+        xm = dv.quantise(dstate[dv.S_X], res)
+        f = master_side(xm, ts, tp, h)
+        fcmd[0] = f
+        rec[k, 0] = k * h
+        rec[k, 1] = XH[k, 0]
+        rec[k, 2] = xm
+        rec[k, 3] = dstate[dv.S_X]
+        dv.device_tick(fcmd, XH[k], VH[k], kh, bh, dp, dstate, h)
+        rec[k, 16] = f
+        rec[k, 17] = dstate[dv.S_F]
+        rec[k, 18] = ts[S_VM]
+        rec[k, 19] = ts[S_E]
+        rec[k, 20] = dstate[dv.S_Q]
+        rec[k, 21] = dstate[dv.S_LIM]
+        # 2.-5. slave
+        r = slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK,
+                       SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
+        if r < 0:
+            for kk in range(k + 1, rec.shape[0]):
+                for j in range(rec.shape[1]):
+                    rec[kk, j] = np.nan
+            return -r, k + 1
+    return 0, -1
+
+
+# ------------------------------------------------------------------------------------------
+# preparation shared by both paths
+class _Loop:
+    """Arrays of one run (built by :func:`prepare`); advanced by the two run functions."""
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+    def slave_args(self):
+        return (self.ts, self.tp, self.kind, self.gfrom, self.gto, self.g, self.c, self.cs,
+                self.x, self.P, self.O, self.pconst, self.cache, self.SK, self.SQ, self.SB,
+                self.SD, self.SC, self.STARE, self.SFS, self.SOFF, self.sp, self.NV, self.NX,
+                self.rec)
+
+    def hand_over(self, gains, blend_ticks=None):
+        """Start blending the controller gains to ``gains`` (bumpless, SPEC §8.2 step 5)."""
+        gnew = Gains(self.spec.kind, tuple(np.asarray(
+            gains.values if isinstance(gains, Gains) else gains, float).ravel())).as_array()
+        self.gfrom[:] = self.g
+        self.gto[:] = gnew
+        self.ts[S_BLK] = 0.0
+        if blend_ticks is not None:
+            self.tp[T_NBLEND] = float(blend_ticks)
+
+
+def prepare(n: int, settings: TeleopSettings, environment, sensor: SensorSetup, *, seed,
+            xm0: float, params: ServoParams | None = None, rig: RigSensors | None = None,
+            options: ModelOptions | None = None) -> _Loop:
+    """Build the arrays of an ``n``-tick run (random streams drawn here, in a fixed order).
+
+    Parameters
+    ----------
+    n : int
+    settings : TeleopSettings
+    environment : TestBall, StiffWall or FreeSpace
+    sensor : SensorSetup
+    seed : int or Generator
+        Drawn in this order: tare readings, gauge noise (n, 6), slider encoder noise (n,).
+    xm0 : float
+        Stylus reading at the start (the origin of the position mapping).
+    params : ServoParams, optional
+        Slider parameters (Tables 1–2) with ``ps`` set to ``settings.supply_pressure``.
+    rig : plant.testbed.SensorModel, optional
+        Encoder noise and quantum of the slider position (default the test bed's).
+    options : ModelOptions, optional
+    """
+    st = settings
+    h = st.dt
+    p = (ServoParams() if params is None else params).replace(ps=st.supply_pressure)
+    rig = RigSensors() if rig is None else rig
+    rng = as_generator(seed)
+    sm = sensor.true
+    # tare: mean of no-load readings through the true sensor (quantised, noisy)
+    tare = sm.voltages(np.zeros((st.tare_samples, 6)), seed=rng, check_envelope=False).mean(0)
+    NV = rng.normal(0.0, sm.noise_std, (n, 6)) if sm.noise_std > 0 else np.zeros((n, 6))
+    NX = rng.standard_normal(n)
+    contact = environment.contact_tuple(st.slave_start)
+    O = pk.pack_options(ModelOptions() if options is None else options, contact, 0.5)
+    P = p.to_vector()
+    x = equilibrium_state(p, st.slave_start)
+    # pressurised rest as in hydrolab.control.rest_state (p1 A1 = p2 A2)
+    x[2] = 0.4 * p.ps
+    x[3] = x[2] * p.A1 / p.A2
+    x[6] = 0.0
+    tp = np.zeros(N_TP)
+    tp[T_KX] = st.position_scale
+    tp[T_KF] = st.force_scale
+    tp[T_X0] = st.slave_start
+    tp[T_XM0] = xm0
+    tp[T_RATE] = st.rate_limit
+    tp[T_DB] = st.deadband
+    tp[T_CLIP] = st.force_clip
+    tp[T_BV] = st.virtual_damping
+    tp[T_AF] = 1.0 - math.exp(-2 * math.pi * st.force_cutoff_hz * h)
+    tp[T_TAUV] = st.velocity_tau
+    tp[T_XMIN] = st.stroke_margin
+    tp[T_XMAX] = p.L - st.stroke_margin
+    tp[T_NBLEND] = round(st.blend / h)
+    tp[T_PRES] = rig.position_resolution
+    tp[T_PNOISE] = rig.position_noise
+    ts = np.zeros(N_TS)
+    ts[S_XMD] = xm0
+    ts[S_XREF] = st.slave_start
+    ts[S_HELD] = st.slave_start
+    ts[S_BLK] = tp[T_NBLEND]          # no blend at the start
+    g = np.array(st.gains, float)
+    sp = np.zeros(N_SP)
+    sp[SP_VR] = sm.v_range
+    sp[SP_LSB] = sm.lsb if sm.adc_bits is not None else 1.0
+    sp[SP_QUANT] = 0.0 if sm.adc_bits is None else 1.0
+    sp[SP_SO] = 0.0 if sm.second_order is None else 1.0
+    SQ = np.zeros((6, 21)) if sm.second_order is None else np.array(sm.second_order, float)
+    rec = np.zeros((n, NCOL))
+    return _Loop(
+        n=n, h=h, settings=st, params=p, environment=environment, sensor=sensor, rig=rig,
+        spec=st.controller, ts=ts, tp=tp, kind=st.controller.code, gfrom=g.copy(),
+        gto=g.copy(), g=g.copy(), c=np.zeros(N_STATE), cs=st.controller.pack(), x=x, P=P, O=O,
+        pconst=np.array([p.ps, p.pt, p.m, h]), cache=pk.valve_cache(P, h),
+        SK=np.ascontiguousarray(sm.sensitivity), SQ=np.ascontiguousarray(SQ),
+        SB=np.array(sm.bias, float), SD=np.array(sm.drift_rate, float),
+        SC=np.ascontiguousarray(sensor.matrix), STARE=tare,
+        SFS=np.array(sm.ranges.vector, float), SOFF=np.array(SENSOR_OFFSET, float), sp=sp,
+        NV=np.ascontiguousarray(NV), NX=NX, rec=rec, status=0, k_fail=-1, k=0, rng=rng,
+    )
+
+
+def run_lockstep(loop: _Loop, device: dv.SimulatedPhantom, *, supervisor=None,
+                 segment: float = 1.0) -> _Loop:
+    """Run all ticks of ``loop`` in lock-step with the simulated device (compiled kernel).
+
+    Parameters
+    ----------
+    loop : from :func:`prepare`
+    device : SimulatedPhantom
+        Its operator profile drives the hand; its state is advanced in place.
+    supervisor : callable, optional
+        ``supervisor(t, rec_so_far) -> gains or None`` called every ``segment`` seconds (the
+        hook of the intelligent switch: new gains are blended in over ``settings.blend``).
+    segment : float
+        Seconds between supervisor calls (the kernel runs a segment per call).
+
+    Raises
+    ------
+    SimulationError
+        If the plant's integration fails (the record is NaN from the failing tick).
+    """
+    if not isinstance(device, dv.SimulatedPhantom):
+        raise ParameterError("lock-step mode needs a SimulatedPhantom (use run_device for "
+                             "another HapticDevice)")
+    XH, VH = device.hand_profile()
+    if XH.shape[0] < loop.n:
+        raise ParameterError(f"the operator profile has {XH.shape[0]} ticks, the run {loop.n}")
+    XH = np.ascontiguousarray(XH[:loop.n])
+    VH = np.ascontiguousarray(VH[:loop.n])
+    op = device.operator
+    step = loop.n if supervisor is None else max(1, int(round(segment / loop.h)))
+    k = loop.k
+    while k < loop.n:
+        k1 = min(loop.n, k + step)
+        status, kf = lockstep_kernel(k, k1, device.dp, device.ds, XH, VH, op.hand_stiffness,
+                                     op.hand_damping, *loop.slave_args())
+        if status != 0:
+            loop.status, loop.k_fail = int(status), int(kf)
+            raise SimulationError(f"teleoperation: the slave plant diverged at t = "
+                                  f"{kf * loop.h:g} s (status {status})")
+        k = k1
+        loop.k = k
+        device.k = k
+        if supervisor is not None and k < loop.n:
+            new = supervisor(k * loop.h, loop.rec[:k])
+            if new is not None:
+                loop.hand_over(new)
+    return loop
+
+
+def run_device(loop: _Loop, device, *, realtime: bool = False, hand=None) -> dict:
+    """Run ``loop`` tick by tick with any :class:`~hydrolab.haptics.device.HapticDevice`.
+
+    Each tick: ``begin_frame``; read the position; master side; ``set_force``; ``end_frame``;
+    slave tick (compiled). With ``realtime`` each tick starts at its deadline ``t0 + k·h`` of
+    the wall clock (sleep, then spin for the last 0.2 ms).
+
+    Parameters
+    ----------
+    loop : from :func:`prepare`
+    device : HapticDevice
+    realtime : bool
+    hand : callable, optional
+        ``hand(k) -> x_h`` recorded in column ``xh`` (the simulated operator's profile when the
+        device is a SimulatedPhantom).
+
+    Returns
+    -------
+    dict
+        Timing: ``tick_start_late`` (s, per tick, start minus deadline), ``compute`` (s, per
+        tick), ``deadline_misses`` (ticks whose work ended after the next deadline),
+        ``wall_time`` (s).
+
+    Raises
+    ------
+    SimulationError
+        If the plant's integration fails.
+    """
+    if not isinstance(device, dv.HapticDevice):
+        raise ParameterError("device must implement the HapticDevice protocol")
+    h = loop.h
+    n = loop.n
+    late = np.zeros(n)
+    comp = np.zeros(n)
+    misses = 0
+    rec = loop.rec
+    args = loop.slave_args()
+    xh = None
+    if hand is None and isinstance(device, dv.SimulatedPhantom):
+        xh = device.hand_profile()[0][:, 0]
+    fvec = np.zeros(3)
+    clock = time.perf_counter
+    t0 = clock()
+    for k in range(loop.k, n):
+        if realtime:
+            deadline = t0 + k * h
+            while True:
+                now = clock()
+                rest = deadline - now
+                if rest <= 0:
+                    break
+                if rest > 3e-4:
+                    time.sleep(rest - 2e-4)
+            late[k] = now - deadline
+        start = clock()
+        device.begin_frame()
+        pos = device.position()
+        xm = float(pos[0])
+        xtrue = float(device.true_position[0]) if hasattr(device, "true_position") else xm
+        f = master_side_py(xm, loop.ts, loop.tp, h)
+        fvec[0] = f
+        device.set_force(fvec)
+        device.end_frame()
+        rec[k, 0] = k * h
+        rec[k, 1] = (xh[min(k, xh.size - 1)] if xh is not None
+                     else (hand(k) if hand is not None else np.nan))
+        rec[k, 2] = xm
+        rec[k, 3] = xtrue
+        rec[k, 16] = f
+        fo = getattr(device, "force_output", None)
+        rec[k, 17] = float(fo[0]) if fo is not None else f
+        rec[k, 18] = loop.ts[S_VM]
+        rec[k, 19] = loop.ts[S_E]
+        if isinstance(device, dv.SimulatedPhantom):
+            rec[k, 20] = device.ds[dv.S_Q]
+            rec[k, 21] = device.ds[dv.S_LIM]
+        r = slave_tick_py(k, xm, *args)
+        end = clock()
+        comp[k] = end - start
+        if realtime and end > t0 + (k + 1) * h:
+            misses += 1
+        if r < 0:
+            rec[k + 1:] = np.nan
+            loop.status, loop.k_fail = int(-r), k + 1
+            raise SimulationError(f"teleoperation: the slave plant diverged at t = "
+                                  f"{(k + 1) * h:g} s (status {-r})")
+        loop.k = k + 1
+    return {"tick_start_late": late, "compute": comp, "deadline_misses": misses,
+            "wall_time": clock() - t0, "realtime": realtime}
+
