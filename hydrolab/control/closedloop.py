@@ -28,6 +28,18 @@ from hydrolab.plant.params import PARAM_NAMES, ServoParams
 SUBSTEP_FACTOR = 0.5
 
 
+def valve_cache(P, h, O) -> np.ndarray:
+    """The plant kernels' per-parameter-set cache (:func:`hydrolab.plant.kernels.valve_cache`).
+
+    Accepts both signatures of the plant kernel (``(P, h)`` and the newer ``(P, h, O)``) so
+    this layer follows the plant module as it evolves.
+    """
+    try:
+        return pk.valve_cache(P, h, O)
+    except TypeError:
+        return pk.valve_cache(P, h)
+
+
 def rest_state(params: ServoParams, xp: float = 0.5, p1_fraction: float = 0.4) -> np.ndarray:
     """A pressurised rest state at ``xp``: ``p1 = p1_fraction·ps``, ``p2 = p1 A1/A2`` (the
     pressure forces balance), valve centred, bristles relaxed [INFERRED: the state of a rig
@@ -239,7 +251,7 @@ def closed_loop(spec: ControllerSpec, gains, reference, *, duration: float | Non
     fa = _per_sample(f_ext, n, 0.0, "f_ext")
     P = params.to_vector()
     O = pk.pack_options(options, None, SUBSTEP_FACTOR)
-    cache = pk.valve_cache(P, dt)
+    cache = valve_cache(P, dt, O)
     met = np.zeros(loop.NMET)
     xrec = np.zeros((n + 1, 7))
     urec = np.zeros(n)
@@ -263,8 +275,10 @@ class SwarmEvaluator:
     over the same reference window, under every parameter set of ``params`` (the simulator's
     values, or posterior draws), in one parallel kernel call; the cost of a row is the mean
     over the parameter sets (``aggregate="mean"``) or the worst (``"max"``). With ``limits``,
-    a row whose window breaks them under any parameter set costs ``1 + cost`` (every
-    infeasible row ranks behind every feasible one; INFERRED).
+    a row whose window breaks them under any parameter set costs ``1 + 10 v + cost``, ``v``
+    the size of the worst violation (:meth:`SafetyLimits.violation`): every infeasible row
+    ranks behind every feasible one (window costs are far below 1 m² s) and the optimizer
+    is steered back towards feasibility [INFERRED].
 
     Parameters
     ----------
@@ -335,7 +349,7 @@ class SwarmEvaluator:
         self.f_ext = _per_sample(f_ext, ntot, 0.0, "f_ext")
         self.O = pk.pack_options(ModelOptions() if options is None else options, None,
                                  SUBSTEP_FACTOR)
-        self.CACHE = np.array([pk.valve_cache(P, spec.dt) for P in self.PP])
+        self.CACHE = np.array([valve_cache(P, spec.dt, self.O) for P in self.PP])
         self.cost_settings = CostSettings() if cost is None else cost
         self.w = self.cost_settings.pack(self.ref, n, t0)
         self.cs = spec.pack()
@@ -370,8 +384,10 @@ class SwarmEvaluator:
         c = met[..., loop.M_COST]
         J = c.mean(axis=1) if self.aggregate == "mean" else c.max(axis=1)
         if self.limits is not None:
-            ok = self.limits.feasible(met, float(self.ps.min()), self.params0.L).all(axis=1)
-            J = np.where(ok, J, 1.0 + J)
+            ps = float(self.ps.min())
+            ok = self.limits.feasible(met, ps, self.params0.L).all(axis=1)
+            v = self.limits.violation(met, ps, self.params0.L).max(axis=1)
+            J = np.where(ok, J, 1.0 + 10.0 * v + np.where(np.isfinite(J), J, 0.0))
         return J
 
     def __call__(self, X) -> np.ndarray:

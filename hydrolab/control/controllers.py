@@ -8,8 +8,10 @@ code the closed-loop kernels run on the simulator.
 
 The structure is a configuration item because the thesis does not say which one it tuned
 (SPEC §4.2, open question Q5) [INFERRED]: the BF-PSO script it builds on tunes (Kp, Kd); the
-notation list has K, T, τ1, τ2. Default search boxes are INFERRED from this plant (the valve
-saturates at |Kp·e| = 10 V; the loop becomes a saturated limit cycle beyond Kp ≈ 800 V/m).
+notation list has K, T, τ1, τ2. Default search boxes are INFERRED from this plant: SPEC §4.3
+finds Kp up to 400 V/m useful for steps; on a 0.1 m, 0.5 Hz sine the chambers cavitate
+(pressure below 0) beyond Kp ≈ 150-200 V/m or Kd ≈ 3 V s/m, and the loop becomes a saturated
+limit cycle beyond Kp ≈ 800 V/m; integral action up to 5000 V/(m s) pays on the sine.
 """
 
 from __future__ import annotations
@@ -25,13 +27,13 @@ from hydrolab.errors import ParameterError
 
 #: kind -> (law code, gain names, units, default search box)
 KINDS: dict[str, tuple[int, tuple[str, ...], tuple[str, ...], tuple[tuple[float, float], ...]]] = {
-    "p": (law.P, ("Kp",), ("V/m",), ((0.0, 1000.0),)),
-    "pi": (law.PI, ("Kp", "Ki"), ("V/m", "V/(m s)"), ((0.0, 1000.0), (0.0, 5000.0))),
-    "pd": (law.PD, ("Kp", "Kd"), ("V/m", "V s/m"), ((0.0, 1000.0), (0.0, 20.0))),
+    "p": (law.P, ("Kp",), ("V/m",), ((0.0, 400.0),)),
+    "pi": (law.PI, ("Kp", "Ki"), ("V/m", "V/(m s)"), ((0.0, 400.0), (0.0, 5000.0))),
+    "pd": (law.PD, ("Kp", "Kd"), ("V/m", "V s/m"), ((0.0, 400.0), (0.0, 5.0))),
     "pid": (law.PID, ("Kp", "Ki", "Kd"), ("V/m", "V/(m s)", "V s/m"),
-            ((0.0, 1000.0), (0.0, 5000.0), (0.0, 20.0))),
+            ((0.0, 400.0), (0.0, 5000.0), (0.0, 5.0))),
     "leadlag": (law.LEADLAG, ("K", "tau1", "tau2"), ("V/m", "s", "s"),
-                ((0.0, 1000.0), (0.0, 0.2), (0.0005, 0.2))),
+                ((0.0, 400.0), (0.0, 0.1), (0.0005, 0.05))),
 }
 ANTIWINDUP = {"none": law.AW_NONE, "clamp": law.AW_CLAMP, "backcalc": law.AW_BACKCALC}
 DERIVATIVE_ON = ("error", "measurement")

@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from hydrolab.control import law
-from hydrolab.control.closedloop import param_matrix, rest_state
+from hydrolab.control.closedloop import param_matrix, rest_state, valve_cache
 from hydrolab.control.controllers import Controller, ControllerSpec
 from hydrolab.control.costs import CostSettings, windowed_ise
 from hydrolab.control.estimator import StateEstimator
@@ -353,7 +353,7 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     shadow_ctrl = Controller(spec, sc.baseline)
     P_sim = sc.sim.to_vector()
     O_sim = pk.pack_options(options, None, 0.5)
-    cache_sim = pk.valve_cache(P_sim, dt)
+    cache_sim = valve_cache(P_sim, dt, O_sim)
     runner = ProcessRunner() if realtime else LockStepRunner()
     clock = TickClock(dt, n) if realtime else None
     names = ["t", "xref", "xp", "xp_true", "xs", "u", "v", "us", "p1", "p2", "ps", "pt",

@@ -89,6 +89,22 @@ class SafetyLimits:
                 & (met[..., loop.M_PMIN] >= self.p_min)
                 & (met[..., loop.M_PMAX] <= self.p_max_factor * ps))
 
+    def violation(self, met, ps: float, L: float) -> np.ndarray:
+        """Size of the window's limit violation, 0 where feasible (vectorised, (..., NMET)).
+
+        The sum of the saturation-share excess, the stroke-margin intrusion over the margin,
+        and the pressure excursions over ``ps``; a numerically failed run counts 10. Used to
+        steer an optimizer back into the feasible set (SwarmEvaluator's penalty).
+        """
+        met = np.asarray(met)
+        m = max(self.stroke_margin, 1e-3)
+        v = (np.maximum(met[..., loop.M_SAT] - self.sat_share_max, 0.0)
+             + np.maximum(self.stroke_margin - met[..., loop.M_XMIN], 0.0) / m
+             + np.maximum(met[..., loop.M_XMAX] - (L - self.stroke_margin), 0.0) / m
+             + np.maximum(self.p_min - met[..., loop.M_PMIN], 0.0) / ps
+             + np.maximum(met[..., loop.M_PMAX] - self.p_max_factor * ps, 0.0) / ps)
+        return np.where(met[..., loop.M_STATUS] != 0, 10.0, v)
+
     def to_dict(self) -> dict:
         return {"sat_share_max": self.sat_share_max, "stroke_margin": self.stroke_margin,
                 "p_min": self.p_min, "p_max_factor": self.p_max_factor}

@@ -75,11 +75,18 @@ class ProcessRunner:
         self._res = ctx.Queue()
         self._proc = ctx.Process(target=_worker, args=(self._req, self._res), daemon=True)
         self._proc.start()
-        try:
-            tag, _ = self._res.get(timeout=start_timeout)
-        except queue.Empty:
-            self.close()
-            raise SimulationError("the search worker did not start in time") from None
+        t_end = time.monotonic() + start_timeout
+        while True:
+            try:
+                self._res.get(timeout=0.25)
+                break
+            except queue.Empty:
+                if not self._proc.is_alive() or time.monotonic() > t_end:
+                    self.close()
+                    raise SimulationError(
+                        "the search worker process did not start (a script that runs the "
+                        "real-time mode needs an `if __name__ == '__main__':` guard, as "
+                        "multiprocessing's spawn start method requires)") from None
         self._k_due = None
         self._round = -1
         self._got = None

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrolab.control import law, loop
-from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator
+from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator, valve_cache
 from hydrolab.control.controllers import ControllerSpec
 from hydrolab.control.costs import CostSettings
 from hydrolab.control.limits import SafetyLimits
@@ -209,7 +209,7 @@ def _record(req, theta, theta_from, n_blend, P, x0, c0, ref, ps, mass, n):
     c_end = np.zeros(law.N_STATE)
     w = req.cost.pack(ref, n)
     loop.run_window(theta, theta_from, n_blend, theta, req.spec.code, req.spec.pack(), x0, c0,
-                    ref, n, 0, ps, mass, np.zeros(n), P, O, h, pk.valve_cache(P, h), w, met,
+                    ref, n, 0, ps, mass, np.zeros(n), P, O, h, valve_cache(P, h, O), w, met,
                     xrec, urec, c_end)
     return xrec, c_end, met
 
@@ -241,19 +241,25 @@ def _recovery_violations(limits, mc, mb, ps, L):
 def adversarial_candidate(rng, spec: ControllerSpec, bounds, kind: str) -> np.ndarray:
     """A deliberately bad candidate of ``kind`` in ``ADVERSARY_KINDS``.
 
-    ``destabilising``: a loop gain 2-6 times the top of the box or a reversed sign (positive
-    feedback); ``saturating``: every gain near the top of the box (a saturated limit cycle);
-    ``random``: uniform over the box widened by its width on each side, negative values
-    included.
+    ``destabilising``: the loop gain with a reversed sign (positive feedback: the piston runs
+    away to a stop) or, every other draw, a negative derivative gain (negative damping);
+    ``saturating``: a loop gain 2-5 times the top of the box with the other gains at their
+    top (a saturated limit cycle); ``random``: uniform over the box widened by its width on
+    each side, negative values included.
     """
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
     if kind == "destabilising":
         th = rng.uniform(lo, hi)
-        th[0] = hi[0] * rng.uniform(2.0, 6.0) * (1.0 if rng.random() < 0.5 else -0.3)
+        if th.size > 1 and rng.random() < 0.5:
+            th[-1] = -hi[-1] * rng.uniform(1.0, 3.0)
+        else:
+            th[0] = -hi[0] * rng.uniform(0.1, 1.0)
         return th
     if kind == "saturating":
-        return hi * rng.uniform(0.85, 1.0, size=hi.size)
+        th = hi.copy()
+        th[0] = hi[0] * rng.uniform(2.0, 5.0)
+        return th
     if kind == "random":
         wdt = hi - lo
         return rng.uniform(lo - wdt, hi + wdt)
