@@ -103,13 +103,16 @@ def cmd_identify(args) -> int:
     _check_logs(args.logs)
     if Path(args.out).is_dir():
         raise ParameterError(f"--out {args.out} is a directory; give a .nc file name")
+    if not args.checkpoint_interval >= 0:
+        raise ParameterError(f"--checkpoint-interval must be >= 0, got {args.checkpoint_interval}")
     if args.resume and not args.checkpoint:
         raise ParameterError("--resume needs --checkpoint DIR")
     cfg = _config(args)
     idata = identify(args.logs, priors=args.priors, config=cfg, seed=args.seed,
                      free=cfg.free if args.free else None,
                      checkpoint_dir=args.checkpoint, resume=args.resume,
-                     workers=args.workers, scheduler=args.scheduler,
+                     checkpoint_interval=args.checkpoint_interval, workers=args.workers,
+                     scheduler=args.scheduler,
                      progress=not args.no_progress, out=args.out)
     print(summary(idata))
     print(f"wrote {args.out}")
@@ -176,6 +179,8 @@ def register(subparsers) -> None:
     _add_sampling(p)
     p.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --checkpoint")
+    p.add_argument("--checkpoint-interval", type=float, default=30.0, metavar="SECONDS",
+                   help="seconds between checkpoints of a chain (default 30)")
     p.set_defaults(func=cmd_identify)
 
     p = subparsers.add_parser("posterior", help="summary table of a saved identification")

@@ -231,6 +231,7 @@ def load_priors(path, *, free=None, default_free=TABLE2_PRINTED,
     Returns
     -------
     PriorSet
+        Entries of the file for parameters that are not free are not used.
 
     Raises
     ------
@@ -278,11 +279,17 @@ def load_priors(path, *, free=None, default_free=TABLE2_PRINTED,
             free = doc.get("free", default_free)
             if not isinstance(free, (list, str)):
                 raise ParameterError(f"free must be a list of names, got {free!r}")
-        return make_priors(free, base=base, bounds={k: tuple(v) if isinstance(v, list) else v
-                                                    for k, v in tables["bounds"].items()},
-                           gaussian={k: tuple(v) if isinstance(v, list) else v
-                                     for k, v in tables["gaussian"].items()},
-                           start=tables["start"], transform=tables["transform"])
+        names = check_names(free)
+        # the file may hold priors of more parameters than are free now: use those of the
+        # free ones (names were checked above)
+
+        def pick(key, as_tuple=False):
+            return {k: (tuple(v) if as_tuple and isinstance(v, list) else v)
+                    for k, v in tables[key].items() if k in names}
+
+        return make_priors(names, base=base, bounds=pick("bounds", True),
+                           gaussian=pick("gaussian", True), start=pick("start"),
+                           transform=pick("transform"))
     except ParameterError as exc:
         name = next((n for n in PARAM_NAMES if f"'{n}'" in str(exc)), None)
         raise DataError(str(exc), path=path, line=lines.get(name)) from None
