@@ -309,10 +309,11 @@ def simulate(u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None,
         fext = np.broadcast_to(np.asarray(f_ext, dtype=np.float64), (n,)).copy()
         if not np.all(np.isfinite(fext)):
             raise ParameterError("f_ext contains NaN or inf")
-    try:
-        params = params.replace(ps=ps0, pt=pt0, m=m0)
-    except ParameterError as exc:
-        raise ParameterError(f"ps/pt/mass: {exc}") from None
+    if (ps0, pt0, m0) != (params.ps, params.pt, params.m):
+        try:
+            params = params.replace(ps=ps0, pt=pt0, m=m0)
+        except ParameterError as exc:
+            raise ParameterError(f"ps/pt/mass: {exc}") from None
     if np.any(params.m + dm <= 0) or np.any(params.ps + dps <= params.pt + dpt):
         raise ParameterError("mass must stay positive and ps above pt over the whole run")
     x = _check_x0(x0, params)
