@@ -183,7 +183,7 @@ class TeleopResult:
                 f"  real time          {tm['ticks']} ticks at {tm['rate_hz']:.0f} Hz: jitter p50 "
                 f"{tm['jitter_p50_us']:.1f} µs, p99 {tm['jitter_p99_us']:.1f} µs, max "
                 f"{tm['jitter_max_us']:.1f} µs; deadline misses {tm['deadline_misses']}; "
-                f"compute p99 {tm['compute_p99_us']:.1f} µs")
+                f"compute p99 {tm['compute_p99_us']:.1f} µs; scheduler {tm['scheduler']}")
         elif "speed_x_realtime" in m:
             lines.append(f"  lock-step          {m['speed_x_realtime']:.0f}× real time")
         return "\n".join(lines)

@@ -30,7 +30,7 @@ from hydrolab.haptics.device import PhantomSpec, ScriptedOperator, SimulatedPhan
 from hydrolab.haptics.results import TeleopResult, compute_metrics
 from hydrolab.haptics.teleop import SensorSetup, TeleopSettings
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "teleoperate"]
+__all__ = ["Scenario", "SCENARIOS", "get_scenario", "teleoperate", "warm_up"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,6 +103,25 @@ def _env_dict(env):
     return d
 
 
+_WARM = False
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the loop's kernels with a two-tick run, so that
+    timings — lock-step speed, real-time jitter — measure the loop, not the compiler."""
+    global _WARM
+    if _WARM:
+        return
+    st = TeleopSettings()
+    dev = SimulatedPhantom(duration=0.01)
+    loop = teleop.prepare(2, st, FreeSpace(), SensorSetup(), seed=0, xm0=0.0)
+    teleop.run_lockstep(loop, dev)
+    dev = SimulatedPhantom(duration=0.01)
+    loop = teleop.prepare(2, st, FreeSpace(), SensorSetup(), seed=0, xm0=0.0)
+    teleop.run_device(loop, dev)
+    _WARM = True
+
+
 def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | None = None,
                 sensor: SensorSetup | None = None, settings: TeleopSettings | None = None,
                 environment=None, operator: ScriptedOperator | None = None,
@@ -156,6 +175,7 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     n = int(round(T / st.dt))
     if n < 2:
         raise ParameterError(f"duration {T} s is shorter than two ticks")
+    warm_up()
     rng = as_generator(seed)
     if device is None:
         device = SimulatedPhantom(phantom, op, scheduler_rate=1.0 / st.dt, duration=T + st.dt)
@@ -201,6 +221,7 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
             "compute_p50_us": float(np.percentile(comp, 50)),
             "compute_p99_us": float(np.percentile(comp, 99)),
             "wall_time_s": float(timing["wall_time"]),
+            "scheduler": timing["scheduler"],
         }
     else:
         metrics["speed_x_realtime"] = float(T / wall) if wall > 0 else float("inf")

@@ -56,7 +56,9 @@ References
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
+import os
 import time
 
 import numba as nb
@@ -426,6 +428,10 @@ def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto
                     P, O, pconst, cache, SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
     """Ticks ``k0 … k1−1`` of the whole loop with the simulated PHANTOM and operator.
 
+    It calls the compiled :func:`master_side_py`, :func:`~hydrolab.haptics.device.device_tick_py`
+    and :func:`slave_tick_py` — the functions the protocol path calls from Python — so the two
+    paths compute the same numbers (and the plant step is compiled once).
+
     Returns ``(status, k_fail)``: 0 and −1, or the plant's failure status and its tick.
     """
     h = pconst[3]
@@ -434,22 +440,22 @@ def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto
     for k in range(k0, k1):
         # 1. master frame: read, command, tick the device
         xm = dv.quantise(dstate[dv.S_X], res)
-        f = master_side(xm, ts, tp, h)
+        f = master_side_py(xm, ts, tp, h)
         fcmd[0] = f
         rec[k, 0] = k * h
         rec[k, 1] = XH[k, 0]
         rec[k, 2] = xm
         rec[k, 3] = dstate[dv.S_X]
-        dv.device_tick(fcmd, XH[k], VH[k], kh, bh, dp, dstate, h)
+        dv.device_tick_py(fcmd, XH[k], VH[k], kh, bh, dp, dstate, h)
         rec[k, 16] = f
         rec[k, 17] = dstate[dv.S_F]
         rec[k, 18] = ts[S_VM]
         rec[k, 19] = ts[S_E]
         rec[k, 20] = dstate[dv.S_Q]
         rec[k, 21] = dstate[dv.S_LIM]
-        # 2.-5. slave
-        r = slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK,
-                       SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
+        # 2.-5. slave (the same compiled function the protocol path calls)
+        r = slave_tick_py(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache,
+                          SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
         if r < 0:
             for kk in range(k + 1, rec.shape[0]):
                 for j in range(rec.shape[1]):
@@ -634,7 +640,9 @@ def run_device(loop: _Loop, device, *, realtime: bool = False, hand=None) -> dic
     dict
         Timing: ``tick_start_late`` (s, per tick, start minus deadline), ``compute`` (s, per
         tick), ``deadline_misses`` (ticks whose work ended after the next deadline),
-        ``wall_time`` (s).
+        ``wall_time`` (s), ``scheduler`` (``"SCHED_FIFO"`` when the process could take the
+        Linux real-time scheduler for the run, else ``"default"``). Garbage collection is
+        paused during a real-time run.
 
     Raises
     ------
@@ -643,11 +651,9 @@ def run_device(loop: _Loop, device, *, realtime: bool = False, hand=None) -> dic
     """
     if not isinstance(device, dv.HapticDevice):
         raise ParameterError("device must implement the HapticDevice protocol")
-    h = loop.h
     n = loop.n
     late = np.zeros(n)
     comp = np.zeros(n)
-    misses = 0
     rec = loop.rec
     args = loop.slave_args()
     xh = None
@@ -655,6 +661,43 @@ def run_device(loop: _Loop, device, *, realtime: bool = False, hand=None) -> dic
         xh = device.hand_profile()[0][:, 0]
     fvec = np.zeros(3)
     clock = time.perf_counter
+    gc_was_enabled = gc.isenabled()
+    old_policy = None
+    if realtime:
+        gc.disable()      # a collection in the tick loop is a millisecond-scale stall
+        old_policy = _raise_priority()
+    try:
+        out = _tick_loop(loop, device, realtime, hand, xh, late, comp, rec, args, fvec, clock)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+        if old_policy is not None:
+            _restore_priority(old_policy)
+    out["scheduler"] = "SCHED_FIFO" if old_policy is not None else "default"
+    return out
+
+
+def _raise_priority():
+    """Try the real-time FIFO scheduler (Linux, needs privileges); the old policy or None."""
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+        return old
+    except (AttributeError, OSError):
+        return None
+
+
+def _restore_priority(old):
+    try:
+        os.sched_setscheduler(0, old[0], old[1])
+    except (AttributeError, OSError):  # pragma: no cover
+        pass
+
+
+def _tick_loop(loop, device, realtime, hand, xh, late, comp, rec, args, fvec, clock):
+    h = loop.h
+    n = loop.n
+    misses = 0
     t0 = clock()
     for k in range(loop.k, n):
         if realtime:
