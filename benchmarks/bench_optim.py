@@ -210,6 +210,139 @@ def function_section(args) -> str:
 SECTIONS = [function_section]
 
 
+# ---------------------------------------------------------------- sections: closed-loop control
+# (issue 4, hydrolab.control) The tuning problem is hydrolab's default TuningProblem: a PID on
+# the thesis plant tracking a 0.1 m, 0.5 Hz sine over a 1 s window from a pressurised rest,
+# cost = ISE (Eq. 12), candidates breaking the switch's safety limits penalised (1 + 10 v + J).
+
+#: target ISE of the tuning problem (m^2 s): 25 % above the best value found by long runs
+#: (7.36e-6 at Kp = 120, Ki = 5000, Kd = 0.23)
+TUNING_TARGET = 9.2e-6
+
+
+class TargetCounter(Counter):
+    """Counter that also records the evaluation at which the best cost first met a target."""
+
+    def __init__(self, cost, budget, target):
+        super().__init__(cost, budget)
+        self.target, self.hit = target, None
+
+    def __call__(self, X):
+        X = np.atleast_2d(X)
+        J = self.cost(X)
+        for j in np.asarray(J, dtype=float):
+            self.n += 1
+            if self.n > self.budget:
+                raise RuntimeError(f"budget exceeded: {self.n} > {self.budget}")
+            self.best = min(self.best, float(j))
+            if self.hit is None and self.best <= self.target:
+                self.hit = self.n
+        return J
+
+
+def _tuning_runs(budget, seed, target):
+    """Evaluations-to-target of each method on the closed-loop tuning problem, one seed."""
+    from hydrolab.control import TuningProblem
+
+    prob = TuningProblem()
+    bounds = list(prob.bounds)
+    out = {}
+    for name in ("hydrolab bfpso", "hydrolab pso", "hydrolab bfo"):
+        c = TargetCounter(prob.evaluator(), budget, target)
+        minimize(c, bounds, name.split()[1], max_evals=budget, seed=seed)
+        out[name] = (c.hit, c.best)
+    try:
+        import pyswarms as ps
+
+        logging.getLogger("pyswarms").setLevel(logging.ERROR)
+        np.random.seed(seed)  # noqa: NPY002 - pyswarms draws from numpy's global stream
+        c = TargetCounter(prob.evaluator(), budget, target)
+        lo = np.array([b[0] for b in bounds])
+        hi = np.array([b[1] for b in bounds])
+        n = 24
+        opt = ps.single.GlobalBestPSO(n_particles=n, dimensions=len(bounds), bounds=(lo, hi),
+                                      options={"c1": 1.49618, "c2": 1.49618, "w": 0.7298})
+        opt.optimize(c, iters=budget // n, verbose=False)
+        out["pyswarms GlobalBestPSO"] = (c.hit, c.best)
+    except ImportError:
+        pass
+    c = TargetCounter(prob.evaluator(), budget, target)
+    pop = 15 * len(bounds)
+    differential_evolution(lambda x: float(c(x[None, :])[0]), bounds,
+                           maxiter=budget // pop - 1, popsize=15, tol=0.0, atol=0.0,
+                           polish=False, seed=seed)
+    out["scipy DE"] = (c.hit, c.best)
+    return out
+
+
+def tuning_section(args) -> str:
+    """Evaluations to reach the target ISE on the closed-loop PID tuning problem."""
+    budget = 400 if args.quick else 1500
+    seeds = max(3 if args.quick else 10, min(args.seeds, 20))
+    runs = [_tuning_runs(budget, seed, TUNING_TARGET) for seed in range(seeds)]
+    lines = [f"closed-loop tuning: PID on the thesis plant, sine 0.1 m 0.5 Hz, 1 s window, "
+             f"target ISE {TUNING_TARGET:g} m^2 s, budget {budget}, {seeds} seeds",
+             f"{'method':<24} {'reached':>8} {'median evals':>13} {'q25':>7} {'q75':>7} "
+             f"{'median best ISE':>16}"]
+    med = {}
+    for name in runs[0]:
+        hits = np.array([r[name][0] if r[name][0] is not None else np.inf for r in runs])
+        best = np.array([r[name][1] for r in runs])
+        q25, q50, q75 = np.percentile(hits, [25, 50, 75])
+        med[name] = q50
+        lines.append(f"{name:<24} {np.isfinite(hits).sum():>4}/{seeds:<3} {q50:>13.0f} "
+                     f"{q25:>7.0f} {q75:>7.0f} {np.median(best):>16.4g}")
+    peer = min(v for k, v in med.items() if not k.startswith("hydrolab"))
+    ok = med["hydrolab bfpso"] <= peer
+    lines.append(f"BF-PSO median evaluations at or below the best peer's: {'yes' if ok else 'no'}"
+                 f" ({med['hydrolab bfpso']:.0f} vs {peer:.0f}; inf = target not reached)")
+    return "\n".join(lines)
+
+
+def throughput_section(args) -> str:
+    """One-second closed-loop candidate windows per second of the swarm kernel."""
+    import numba
+
+    from hydrolab.control import TuningProblem
+
+    ev = TuningProblem().evaluator()
+    rng = np.random.default_rng(0)
+    lo = np.array([b[0] for b in TuningProblem().bounds])
+    hi = np.array([b[1] for b in TuningProblem().bounds])
+    X = rng.uniform(lo, 0.4 * hi, size=(240, lo.size))  # mostly feasible, realistic gains
+    ev(X[:4])  # compile / load the cache
+    n_all = numba.config.NUMBA_NUM_THREADS
+    lines = [f"closed-loop swarm kernel: 1 s windows (1000 samples at 1 kHz), batches of "
+             f"{X.shape[0]} PID candidates"]
+    rates = {}
+    for threads in sorted({1, n_all}):
+        numba.set_num_threads(threads)
+        best = 0.0
+        for _ in range(2 if args.quick else 5):
+            t0 = time.perf_counter()
+            ev(X)
+            best = max(best, X.shape[0] / (time.perf_counter() - t0))
+        rates[threads] = best
+        lines.append(f"  {threads} thread(s): {best:8.0f} windows/s")
+    numba.set_num_threads(n_all)
+    lines.append(f"target >= 5000 windows/s on 2 cores: "
+                 f"{'met' if rates[n_all] >= 5000 else 'NOT met'} ({rates[n_all]:.0f} on "
+                 f"{n_all} threads; machine load average {_loadavg()})")
+    return "\n".join(lines)
+
+
+def _loadavg():
+    try:
+        import os
+
+        return ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
+SECTIONS += [tuning_section, throughput_section]
+
+
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--budget", type=int, default=20_000, help="evaluations per run")
