@@ -31,6 +31,7 @@ from hydrolab.ident.summary import (
     correlations,
     free_names,
     interval_contains,
+    markdown_table,
     provenance,
     summary,
     summary_rows,
@@ -41,5 +42,6 @@ __all__ = [
     "CHANNELS", "HydraulicLikelihood", "IdentConfig", "ObservedExperiment", "PriorSet",
     "TABLE2_PRINTED", "build_space", "chain_starts", "correlations", "free_names", "identify",
     "interval_contains", "least_squares_fit", "load", "load_priors", "make_priors",
-    "provenance", "save", "summary", "summary_rows", "weakly_determined", "x0_names",
+    "markdown_table", "provenance", "save", "summary", "summary_rows", "weakly_determined",
+    "x0_names",
 ]

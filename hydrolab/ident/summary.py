@@ -63,7 +63,12 @@ def summary_rows(idata, hdi_prob: float = 0.94, *, include_x0: bool = False) -> 
     post = idata.posterior
     tot = max(int(attrs.get("total_evals", 1)), 1)
     truths = [t for t in prov.get("truth", []) if t]
-    truth = truths[0] if truths and all(t == truths[0] for t in truths) else None
+    truth = {}
+    if truths and len(truths) == len(prov.get("truth", [])):
+        # a parameter's truth is shown when every synthetic log agrees on it (mass and supply
+        # pressure differ between experiments, the identified parameters do not)
+        truth = {n: truths[0][n] for n in truths[0]
+                 if all(t.get(n) == truths[0][n] for t in truths)}
     shown = [n for n in names if include_x0 or n in PARAM_INFO]
     ds = post[shown]
     rhat = az.rhat(ds, method="rank")
@@ -78,7 +83,7 @@ def summary_rows(idata, hdi_prob: float = 0.94, *, include_x0: bool = False) -> 
             "sd": float(x.std(ddof=1)), "hdi_low": float(lo), "hdi_high": float(hi),
             "r_hat": float(rhat[n]), "ess_bulk": float(bulk[n]), "ess_tail": float(tail[n]),
             "ess_per_1k_evals": 1000.0 * float(bulk[n]) / tot,
-            "truth": None if truth is None or n not in truth else float(truth[n]),
+            "truth": float(truth[n]) if n in truth else None,
         })
     if "sigma2" in post:
         s2 = post["sigma2"]
@@ -175,3 +180,28 @@ def interval_contains(idata, name, value, prob=0.99) -> bool:
     x = np.asarray(idata.posterior[name].values).ravel()
     lo, hi = np.quantile(x, [(1 - prob) / 2, (1 + prob) / 2])
     return bool(lo <= value <= hi)
+
+
+def markdown_table(idata, hdi_prob: float = 0.94) -> str:
+    """Table 2 as a posterior table: Markdown, thesis value beside each parameter (and the
+    truth of synthetic logs when recorded)."""
+    rows = summary_rows(idata, hdi_prob)
+    has_truth = any(r["truth"] is not None for r in rows)
+    pct = f"{hdi_prob:.0%}"
+    head = f"| symbol | thesis (Table 2) | posterior mean | sd | {pct} HDI | R-hat | ESS |"
+    sep = "|---|---|---|---|---|---|---|"
+    if has_truth:
+        head += " truth |"
+        sep += "---|"
+    out = [head, sep]
+    for r in rows:
+        th = "" if r["thesis"] is None else f"{r['thesis']:.4g}"
+        line = (f"| {r['name']} | {th} | {r['mean']:.5g} | {r['sd']:.3g} | "
+                f"[{r['hdi_low']:.5g}, {r['hdi_high']:.5g}] | {r['r_hat']:.3f} | "
+                f"{r['ess_bulk']:.0f} |")
+        if has_truth:
+            line += "" if r["truth"] is None else f" {r['truth']:.5g} |"
+            if r["truth"] is None:
+                line += " |"
+        out.append(line)
+    return "\n".join(out)

@@ -1,0 +1,70 @@
+"""hydrolab identify / posterior: output, and bad input as one line with exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from hydrolab.cli import main
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def post(tmp_path_factory, log_files):
+    out = tmp_path_factory.mktemp("cli") / "post.nc"
+    assert main(["identify", str(log_files[0]), str(log_files[1]), "--out", str(out),
+                 "--free", "cs,zeta", "--chains", "2", "--draws", "300", "--tune", "200",
+                 "--seed", "3", "--workers", "1", "--no-progress"]) == 0
+    return out
+
+
+def test_posterior_prints_table_with_thesis_values(capsys, post):
+    code, out, _ = run(capsys, "posterior", post)
+    assert code == 0
+    lines = out.splitlines()
+    head = next(line for line in lines if line.split()[:2] == ["name", "thesis"])
+    for col in ("mean", "sd", "hdi_3%", "hdi_97%", "r_hat", "ess_bulk", "ess/1k_ev", "truth"):
+        assert col in head
+    cs = next(line for line in lines if line.split()[0] == "cs")
+    assert cs.split()[1] == "3.021e-08"  # thesis value beside the parameter
+    assert any(line.split()[0] == "sigma2[p1]" for line in lines)
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--free", "cs,foo"], "unknown parameter name(s) ['foo']"),
+    (["--free", "m"], "m cannot be free"),
+    (["--channels", "xp,flow"], "channels must be a non-empty subset"),
+    (["--chains", "0"], "argument --chains: invalid"),
+    (["--resume"], "--resume needs --checkpoint"),
+])
+def test_bad_arguments_one_line_exit_2(capsys, tmp_path, log_files, extra, match):
+    out = tmp_path / "p.nc"
+    code, _, err = run(capsys, "identify", log_files[0], "--out", out, *extra)
+    assert code == 2 and match in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("toml, match", [
+    ("[bounds]\ncs = [1e-7, 1e-8]\n", "bounds of 'cs': lower (1e-07) must be < upper"),
+    ("[gaussian]\ncs = [1.0, 1e-9]\n", "mean 1 lies outside its bounds"),
+])
+def test_bad_prior_file_one_line_exit_2(capsys, tmp_path, log_files, toml, match):
+    f = tmp_path / "pri.toml"
+    f.write_text(toml)
+    code, _, err = run(capsys, "identify", log_files[0], "--out", tmp_path / "p.nc",
+                       "--priors", f, "--free", "cs")
+    assert code == 2 and match in err and "pri.toml, line 2" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_missing_and_bad_files(capsys, tmp_path, log_files):
+    code, _, err = run(capsys, "identify", tmp_path / "nope.csv", "--out", tmp_path / "p.nc")
+    assert code == 2 and "log file not found" in err
+    bad = tmp_path / "bad.nc"
+    bad.write_text("not netcdf")
+    code, _, err = run(capsys, "posterior", bad)
+    assert code == 2 and "bad.nc" in err and len(err.strip().splitlines()) == 1
