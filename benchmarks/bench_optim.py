@@ -214,6 +214,8 @@ SECTIONS = [function_section]
 # (issue 4, hydrolab.control) The tuning problem is hydrolab's default TuningProblem: a PID on
 # the thesis plant tracking a 0.1 m, 0.5 Hz sine over a 1 s window from a pressurised rest,
 # cost = ISE (Eq. 12), candidates breaking the switch's safety limits penalised (1 + 10 v + J).
+# "hydrolab bfpso" runs with the control layer's BF-PSO options (S = 12, what `hydrolab tune`
+# and the switch use); "(S=24)" is the library default tuned on 10-D functions.
 
 #: target ISE of the tuning problem (m^2 s): 25 % above the best value found by long runs
 #: (7.36e-6 at Kp = 120, Ki = 5000, Kd = 0.23)
@@ -243,13 +245,16 @@ class TargetCounter(Counter):
 def _tuning_runs(budget, seed, target):
     """Evaluations-to-target of each method on the closed-loop tuning problem, one seed."""
     from hydrolab.control import TuningProblem
+    from hydrolab.control.tuning import BFPSO_CONTROL_OPTIONS
 
     prob = TuningProblem()
     bounds = list(prob.bounds)
     out = {}
-    for name in ("hydrolab bfpso", "hydrolab pso", "hydrolab bfo"):
+    for name, method, kw in (("hydrolab bfpso", "bfpso", BFPSO_CONTROL_OPTIONS),
+                             ("hydrolab bfpso (S=24)", "bfpso", {}),
+                             ("hydrolab pso", "pso", {}), ("hydrolab bfo", "bfo", {})):
         c = TargetCounter(prob.evaluator(), budget, target)
-        minimize(c, bounds, name.split()[1], max_evals=budget, seed=seed)
+        minimize(c, bounds, method, max_evals=budget, seed=seed, **kw)
         out[name] = (c.hit, c.best)
     try:
         import pyswarms as ps

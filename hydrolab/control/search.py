@@ -93,7 +93,8 @@ class SearchSettings:
     bounds : tuple of (low, high), optional
         Search box; default the controller's default box.
     options : tuple of (name, value)
-        Method options for :func:`hydrolab.optim.minimize`.
+        Method options for :func:`hydrolab.optim.minimize` (default: the library's; the
+        on-line rounds keep BF-PSO's default population S = 24, unlike :func:`tune`).
     """
 
     method: str = "bfpso"

@@ -30,6 +30,12 @@ from hydrolab.plant.params import ServoParams
 
 FORMAT = "hydrolab-tuning-result"
 
+#: BF-PSO options used for gain tuning unless given [INFERRED]: the library default
+#: population (S = 24, chosen on 10-D test functions) is twice what a 1-3 gain problem needs;
+#: with S = 12 BF-PSO reaches the benchmark's target ISE in about half the evaluations
+#: (benchmarks/bench_optim.py, section "closed-loop tuning").
+BFPSO_CONTROL_OPTIONS = {"S": 12}
+
 
 @dataclass(frozen=True)
 class TuningProblem:
@@ -222,7 +228,8 @@ def tune(problem: TuningProblem, method: str = "bfpso", *, max_evals: int | None
     if not isinstance(problem, TuningProblem):
         raise ParameterError("problem must be a TuningProblem")
     ev = problem.evaluator()
-    kw = dict(options)
+    kw = dict(BFPSO_CONTROL_OPTIONS) if method == "bfpso" else {}
+    kw.update(options)
     if x0 is not None:
         kw["x0"] = x0
     res = minimize(ev, problem.bounds, method, max_evals=max_evals, seed=seed,
