@@ -91,3 +91,15 @@ def test_bad_scenario_arguments():
         cosimulate("nominal", duration=0.0)
     with pytest.raises(ParameterError, match="seed"):
         cosimulate("nominal", seed=-1)
+
+
+@pytest.mark.slow
+def test_realtime_mode_reports_timing():
+    # wall clock: 1 kHz loop, search in a spawned worker; the numbers depend on the machine,
+    # so only their presence and sanity are checked (the report quotes a measured run)
+    r = cosimulate("nominal", duration=2.0, realtime=True)
+    rt = r.realtime
+    assert rt["ticks"] == 2000
+    assert 0 <= rt["deadline_misses"] <= rt["ticks"]
+    assert 0 <= rt["jitter_p50_us"] <= rt["jitter_p99_us"] <= rt["jitter_max_us"]
+    assert r.rounds >= 1
