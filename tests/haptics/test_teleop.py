@@ -209,3 +209,21 @@ def test_free_space_reflects_no_contact_force():
     m = r.metrics
     assert m["contact_share"] == 0 and abs(r["Frefl"]).max() < 0.01    # noise only (N)
     assert m["passive"] and m["passivity_energy_final_j"] > 0          # damping dissipates
+
+
+def test_realtime_mode_reports_timing_and_computes_the_same_run():
+    rt = teleoperate("step", duration=0.3, seed=4, realtime=True)
+    ls = teleoperate("step", duration=0.3, seed=4)
+    tm = rt.metrics["timing"]
+    assert tm["ticks"] == 300 and tm["rate_hz"] == 1000.0
+    assert {"jitter_p50_us", "jitter_p99_us", "jitter_max_us", "deadline_misses"} <= set(tm)
+    # wall time is at least the 0.3 s the deadlines span (the loop never runs ahead)
+    assert tm["wall_time_s"] >= 0.299
+    for col in ("xm", "xref", "xp_true", "F", "Fsensor", "Fm", "E"):
+        assert np.array_equal(rt[col], ls[col])
+
+
+def test_lockstep_is_at_least_20x_faster_than_real_time():
+    # issue 6 item 7; measured ≈ 450-750× on a loaded 2-core machine, so 20× has wide margin
+    r = teleoperate("ball-contact", seed=0)
+    assert r.metrics["speed_x_realtime"] >= 20
