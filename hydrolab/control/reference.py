@@ -8,7 +8,6 @@ mid-stroke, 0.5 m) [INFERRED: the thesis shows the responses, not the signal def
 
 from __future__ import annotations
 
-import csv
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -128,32 +127,10 @@ class Reference:
         FileNotFoundError
             If the file does not exist.
         """
-        path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(2, "No such file or directory", str(path))
-        text = path.read_text(encoding="utf-8-sig") if path.suffix.lower() != ".mat" else None
-        if text is None or text.lstrip().startswith("#"):
-            from hydrolab.io.logs import read_log
+        from hydrolab.io.references import read_reference
 
-            log = read_log(path)
-            if not log.has("xref"):
-                raise DataError("the log has no xref column", path=path)
-            t, x = log["t"], log["xref"]
-        else:
-            rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-            if not rows or [c.strip() for c in rows[0]] != ["t", "xref"]:
-                raise DataError("expected a header row 't,xref'", path=path, line=1)
-            vals = []
-            for i, r in enumerate(rows[1:], start=2):
-                if len(r) != 2:
-                    raise DataError(f"expected 2 values, got {len(r)}", path=path, line=i)
-                try:
-                    vals.append((float(r[0]), float(r[1])))
-                except ValueError:
-                    raise DataError(f"non-numeric cell in {r}", path=path, line=i) from None
-            if len(vals) < 2:
-                raise DataError("need at least 2 samples", path=path)
-            t, x = np.array(vals).T
+        path = Path(path)
+        t, x = read_reference(path)
         try:
             return cls("samples", t_samples=tuple(t), x_samples=tuple(x))
         except ParameterError as exc:
