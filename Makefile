@@ -29,6 +29,11 @@ test: $(STAMP)
 # Regenerate the synthetic data, then run every notebook and build the report in reports/.
 reproduce: $(STAMP)
 	HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
+	mkdir -p reports
+	$(BIN)/hydrolab tune --controller pid --method bfpso --max-evals 300 --seed 1 \
+	    --out reports/tune_pid.json
+	for s in pressure-disturbance mass-disturbance adversarial wrong-model; do \
+	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports
 
 # The side-by-side benchmarks need the peers of benchmarks/requirements.txt.
