@@ -2,6 +2,7 @@
 
 ``hydrolab teleop --scenario NAME --out RUN.csv``  run a scenario, write the run, print metrics
 ``hydrolab teleop --list``                         show the scenarios
+``hydrolab teleop --scenario NAME --switch ...``   the slave under the intelligent switch
 
 The true F/T sensor is the synthetic Omega160 (seed 0), drifted by ``--drift`` percent; the
 loop applies its own matrix, or the calibration of ``--sensor S.cal`` (so a stale or poor
@@ -50,8 +51,10 @@ def _cmd_teleop(args) -> int:
     if args.duration is not None and args.duration > 600:
         raise ParameterError(f"--duration must be at most 600 s, got {args.duration:g}")
     sensor = _sensor_setup(args)
+    if args.switch and args.realtime:
+        raise ParameterError("--switch runs lock-step only; drop --realtime")
     res = teleoperate(sc, duration=args.duration, sensor=sensor, seed=args.seed,
-                      realtime=args.realtime)
+                      realtime=args.realtime, switch=True if args.switch else None)
     res.save_csv(args.out)
     if args.json is not None:
         res.save_json(args.json)
@@ -80,6 +83,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=nonneg_int, default=0, help="noise seed (default 0)")
     p.add_argument("--realtime", action="store_true",
                    help="hold 1 kHz to the wall clock and report tick jitter")
+    p.add_argument("--switch", action="store_true",
+                   help="put the slave under the intelligent switch (search rounds on the "
+                        "simulator, gated hand-overs, monitor; events in the log's metadata)")
     p.add_argument("--out", type=out_path, metavar="RUN.csv", help="output run (CSV log)")
     p.add_argument("--json", type=out_path, metavar="M.json", help="also write metrics JSON")
     p.set_defaults(func=_cmd_teleop)

@@ -9,6 +9,8 @@ Layers: imports errors, _rng, _version, io, plant, control and calibration only 
   :class:`StiffWall`, :class:`FreeSpace`;
 * :mod:`~hydrolab.haptics.teleop` — the 1 kHz bilateral loop (compiled lock-step kernel and the
   per-tick device path), force reflection from the calibrated F/T sensor, passivity observer;
+* :mod:`~hydrolab.haptics.supervised` — the slave under the intelligent switch of
+  :mod:`hydrolab.control` (:class:`SwitchSupervisor`, :class:`TeleopSwitchSettings`);
 * :mod:`~hydrolab.haptics.scenarios` — named scenarios and :func:`teleoperate`;
 * :mod:`~hydrolab.haptics.results` — metrics and :class:`TeleopResult`.
 
@@ -31,11 +33,12 @@ from hydrolab.haptics.device import (
 )
 from hydrolab.haptics.results import TeleopResult
 from hydrolab.haptics.scenarios import SCENARIOS, Scenario, get_scenario, teleoperate
+from hydrolab.haptics.supervised import SwitchSupervisor, TeleopSwitchSettings
 from hydrolab.haptics.teleop import SensorSetup, TeleopSettings
 
 __all__ = [
     "ENVIRONMENTS", "FreeSpace", "HapticDevice", "OpenHapticsDevice", "PHANTOM_PREMIUM_15_6DOF",
     "PhantomSpec", "SCENARIOS", "SPEC_UNVERIFIED", "Scenario", "ScriptedOperator",
-    "SensorSetup", "SimulatedPhantom", "StiffWall", "TeleopResult", "TeleopSettings",
-    "TestBall", "get_scenario", "teleoperate",
+    "SensorSetup", "SimulatedPhantom", "StiffWall", "SwitchSupervisor", "TeleopResult",
+    "TeleopSettings", "TeleopSwitchSettings", "TestBall", "get_scenario", "teleoperate",
 ]

@@ -121,7 +121,10 @@ class TeleopResult:
     metrics : dict
         :func:`compute_metrics`, plus ``timing`` in real-time mode.
     meta : dict
-        Scenario, settings, environment, sensor, seed, version.
+        Scenario, settings, environment, sensor, seed, version; ``switch`` (settings, rounds,
+        counts, events) for a run under the intelligent switch.
+    events : tuple of SwitchEvent
+        Every decision of the intelligent switch (empty without it).
     success : bool
         False if the run diverged (the columns are NaN from the failure on).
     message : str
@@ -133,6 +136,7 @@ class TeleopResult:
         self.meta = meta
         self.success = success
         self.message = message
+        self.supervisor = None
 
     def __getitem__(self, name):
         return self.columns[name]
@@ -140,6 +144,26 @@ class TeleopResult:
     @property
     def t(self) -> np.ndarray:
         return self.columns["t"]
+
+    @property
+    def events(self) -> tuple:
+        """The switch's :class:`~hydrolab.control.switch.SwitchEvent` log (empty without it)."""
+        from hydrolab.control.switch import SwitchEvent
+
+        sw = self.meta.get("switch")
+        return tuple(SwitchEvent.from_dict(d) for d in sw["events"]) if sw else ()
+
+    def count(self, kind: str) -> int:
+        """Number of switch events of ``kind`` (``"switch"``, ``"revert"``, ...)."""
+        return sum(1 for e in self.events if e.kind == kind)
+
+    @staticmethod
+    def events_from_log(log) -> list:
+        """The switch events from a written run's metadata (``switch_events``)."""
+        from hydrolab.control.switch import SwitchEvent
+
+        return [SwitchEvent.from_dict(d) for d in json.loads(log.meta.get("switch_events",
+                                                                          "[]"))]
 
     def summary(self) -> str:
         """The metrics as text."""
@@ -177,6 +201,14 @@ class TeleopResult:
             + ("passive" if m["passive"] else f"ENERGY INJECTED from t = {fat:.3f} s"),
             f"  stable             {'yes' if m['stable'] else 'NO'}",
         ]
+        sw = self.meta.get("switch")
+        if sw:
+            c = sw["counts"]
+            lines.append(
+                f"  switch             {sw['rounds']} search rounds: {c['switch']} hand-overs, "
+                f"{c['revert']} reverts, {c['commit']} commits, {c['reject']} refused, "
+                f"{c['stale']} stale; final gains "
+                + ", ".join(f"{g:.4g}" for g in sw["final_gains"]))
         tm = m.get("timing")
         if tm:
             lines.append(
@@ -210,6 +242,15 @@ class TeleopResult:
         order = ["t", "u", "us", "xp", "p1", "p2", "ps", "pt", "xref", "F", "vp", "xm", "xh",
                  "Fsensor", "Frefl", "Fm", "Fdev", "xp_true", "xm_true", "vm", "E", "v",
                  "q_thermal", "limited", "g0", "g1", "g2", "g3", "g4", "g5"]
+        sw = self.meta.get("switch")
+        if sw:
+            meta["switch_settings"] = json.dumps(_jsonable(sw["settings"]))
+            meta["switch_baseline"] = json.dumps(sw["baseline"])
+            meta["switch_rounds"] = sw["rounds"]
+            meta["switch_counts"] = json.dumps(sw["counts"])
+            meta["switch_event_codes"] = json.dumps(sw["event_codes"])
+            meta["switch_events"] = json.dumps(_jsonable(sw["events"]))
+            order += sorted(k for k in c if k.startswith("g_")) + ["event"]
         return ExperimentLog.from_arrays(meta=meta, **{k: c[k] for k in order})
 
     def save_csv(self, path) -> None:

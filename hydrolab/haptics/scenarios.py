@@ -28,6 +28,7 @@ from hydrolab.haptics import teleop
 from hydrolab.haptics.contact import FreeSpace, StiffWall, TestBall
 from hydrolab.haptics.device import PhantomSpec, ScriptedOperator, SimulatedPhantom
 from hydrolab.haptics.results import TeleopResult, compute_metrics
+from hydrolab.haptics.supervised import SwitchSupervisor, TeleopSwitchSettings
 from hydrolab.haptics.teleop import SensorSetup, TeleopSettings
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "teleoperate", "warm_up"]
@@ -126,7 +127,7 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
                 sensor: SensorSetup | None = None, settings: TeleopSettings | None = None,
                 environment=None, operator: ScriptedOperator | None = None,
                 phantom: PhantomSpec | None = None, seed=0, realtime: bool = False,
-                device=None, supervisor=None, params=None) -> TeleopResult:
+                device=None, supervisor=None, params=None, switch=None) -> TeleopResult:
     """Run a teleoperation scenario and measure it.
 
     Parameters
@@ -152,11 +153,20 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         Gain supervisor (see :func:`~hydrolab.haptics.teleop.run_lockstep`).
     params : ServoParams, optional
         Slider parameters (default Tables 1–2).
+    switch : bool or TeleopSwitchSettings, optional
+        Put the slave under the intelligent switch
+        (:class:`~hydrolab.haptics.supervised.SwitchSupervisor`: search rounds on the
+        simulator, gated hand-overs, the probation monitor); ``True`` for the default
+        :class:`~hydrolab.haptics.supervised.TeleopSwitchSettings`. Lock-step mode with the
+        simulated PHANTOM only. The events are in the result's ``events``, its CSV metadata
+        and JSON; the columns ``g_<name>`` and ``event`` are added.
 
     Returns
     -------
     TeleopResult
-        ``success`` False (NaN from the failure on) if the plant diverged.
+        ``success`` False (NaN from the failure on) if the plant diverged; with ``switch`` its
+        ``supervisor`` attribute is the :class:`~hydrolab.haptics.supervised.SwitchSupervisor`
+        (requests and proposals of every round; not saved), else None.
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(sc, Scenario):
@@ -175,12 +185,29 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     n = int(round(T / st.dt))
     if n < 2:
         raise ParameterError(f"duration {T} s is shorter than two ticks")
+    if switch is not None and switch is not False:
+        if switch is True:
+            switch = TeleopSwitchSettings()
+        if not isinstance(switch, TeleopSwitchSettings):
+            raise ParameterError("switch must be True, False, None or a TeleopSwitchSettings")
+        if realtime or device is not None:
+            raise ParameterError("switch: the supervised run is lock-step with the simulated "
+                                 "PHANTOM only (no realtime, no other device)")
+        if supervisor is not None:
+            raise ParameterError("give either switch or supervisor, not both")
+    else:
+        switch = None
     warm_up()
     rng = as_generator(seed)
     if device is None:
         device = SimulatedPhantom(phantom, op, scheduler_rate=1.0 / st.dt, duration=T + st.dt)
     xm0 = float(device.position()[0])
     loop = teleop.prepare(n, st, env, sensor, seed=rng, xm0=xm0, params=params)
+    sup = None
+    if switch is not None:
+        sup = SwitchSupervisor(loop, switch, seed=seed if isinstance(seed, int) else int(
+            rng.integers(2**63)))
+        supervisor = sup
     success, message = True, "ok"
     timing = None
     t_wall = time.perf_counter()
@@ -188,9 +215,12 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         if realtime or not isinstance(device, SimulatedPhantom):
             timing = teleop.run_device(loop, device, realtime=realtime)
         else:
-            teleop.run_lockstep(loop, device, supervisor=supervisor)
+            teleop.run_lockstep(loop, device, supervisor=supervisor,
+                                **({} if sup is None else {"segment": sup.segment}))
     except SimulationError as exc:
         success, message = False, str(exc)
+    if sup is not None and success:
+        sup.finish(loop.rec)
     wall = time.perf_counter() - t_wall
     cols = {name: loop.rec[:, i].copy() for i, name in enumerate(teleop.COLUMNS)}
     rig = loop.rig
@@ -200,6 +230,10 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     cols["p2"] = rig.pressure(np.nan_to_num(cols["p2_true"]), rng)
     cols["ps"] = rig.pressure(np.full(n, p.ps), rng)
     cols["pt"] = rig.pressure(np.full(n, p.pt), rng)
+    if sup is not None:   # what the switch measured is what is logged
+        cols.update(sup.columns())
+        for key, val in sup.measured.items():
+            cols[key] = val.copy()
     sm = sensor.true
     if success:
         metrics = compute_metrics(
@@ -236,4 +270,8 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         "mode": "realtime" if realtime else ("device" if timing else "lock-step"),
         "hydrolab_version": __version__,
     }
-    return TeleopResult(cols, metrics, meta, success=success, message=message)
+    if sup is not None:
+        meta["switch"] = sup.meta()
+    res = TeleopResult(cols, metrics, meta, success=success, message=message)
+    res.supervisor = sup
+    return res

@@ -77,7 +77,7 @@ from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import ServoParams
 from hydrolab.plant.testbed import SensorModel as RigSensors
 
-__all__ = ["TeleopSettings", "SensorSetup", "run_lockstep", "run_device", "prepare",
+__all__ = ["TeleopSettings", "SensorSetup", "HandOver", "run_lockstep", "run_device", "prepare",
            "COLUMNS", "DEFAULT_GAINS"]
 
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -464,6 +464,27 @@ def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto
     return 0, -1
 
 
+@dataclasses.dataclass(frozen=True)
+class HandOver:
+    """What a supervisor may return instead of bare gains: the gains, the blend and its start.
+
+    Parameters
+    ----------
+    gains : array_like
+        Gains to blend to.
+    blend_ticks : int, optional
+        Blend length in ticks (default ``settings.blend``).
+    start : array_like, optional
+        Gains the blend starts from (default the gains of the last tick); a supervisor that
+        books the blend itself (the intelligent switch) passes its own, so the loop applies
+        exactly the gains it has on its books.
+    """
+
+    gains: object
+    blend_ticks: int | None = None
+    start: object = None
+
+
 # ------------------------------------------------------------------------------------------
 # preparation shared by both paths
 class _Loop:
@@ -478,11 +499,11 @@ class _Loop:
                 self.SD, self.SC, self.STARE, self.SFS, self.SOFF, self.sp, self.NV, self.NX,
                 self.rec)
 
-    def hand_over(self, gains, blend_ticks=None):
+    def hand_over(self, gains, blend_ticks=None, start=None):
         """Start blending the controller gains to ``gains`` (bumpless, SPEC §8.2 step 5)."""
         gnew = Gains(self.spec.kind, tuple(np.asarray(
             gains.values if isinstance(gains, Gains) else gains, float).ravel())).as_array()
-        self.gfrom[:] = self.g
+        self.gfrom[:] = self.g if start is None else np.asarray(start, float).ravel()
         self.gto[:] = gnew
         self.ts[S_BLK] = 0.0
         if blend_ticks is not None:
@@ -580,8 +601,9 @@ def run_lockstep(loop: _Loop, device: dv.SimulatedPhantom, *, supervisor=None,
     device : SimulatedPhantom
         Its operator profile drives the hand; its state is advanced in place.
     supervisor : callable, optional
-        ``supervisor(t, rec_so_far) -> gains or None`` called every ``segment`` seconds (the
-        hook of the intelligent switch: new gains are blended in over ``settings.blend``).
+        ``supervisor(t, rec_so_far) -> gains, HandOver or None`` called every ``segment``
+        seconds (the hook of the intelligent switch: new gains are blended in over
+        ``settings.blend``, or as the :class:`HandOver` says).
     segment : float
         Seconds between supervisor calls (the kernel runs a segment per call).
 
@@ -614,7 +636,9 @@ def run_lockstep(loop: _Loop, device: dv.SimulatedPhantom, *, supervisor=None,
         device.k = k
         if supervisor is not None and k < loop.n:
             new = supervisor(k * loop.h, loop.rec[:k])
-            if new is not None:
+            if isinstance(new, HandOver):
+                loop.hand_over(new.gains, new.blend_ticks, new.start)
+            elif new is not None:
                 loop.hand_over(new)
     return loop
 
