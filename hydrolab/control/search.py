@@ -54,6 +54,14 @@ class GateSettings:
     admissible : tuple of (low, high), optional
         A hard box on the gains checked before simulating; default none (the simulation
         judges every candidate).
+    probe_step : float
+        Excitation probe (m, default 5 mm; 0 disables): the candidate and the baseline are
+        also simulated with the predicted reference offset by this step, and the candidate
+        must pass the same limit and divergence checks there. A window in which the plant
+        rests (a still operator, a flat reference) excites nothing, so without the probe a
+        destabilising candidate can look harmless; the probe is a simulation only, never
+        applied to the real plant. [INFERRED, added after a teleoperation run at rest let a
+        destabilising candidate through to the ISE comparison]
     """
 
     limits: SafetyLimits = field(default_factory=SafetyLimits)
@@ -63,10 +71,11 @@ class GateSettings:
     recovery_factor: float = 2.0
     recovery_tol: float = 0.005
     admissible: tuple | None = None
+    probe_step: float = 0.005
 
     def __post_init__(self):
         for name in ("diverge_factor", "diverge_tol", "recovery", "recovery_factor",
-                     "recovery_tol"):
+                     "recovery_tol", "probe_step"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ParameterError(f"GateSettings.{name} must be a number >= 0, got {v!r}")
@@ -357,6 +366,21 @@ def search_round(req: SearchRequest) -> Proposal:
                     reasons.append(tag + f"baseline does not recover from the candidate's end "
                                    f"state (late max |e| {mc[loop.M_RMAXE_LATE]:.3g} m > "
                                    f"{rlim:.3g} m)")
+        if gate.probe_step > 0 and not v:
+            # excitation probe: the same checks with the reference offset by a step
+            evp = SwarmEvaluator(spec, ref[:W] + gate.probe_step, n=W, params=req.PP[j],
+                                 x0=XH[j], c0=CH[j], theta_from=theta, n_blend=req.n_blend,
+                                 ps=ps[:W], mass=mass[:W], options=req.options,
+                                 cost=req.cost)
+            pm = evp.metrics(np.array([cand, theta]))[:, 0]
+            pc, pb = pm[0], pm[1]
+            pv = gate.limits.violations(pc, ps_min, L_stroke)
+            reasons += [tag + "probe: " + r for r in pv]
+            plim = gate.diverge_factor * max(pb[loop.M_MAXE_LATE], gate.diverge_tol)
+            if not pv and pc[loop.M_MAXE_LATE] > plim:
+                reasons.append(tag + f"probe: tracking error growing after a "
+                               f"{1e3 * gate.probe_step:g} mm step: late max |e| "
+                               f"{pc[loop.M_MAXE_LATE]:.3g} m > {plim:.3g} m")
         if not np.isfinite(J_c[j]):
             J_c[j] = np.inf
     # 4. nominal predicted trajectories for the monitor

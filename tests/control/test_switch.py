@@ -3,11 +3,13 @@ monitor catches what a wrong simulator lets through, determinism, logs, disturba
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from hydrolab.control.closedloop import closed_loop
-from hydrolab.control.cosim import CosimResult, cosimulate, counterfactual
+from hydrolab.control.cosim import CosimResult, cosimulate, counterfactual, get_scenario
 from hydrolab.control.limits import SafetyLimits
 from hydrolab.control.loop import METRIC_NAMES
 from hydrolab.errors import ParameterError
@@ -71,8 +73,17 @@ def test_lockstep_same_seed_same_bytes(tmp_path):
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
+def _without_probe(name):
+    """The scenario with the gate's excitation probe off: the probe rejects most of the
+    mismatched candidates before hand-over, and this test exercises the *monitor*, the second
+    line of defence, on the hand-overs the first line lets through."""
+    sc = get_scenario(name)
+    gate = dataclasses.replace(sc.switch.gate, probe_step=0.0)
+    return dataclasses.replace(sc, switch=dataclasses.replace(sc.switch, gate=gate))
+
+
 def test_wrong_model_monitor_reverts_every_handover_worse_on_the_truth():
-    r = cosimulate("wrong-model")
+    r = cosimulate(_without_probe("wrong-model"))
     margin = r.scenario.switch.worse_margin  # the monitor's stated tolerance (25 %)
     worse = []
     for ho in r.handovers:
@@ -103,3 +114,4 @@ def test_realtime_mode_reports_timing():
     assert 0 <= rt["deadline_misses"] <= rt["ticks"]
     assert 0 <= rt["jitter_p50_us"] <= rt["jitter_p99_us"] <= rt["jitter_max_us"]
     assert r.rounds >= 1
+

@@ -157,3 +157,14 @@ def test_cli_switch(tmp_path, capsys):
     assert "search rounds" in capsys.readouterr().out
     log = read_log(out)
     assert log.has("g_Kp") and "switch_events" in log.meta
+
+
+def test_gate_probe_catches_a_destabilising_candidate_at_rest(adversarial):
+    """At the start the slave rests and the reference is flat, so nothing in the predicted
+    window excites a destabilising candidate; the gate's excitation probe (a simulated 5 mm
+    step, GateSettings.probe_step) must reject it — before the probe, only the ISE
+    comparison happened to stop it."""
+    first = next(p for p in adversarial.supervisor.proposals
+                 if p.source == "adversary:destabilising")
+    assert not first.safe
+    assert any("probe" in r for r in first.reasons)
