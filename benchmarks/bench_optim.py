@@ -214,7 +214,7 @@ SECTIONS = [function_section]
 # (issue 4, hydrolab.control) The tuning problem is hydrolab's default TuningProblem: a PID on
 # the thesis plant tracking a 0.1 m, 0.5 Hz sine over a 1 s window from a pressurised rest,
 # cost = ISE (Eq. 12), candidates breaking the switch's safety limits penalised (1 + 10 v + J).
-# "hydrolab bfpso" runs with the control layer's BF-PSO options (S = 12, what `hydrolab tune`
+# "hydrolab bfpso" runs with the control layer's BF-PSO options (S = 8, what `hydrolab tune`
 # and the switch use); "(S=24)" is the library default tuned on 10-D functions.
 
 #: target ISE of the tuning problem (m^2 s): 25 % above the best value found by long runs
@@ -283,7 +283,9 @@ def _tuning_runs(budget, seed, target):
 def tuning_section(args) -> str:
     """Evaluations to reach the target ISE on the closed-loop PID tuning problem."""
     budget = 400 if args.quick else 1500
-    seeds = max(3 if args.quick else 10, min(args.seeds, 20))
+    # 30 seeds: with 10 the medians of evaluations-to-target move by ~10 between seed sets
+    # (BF-PSO 99 on seeds 0-9, 79 on seeds 100-119), more than the gaps between methods
+    seeds = 3 if args.quick else max(30, args.seeds)
     runs = [_tuning_runs(budget, seed, TUNING_TARGET) for seed in range(seeds)]
     lines = [f"closed-loop tuning: PID on the thesis plant, sine 0.1 m 0.5 Hz, 1 s window, "
              f"target ISE {TUNING_TARGET:g} m^2 s, budget {budget}, {seeds} seeds",

@@ -31,10 +31,12 @@ from hydrolab.plant.params import ServoParams
 FORMAT = "hydrolab-tuning-result"
 
 #: BF-PSO options used for gain tuning unless given [INFERRED]: the library default
-#: population (S = 24, chosen on 10-D test functions) is twice what a 1-3 gain problem needs;
-#: with S = 12 BF-PSO reaches the benchmark's target ISE in about half the evaluations
-#: (benchmarks/bench_optim.py, section "closed-loop tuning").
-BFPSO_CONTROL_OPTIONS = {"S": 12}
+#: population (S = 24, chosen on 10-D test functions) is far more than a 1-3 gain problem
+#: needs. Chosen on seeds 100-119 of the benchmark's tuning problem (held out from the
+#: benchmark's seeds 0-9), median evaluations to the target ISE: S = 24: ~180, S = 12: 104,
+#: S = 8: 79, S = 6: 67.5 (PSO: 125.5). S = 8 keeps some diversity for the multi-modal
+#: PID surface (benchmarks/bench_optim.py, section "closed-loop tuning").
+BFPSO_CONTROL_OPTIONS = {"S": 8}
 
 
 @dataclass(frozen=True)
