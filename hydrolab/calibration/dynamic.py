@@ -33,7 +33,7 @@ __all__ = ["BallContact", "DynamicTestResult", "dynamic_test", "dynamic_inputs"]
 
 @dataclasses.dataclass(frozen=True)
 class BallContact:
-    """The test ball as a Hunt–Crossley contact ``F = −(k δⁿ + lam δⁿ δ̇)`` [INFERRED].
+    """The test ball as a Hunt–Crossley contact ``F = −k δⁿ (1 + lam δ̇)`` [INFERRED].
 
     Attributes
     ----------
@@ -174,7 +174,9 @@ def dynamic_test(sensor: SensorModel, matrices: dict, *, kind: str = "sine",
     u = dynamic_inputs(kind, t, **input_kw)
     x_start = 0.5 * p.L
     x0 = equilibrium_state(p, x_start)
-    res = simulate(u, p, dt=dt, x0=x0, contact=(x_start + ball.gap, ball.k, ball.n, ball.lam))
+    # the plant's law is F = k δⁿ + λ δⁿ δ̇: λ = k·lam for the Hunt–Crossley α = lam (s/m)
+    res = simulate(u, p, dt=dt, x0=x0,
+                   contact=(x_start + ball.gap, ball.k, ball.n, ball.k * ball.lam))
     Fz = np.asarray(res.F, float)                       # ≤ 0: the ball pushes back
     r = np.asarray(ball.offset, float)
     F = np.column_stack([np.zeros_like(Fz), np.zeros_like(Fz), Fz])

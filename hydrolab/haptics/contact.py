@@ -196,7 +196,8 @@ class TestBall(_Contact):
     def from_ball_contact(cls, ball: BallContact | None = None) -> TestBall:
         """The ball of the calibration dynamic test (its ``k``, ``n``, ``lam``, ``gap``)."""
         b = BallContact() if ball is None else ball
-        return cls(gap=b.gap, n=b.n, _k=b.k, _lam=b.lam, name="dynamic-test ball")
+        # BallContact.lam is the Hunt–Crossley α (s/m); the plant coefficient is α·k
+        return cls(gap=b.gap, n=b.n, _k=b.k, _lam=b.k * b.lam, name="dynamic-test ball")
 
     def table(self) -> list[tuple[str, str]]:
         """The ball table (Table 10 stand-in): quantity, value."""

@@ -71,7 +71,8 @@ def test_never_pulls():
 def test_reuses_the_dynamic_test_ball_and_offset():
     bc = BallContact()
     b = TestBall.from_ball_contact()
-    assert (b.k, b.n, b.lam, b.gap) == (bc.k, bc.n, bc.lam, bc.gap)
+    # BallContact.lam is the Hunt–Crossley α (s/m); the plant's coefficient is α·k
+    assert (b.k, b.n, b.lam, b.gap) == (bc.k, bc.n, bc.k * bc.lam, bc.gap)
     assert SENSOR_OFFSET == tuple(bc.offset)
     w = sensor_wrench([-100.0])[0]
     F = np.array([0, 0, -100.0])
