@@ -35,6 +35,7 @@ from hydrolab.calibration.sensor import (
     drifted,
     synthetic_omega160,
 )
+from hydrolab.commands._common import positive_int
 from hydrolab.errors import ParameterError
 from hydrolab.io.atical import AXES, CalFile, read_cal, write_cal
 from hydrolab.io.atomic import write_text_atomic
@@ -68,15 +69,6 @@ def _print_errors(title, rep, out=None):
     print("  RMS %FS" + " ".join(f"{x:8.3f}" for x in rep.rms_pct_fs), file=out)
     print("  max %FS" + " ".join(f"{x:8.3f}" for x in rep.max_pct_fs), file=out)
 
-
-def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise ParameterError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise ParameterError(f"expected a positive integer, got {v}")
-    return v
 
 
 # ------------------------------------------------------------------------------------------------
@@ -227,7 +219,7 @@ def register(subparsers) -> None:
     s = sp.add_parser("simulate", help="a synthetic calibration session (CSV) from a .cal sensor")
     s.add_argument("--matrix", required=True, help="the sensor's prior .cal file")
     s.add_argument("--design", choices=("ccd", "random", "axes", "standard"), default="ccd")
-    s.add_argument("--loads", type=_positive_int, default=None,
+    s.add_argument("--loads", type=positive_int, default=None,
                    help="number of loadings (random: 20, standard: 6, axes: 12·k)")
     s.add_argument("--drift", type=float, default=0.0,
                    help="drift of the true matrix from --matrix, %% (default 0)")

@@ -14,29 +14,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from hydrolab.commands._common import nonneg_int, positive_int
 from hydrolab.errors import ParameterError
 
 ORDER = 30
 
 
-def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise ParameterError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise ParameterError(f"expected a positive integer, got {v}")
-    return v
-
-
-def _nonneg_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise ParameterError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise ParameterError(f"expected a non-negative integer, got {v}")
-    return v
 
 
 def _hdi(text):
@@ -57,19 +40,19 @@ def _add_sampling(p):
     p.add_argument("--priors", metavar="PRIORS.toml", help="prior file (bounds, Gaussian "
                    "terms, fixed values; see hydrolab.ident.priors)")
     p.add_argument("--sampler", default="dram", choices=("dram", "am", "emcee"))
-    p.add_argument("--chains", type=_positive_int, default=4)
-    p.add_argument("--draws", type=_positive_int, default=5000, help="kept draws per chain")
-    p.add_argument("--tune", type=_nonneg_int, default=5000, help="warm-up rows per chain")
-    p.add_argument("--seed", type=_nonneg_int, default=None)
+    p.add_argument("--chains", type=positive_int, default=4)
+    p.add_argument("--draws", type=positive_int, default=5000, help="kept draws per chain")
+    p.add_argument("--tune", type=nonneg_int, default=5000, help="warm-up rows per chain")
+    p.add_argument("--seed", type=nonneg_int, default=None)
     p.add_argument("--initial-state", default="first-row", choices=("first-row", "estimate"),
                    help="first-row (SPEC decision) or estimate: also sample xp, p1, p2, us at "
                    "t0 of each log (removes the bias of a noisy first row)")
     p.add_argument("--supply", default="nominal", choices=("nominal", "measured"),
                    help="constant supply/tank pressure from the metadata, or the logged "
                    "ps/pt columns")
-    p.add_argument("--predictive", type=_nonneg_int, default=0, metavar="N",
+    p.add_argument("--predictive", type=nonneg_int, default=0, metavar="N",
                    help="posterior-predictive simulations to store (default 0)")
-    p.add_argument("--workers", type=_positive_int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="local processes for the chains (default min(chains, cores))")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the chains on a Dask cluster (tcp://HOST:PORT)")

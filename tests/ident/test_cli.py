@@ -38,7 +38,7 @@ def test_posterior_prints_table_with_thesis_values(capsys, post):
     (["--free", "cs,foo"], "unknown parameter name(s) ['foo']"),
     (["--free", "m"], "m cannot be free"),
     (["--channels", "xp,flow"], "channels must be a non-empty subset"),
-    (["--chains", "0"], "argument --chains: invalid"),
+    (["--chains", "0"], "argument --chains: expected a positive integer"),
     (["--resume"], "--resume needs --checkpoint"),
 ])
 def test_bad_arguments_one_line_exit_2(capsys, tmp_path, log_files, extra, match):
