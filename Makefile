@@ -26,15 +26,20 @@ test: $(STAMP)
 	$(BIN)/ruff check hydrolab tests benchmarks
 	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
 
-# Regenerate the synthetic data, then run every notebook and build the report in reports/.
+# Regenerate the synthetic data, run the studies, then every notebook, and build the report
+# in reports/. `make reproduce HYDROLAB_FAST=1` runs the notebooks in their fast mode.
 reproduce: $(STAMP)
 	HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
 	mkdir -p reports
+	$(BIN)/hydrolab identify data/fig2_case1.csv data/fig2_case2.csv data/fig2_case3.csv \
+	    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
+	    --chains 2 --draws 1500 --tune 1500 --seed 1 --no-progress --out reports/posterior_fig2.nc
 	$(BIN)/hydrolab tune --controller pid --method bfpso --max-evals 300 --seed 1 \
 	    --out reports/tune_pid.json
 	for s in pressure-disturbance mass-disturbance adversarial wrong-model; do \
 	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
-	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports
+	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports \
+	    $(if $(filter 1,$(HYDROLAB_FAST)),--fast)
 
 # The side-by-side benchmarks need the peers of benchmarks/requirements.txt.
 bench: $(STAMP)
