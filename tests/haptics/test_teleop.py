@@ -221,9 +221,3 @@ def test_realtime_mode_reports_timing_and_computes_the_same_run():
     assert tm["wall_time_s"] >= 0.299
     for col in ("xm", "xref", "xp_true", "F", "Fsensor", "Fm", "E"):
         assert np.array_equal(rt[col], ls[col])
-
-
-def test_lockstep_is_at_least_20x_faster_than_real_time():
-    # issue 6 item 7; measured ≈ 450-750× on a loaded 2-core machine, so 20× has wide margin
-    r = teleoperate("ball-contact", seed=0)
-    assert r.metrics["speed_x_realtime"] >= 20

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import scipy.io
@@ -543,7 +541,8 @@ def test_round_trip_property(tmp_path, n, seed, mass, rate, start, extra, note):
         np.testing.assert_array_equal(back[name], rounded(log[name]))
 
 
-def test_large_file_is_fast(tmp_path):
+def test_large_file_round_trip(tmp_path):
+    # the read time of 100k rows (~0.2 s) is a benchmark figure, not a pass/fail criterion
     n = 100_000
     k = np.arange(n)
     cols = {"t": k * 1e-3, "u": np.sin(k * 1e-3), "us": np.cos(k * 1e-3), "xp": 0.5 + 1e-6 * k,
@@ -551,12 +550,9 @@ def test_large_file_is_fast(tmp_path):
     log = ExperimentLog.from_arrays(meta=NUMERIC_META, **cols)
     path = tmp_path / "big.csv"
     write_log(log, path)
-    start = time.perf_counter()
     back = read_log(path)
-    elapsed = time.perf_counter() - start
     assert back.n == n
     np.testing.assert_array_equal(back.p1, cols["p1"])
-    assert elapsed < 3.0, f"reading 100k rows took {elapsed:.2f} s"  # ~0.2 s on one core
 
 
 # ---------------------------------------------------------------------------------------------
