@@ -301,6 +301,8 @@ class SwarmEvaluator:
         Conditions per sample; default those of the first parameter set.
     options : ModelOptions, optional
     cost : CostSettings, optional
+    contact : tuple (x_c, k, n, lam), optional
+        Hunt–Crossley contact included in the plant (see ``hydrolab.simulate``).
     limits : SafetyLimits, optional
     t0 : float
         Time of the window start (s; only for the ITAE weight and Reference sampling).
@@ -316,6 +318,7 @@ class SwarmEvaluator:
                  c0=None, theta_from=None, n_blend: int = 0, theta_recovery=None,
                  n_recovery: int = 0, ps=None, mass=None, f_ext=None,
                  options: ModelOptions | None = None, cost: CostSettings | None = None,
+                 contact=None,
                  limits: SafetyLimits | None = None, t0: float = 0.0, aggregate: str = "mean"):
         if not isinstance(spec, ControllerSpec):
             raise ParameterError("spec must be a ControllerSpec")
@@ -347,7 +350,7 @@ class SwarmEvaluator:
         self.ps = _per_sample(ps, ntot, p0.ps, "ps")
         self.mass = _per_sample(mass, ntot, p0.m, "mass")
         self.f_ext = _per_sample(f_ext, ntot, 0.0, "f_ext")
-        self.O = pk.pack_options(ModelOptions() if options is None else options, None,
+        self.O = pk.pack_options(ModelOptions() if options is None else options, contact,
                                  SUBSTEP_FACTOR)
         self.CACHE = np.array([valve_cache(P, spec.dt, self.O) for P in self.PP])
         self.cost_settings = CostSettings() if cost is None else cost

@@ -154,6 +154,9 @@ class SearchRequest:
     seed: tuple
     adversary: bool = False
     version: int = 0
+    #: Hunt–Crossley contact (x_c, k, n, lam) the simulator includes (e.g. the teleoperated
+    #: slave squeezing the test ball); None: free space.
+    contact: tuple | None = None
 
 
 @dataclass
@@ -211,7 +214,7 @@ class Proposal:
 
 def _record(req, theta, theta_from, n_blend, P, x0, c0, ref, ps, mass, n):
     """Recorded run of one gain vector: (xrec (n+1, 7), c_end, metrics)."""
-    O = pk.pack_options(req.options, None, SUBSTEP_FACTOR)
+    O = pk.pack_options(req.options, req.contact, SUBSTEP_FACTOR)
     h = req.spec.dt
     met = np.zeros(loop.NMET)
     xrec = np.zeros((n + 1, 7))
@@ -276,6 +279,54 @@ def adversarial_candidate(rng, spec: ControllerSpec, bounds, kind: str) -> np.nd
     raise ParameterError(f"unknown adversary kind {kind!r}")
 
 
+def _gate_checks(req, cand, theta, P, xh, ch, ref, ps, mass, W, R, contact, tag):
+    """The gate's checks of candidate ``cand`` against the baseline ``theta`` for one
+    parameter draw and one environment: limits, growing error, baseline recovery and the
+    excitation probe. Returns ``(reasons, J_candidate, J_baseline, max |e| of the candidate)``."""
+    spec, gate = req.spec, req.gate
+    L_stroke = float(P[2])
+    ev = SwarmEvaluator(spec, ref[:W + R], n=W, params=P, x0=xh, c0=ch, theta_from=theta,
+                        n_blend=req.n_blend, theta_recovery=theta, n_recovery=R,
+                        ps=ps[:W + R], mass=mass[:W + R], options=req.options, cost=req.cost,
+                        contact=contact)
+    met = ev.metrics(np.array([cand, theta]))[:, 0]
+    mc, mb = met[0], met[1]
+    reasons = []
+    ps_min = float(ps[:W + R].min())
+    v = gate.limits.violations(mc, ps_min, L_stroke)
+    reasons += [tag + r for r in v]
+    if not v:
+        lim = gate.diverge_factor * max(mb[loop.M_MAXE_LATE], gate.diverge_tol)
+        if mc[loop.M_MAXE_LATE] > lim:
+            reasons.append(tag + f"tracking error growing: late max |e| "
+                           f"{mc[loop.M_MAXE_LATE]:.3g} m > {lim:.3g} m")
+        if R > 0:
+            rv = _recovery_violations(gate.limits, mc, mb, ps_min, L_stroke)
+            rlim = gate.recovery_factor * mb[loop.M_MAXE_LATE] + gate.recovery_tol
+            if rv:
+                reasons += [tag + "baseline recovery: " + r for r in rv]
+            elif mc[loop.M_RMAXE_LATE] > rlim:
+                reasons.append(tag + f"baseline does not recover from the candidate's end "
+                               f"state (late max |e| {mc[loop.M_RMAXE_LATE]:.3g} m > "
+                               f"{rlim:.3g} m)")
+        if gate.probe_step > 0:
+            # excitation probe: the same checks with the reference offset by a step
+            evp = SwarmEvaluator(spec, ref[:W] + gate.probe_step, n=W, params=P, x0=xh, c0=ch,
+                                 theta_from=theta, n_blend=req.n_blend, ps=ps[:W],
+                                 mass=mass[:W], options=req.options, cost=req.cost,
+                                 contact=contact)
+            pm = evp.metrics(np.array([cand, theta]))[:, 0]
+            pc, pb = pm[0], pm[1]
+            pv = gate.limits.violations(pc, ps_min, L_stroke)
+            reasons += [tag + "probe: " + r for r in pv]
+            plim = gate.diverge_factor * max(pb[loop.M_MAXE_LATE], gate.diverge_tol)
+            if not pv and pc[loop.M_MAXE_LATE] > plim:
+                reasons.append(tag + f"probe: tracking error growing after a "
+                               f"{1e3 * gate.probe_step:g} mm step: late max |e| "
+                               f"{pc[loop.M_MAXE_LATE]:.3g} m > {plim:.3g} m")
+    return reasons, mc[loop.M_ISE], mb[loop.M_ISE], mc[loop.M_MAXE]
+
+
 def search_round(req: SearchRequest) -> Proposal:
     """Run one round: lead prediction, search (or adversary), gate. Deterministic in
     ``req.seed``.
@@ -315,7 +366,8 @@ def search_round(req: SearchRequest) -> Proposal:
     else:
         ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
                             theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
-                            options=req.options, cost=req.cost, limits=req.gate.limits)
+                            options=req.options, cost=req.cost, limits=req.gate.limits,
+                            contact=req.contact)
         x0 = None
         if req.search.warm_start:
             pts = [np.clip(theta, [b[0] for b in bounds], [b[1] for b in bounds])]
@@ -338,49 +390,21 @@ def search_round(req: SearchRequest) -> Proposal:
     J_c = np.full(nd, np.inf)
     J_b = np.full(nd, np.inf)
     max_e_c = 0.0
-    L_stroke = float(req.PP[0][2])
+    # environments the gate checks: the request's contact and, when there is one, free space
+    # too (an operator may pull the slave off the ball at any moment; a gain set that is good
+    # only while the slider rests against the ball must not pass)
+    envs = [(req.contact, "")]
+    if req.contact is not None:
+        envs.append((None, "free space: "))
     for j in range(nd):
-        ev = SwarmEvaluator(spec, ref[:W + R], n=W, params=req.PP[j], x0=XH[j], c0=CH[j],
-                            theta_from=theta, n_blend=req.n_blend, theta_recovery=theta,
-                            n_recovery=R, ps=ps[:W + R], mass=mass[:W + R],
-                            options=req.options, cost=req.cost)
-        met = ev.metrics(np.array([cand, theta]))[:, 0]
-        mc, mb = met[0], met[1]
-        J_c[j], J_b[j] = mc[loop.M_ISE], mb[loop.M_ISE]
-        max_e_c = max(max_e_c, mc[loop.M_MAXE])
-        tag = "" if nd == 1 else f"draw {j}: "
-        ps_min = float(ps[:W + R].min())
-        v = gate.limits.violations(mc, ps_min, L_stroke)
-        reasons += [tag + r for r in v]
-        if not v:
-            lim = gate.diverge_factor * max(mb[loop.M_MAXE_LATE], gate.diverge_tol)
-            if mc[loop.M_MAXE_LATE] > lim:
-                reasons.append(tag + f"tracking error growing: late max |e| "
-                               f"{mc[loop.M_MAXE_LATE]:.3g} m > {lim:.3g} m")
-            if R > 0:
-                rv = _recovery_violations(gate.limits, mc, mb, ps_min, L_stroke)
-                rlim = gate.recovery_factor * mb[loop.M_MAXE_LATE] + gate.recovery_tol
-                if rv:
-                    reasons += [tag + "baseline recovery: " + r for r in rv]
-                elif mc[loop.M_RMAXE_LATE] > rlim:
-                    reasons.append(tag + f"baseline does not recover from the candidate's end "
-                                   f"state (late max |e| {mc[loop.M_RMAXE_LATE]:.3g} m > "
-                                   f"{rlim:.3g} m)")
-        if gate.probe_step > 0 and not v:
-            # excitation probe: the same checks with the reference offset by a step
-            evp = SwarmEvaluator(spec, ref[:W] + gate.probe_step, n=W, params=req.PP[j],
-                                 x0=XH[j], c0=CH[j], theta_from=theta, n_blend=req.n_blend,
-                                 ps=ps[:W], mass=mass[:W], options=req.options,
-                                 cost=req.cost)
-            pm = evp.metrics(np.array([cand, theta]))[:, 0]
-            pc, pb = pm[0], pm[1]
-            pv = gate.limits.violations(pc, ps_min, L_stroke)
-            reasons += [tag + "probe: " + r for r in pv]
-            plim = gate.diverge_factor * max(pb[loop.M_MAXE_LATE], gate.diverge_tol)
-            if not pv and pc[loop.M_MAXE_LATE] > plim:
-                reasons.append(tag + f"probe: tracking error growing after a "
-                               f"{1e3 * gate.probe_step:g} mm step: late max |e| "
-                               f"{pc[loop.M_MAXE_LATE]:.3g} m > {plim:.3g} m")
+        for e, (contact, etag) in enumerate(envs):
+            tag = ("" if nd == 1 else f"draw {j}: ") + etag
+            r_, jc, jb, me = _gate_checks(req, cand, theta, req.PP[j], XH[j], CH[j], ref, ps,
+                                          mass, W, R, contact, tag)
+            reasons += r_
+            max_e_c = max(max_e_c, me)
+            if e == 0:
+                J_c[j], J_b[j] = jc, jb
         if not np.isfinite(J_c[j]):
             J_c[j] = np.inf
     # 4. nominal predicted trajectories for the monitor

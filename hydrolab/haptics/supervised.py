@@ -46,12 +46,11 @@ into an end stop that the operator will not make. ``prediction="hold"`` (``τ = 
 zero-order hold) is available for comparison. A wrong prediction costs performance, not
 safety: the monitor judges the candidate on the real samples, and reverts.
 
-**Contact** [limitation]. The simulator of the search rounds
-(:func:`~hydrolab.control.search.search_round`) models the slider in free space: its
-:class:`~hydrolab.control.search.SearchRequest` has no external-force channel, so the ball's
-load is missing from the predicted windows. In contact the predictions are therefore biased
-(the gate may refuse or the proposal go stale); the monitor, which judges on the real loop,
-is unaffected. Rounds can be restricted to free space with ``max_contact_force``.
+**Contact.** The simulator of the search rounds includes the environment's contact model
+(the same Hunt–Crossley law the slave's plant sees, passed as
+``SearchRequest.contact``), so candidates are predicted and gated in contact too; what it
+cannot know is the operator's future motion (see the reference prediction above). Rounds can
+still be restricted to free space with ``max_contact_force``.
 
 Every decision (switch, revert, commit, reject, stale) is a
 :class:`~hydrolab.control.switch.SwitchEvent` in the run's :class:`TeleopResult` (its
@@ -80,6 +79,7 @@ from hydrolab.control.search import SearchRequest, SearchSettings
 from hydrolab.control.switch import EVENT_CODES, IntelligentSwitch, SwitchSettings
 from hydrolab.errors import ParameterError
 from hydrolab.haptics import teleop
+from hydrolab.plant import kernels as pk
 from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import ServoParams
 from hydrolab.plant.testbed import Measurement
@@ -288,6 +288,11 @@ class SwitchSupervisor:
         self._seed = tuple(int(v) for v in ss.generate_state(2))
         self.rng = np.random.default_rng(ss.spawn(1)[0])
         self.options = ModelOptions()
+        # the environment's contact (the ball, the wall) goes into the search's simulator too
+        O = loop.O
+        self.contact = (None if O[pk.O_CONTACT] == 0.0 else
+                        (float(O[pk.O_XC]), float(O[pk.O_KC]), float(O[pk.O_NC]),
+                         float(O[pk.O_LC])))
         n = loop.n
         self.gains = np.zeros((n, spec.n_gains))
         self.books = np.zeros((n, spec.n_gains))
@@ -382,7 +387,7 @@ class SwitchSupervisor:
             x=self.est.state(), c=self.loop.c.copy(), theta=self.switch.gains_at(k).copy(),
             theta_best=self._theta_best, ref=ref, ps=np.full(N, self.est.ps),
             mass=np.full(N, self.sim.m), seed=(*self._seed, 7, self.rounds),
-            adversary=self.s.adversary, version=self.switch.version)
+            adversary=self.s.adversary, version=self.switch.version, contact=self.contact)
         # the proposal is due at k_snapshot + n_lead = the tick the state prediction reaches
         self.requests.append(req)
         self.runner.submit(req)

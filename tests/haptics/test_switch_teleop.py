@@ -168,3 +168,15 @@ def test_gate_probe_catches_a_destabilising_candidate_at_rest(adversarial):
                  if p.source == "adversary:destabilising")
     assert not first.safe
     assert any("probe" in r for r in first.reasons)
+
+
+def test_search_simulates_the_contact_and_gates_free_space_too(adversarial):
+    """The rounds' simulator includes the ball (the same Hunt–Crossley law as the slave), and
+    the gate also checks free space: a high-gain candidate that is harmless while the slider
+    rests on the ball, but saturates once the operator pulls away, must not pass (it did
+    when only the contact case was checked)."""
+    sup = adversarial.supervisor
+    assert all(r.contact is not None for r in sup.requests)
+    refused = [p for p in sup.proposals if not p.safe]
+    assert any(r.startswith("free space: ") for p in refused for r in p.reasons)
+    assert all(p.source == "adversary:random" for _, p in sup.handovers)
