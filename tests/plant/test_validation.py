@@ -29,6 +29,8 @@ def test_matches_reference_integrator(profile):
     params = ServoParams()
     res, err = _errors(u, params, profiles.loaded_state(params))
     assert res.time_at_stop == 0.0  # the profiles stay inside the stroke
+    if profile == "multisine":  # some samples need several RK4 sub-steps: that path is covered
+        assert res.substeps > u.size - 1
     assert err[0] <= XP_TOL, f"xp error {err[0]:.3g} m"
     assert err[2] <= P_TOL and err[3] <= P_TOL, f"pressure errors {err[2]:.3g}, {err[3]:.3g} Pa"
     assert err[4] <= 1e-6  # the valve is propagated exactly: only the reference's own error
