@@ -201,10 +201,15 @@ def main(argv=None):
     del j
     simulate_batch(u, PP, x0=x0)
     results = {}
-    for threads in sorted({1, nb.config.NUMBA_NUM_THREADS}):
+    # alternate the thread counts and keep the best of each: a single pass right after the
+    # single-trajectory timings measured up to 30 % low on this shared machine
+    counts = sorted({1, nb.config.NUMBA_NUM_THREADS})
+    for threads in counts * 2:
         nb.set_num_threads(threads)
         t_b, b = best_time(lambda: simulate_batch(u, PP, x0=x0), 5)
-        results[threads] = t_b
+        results[threads] = min(t_b, results.get(threads, np.inf))
+    for threads in counts:
+        t_b = results[threads]
         print(f"simulate_batch {args.sets} sets, {threads} thread(s): {t_b:.3f} s wall, "
               f"{args.sets * DURATION / t_b:,.0f} simulated s per s, all ok: {bool(b.ok.all())}")
     if len(results) > 1:
