@@ -282,6 +282,10 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
     return nsub
 
 
+# step_sample, step_fast and step_multi repeat the same RK4 body on purpose. Factoring it
+# into one inline function (tried: ``_sample(..., nsub)`` called with nsub = 1) measured 251
+# vs 187 ns per sample; the one-step path only compiles to straight-line code when written
+# out. tests/plant/test_model.py checks batch rows (this path) equal to step-by-step runs.
 @_jit_inline
 def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     """:func:`step_sample` with exactly one RK4 step, in place. Returns the sub-steps the
