@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.hydrolab-installed
 export HYDROLAB_FAST ?= 0
 export MPLBACKEND := Agg
 
-.PHONY: test reproduce install lint bench clean
+.PHONY: test reproduce install lint bench clean clean-cache
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -46,5 +46,10 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -r benchmarks/requirements.txt
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
-clean:
+clean: clean-cache
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
+
+# numba's on-disk cache (cache=True) is keyed on each file's own source: after editing a module
+# whose jitted functions others inline or call (hydrolab/plant/vmath.py, kernels.py), drop it.
+clean-cache:
+	find hydrolab -name '*.nbi' -delete -o -name '*.nbc' -delete

@@ -25,10 +25,10 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydrolab.plant import kernels, model  # noqa: E402
+from hydrolab.plant import kernels, lanes, model  # noqa: E402
 from hydrolab.plant.options import ModelOptions  # noqa: E402
 from hydrolab.plant.params import ServoParams  # noqa: E402
-from hydrolab.plant.simulate import simulate, simulate_batch  # noqa: E402
+from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate, simulate_batch  # noqa: E402
 from tests.plant import profiles  # noqa: E402
 from tests.plant.reference import reference_trajectory  # noqa: E402
 
@@ -194,13 +194,24 @@ def main(argv=None):
 
     rng = np.random.default_rng(0)
     PP = np.tile(P, (args.sets, 1))
+    names = list(params.to_dict())
     for name in ("cs", "Fc", "Fs", "Li", "a1", "zeta"):
-        j = params.to_dict().__iter__
-        col = list(params.to_dict()).index(name)
-        PP[:, col] *= rng.uniform(0.9, 1.1, args.sets)
-    del j
-    simulate_batch(u, PP, x0=x0)
-    results = {}
+        PP[:, names.index(name)] *= rng.uniform(0.9, 1.1, args.sets)
+    b = simulate_batch(u, PP, x0=x0)
+    same = all(np.array_equal(b.states[j], simulate(u, ServoParams.from_vector(PP[j]), x0=x0)
+                              .state) for j in (0, args.sets // 2, args.sets - 1))
+    O = kernels.pack_options(ModelOptions(), None, DEFAULT_SUBSTEP_FACTOR)
+    n = u.size
+    z = np.zeros(n)
+    X0 = np.tile(x0, (args.sets, 1))
+    bufs = (np.empty((args.sets, n, 7)), np.empty((args.sets, n)),
+            *(np.zeros(args.sets, dtype=np.int64) for _ in range(4)))
+
+    def per_set():  # the one-set-per-thread path (used for the four-edge leakage or contact)
+        kernels.run_batch(X0, u, z, z, z, z, PP, O, 1e-3, *bufs)
+
+    per_set()
+    results, results_ps = {}, {}
     # alternate the thread counts and keep the best of each: a single pass right after the
     # single-trajectory timings measured up to 30 % low on this shared machine
     counts = sorted({1, nb.config.NUMBA_NUM_THREADS})
@@ -208,15 +219,20 @@ def main(argv=None):
         nb.set_num_threads(threads)
         t_b, b = best_time(lambda: simulate_batch(u, PP, x0=x0), 5)
         results[threads] = min(t_b, results.get(threads, np.inf))
+        t_p, _ = best_time(per_set, 3)
+        results_ps[threads] = min(t_p, results_ps.get(threads, np.inf))
+    print(f"simulate_batch rows equal simulate() bit for bit (3 sets checked): {same}")
     for threads in counts:
-        t_b = results[threads]
+        t_b, t_p = results[threads], results_ps[threads]
         print(f"simulate_batch {args.sets} sets, {threads} thread(s): {t_b:.3f} s wall, "
-              f"{args.sets * DURATION / t_b:,.0f} simulated s per s, all ok: {bool(b.ok.all())}")
+              f"{args.sets * DURATION / t_b:,.0f} simulated s per s, all ok: {bool(b.ok.all())}"
+              f"   [one set per thread: {args.sets * DURATION / t_p:,.0f}; vectorised blocks "
+              f"of {lanes.LANES}: {t_p / t_b:.2f}x faster]")
     if len(results) > 1:
         t1, tn = results[1], results[max(results)]
-        print(f"  speed-up all cores / one core: {t1 / tn:.2f}x   "
-              f"(target >= 20,000 simulated s per s on 2 cores)")
-
+        print(f"  speed-up all cores / one core: {t1 / tn:.2f}x; "
+              f"{args.sets * DURATION / tn:,.0f} simulated s per s on {max(results)} cores "
+              f"(target >= 20,000 on 2 cores)")
 
 if __name__ == "__main__":
     main()

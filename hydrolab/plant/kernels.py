@@ -24,6 +24,8 @@ import math
 import numba as nb
 import numpy as np
 
+from hydrolab.plant import vmath as vm
+
 # indices into P (canonical order, hydrolab.plant.params.PARAM_NAMES)
 A1, A2, L_, M_, PS, PT, V01, V02, AA1, AA2, AA3, EMAX, PMAX, CS, FC, FS, KV_GAIN, KV = range(18)
 LL1, LL2, LL3, LL4, LI, US1, US2, US3, US4, VS, ZETA, SIG0, SIG1, WN = range(18, 32)
@@ -99,10 +101,13 @@ def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
     """Derivatives (dxp, dvp, dp1, dp2, dz) for a given spool signal ``us`` (Eqs. 2-11).
 
     ``inv_m`` is 1/m. Divisions are merged pairwise (one reciprocal serves two quotients).
+    ``exp``, ``log`` and ``sqrt`` are those of :mod:`hydrolab.plant.vmath` (about 1 ulp, and
+    vectorisable: :func:`hydrolab.plant.lanes.derivs_lanes` repeats this function operation
+    for operation, so that batch and single runs agree bit for bit).
     """
     # LuGre friction, Eqs. 3-5
     r = vp / P[VS]
-    gs = P[FC] + (P[FS] - P[FC]) * math.exp(-r * r)
+    gs = P[FC] + (P[FS] - P[FC]) * vm.exp(-r * r)
     # valve flows, Eq. 6, smoothed orifice law d / (d^2 + dp_lam^2)^(1/4)
     lam2 = O[O_DPLAM] * O[O_DPLAM]
     if us >= 0.0:
@@ -111,13 +116,13 @@ def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
     else:
         d1 = p1 - pt
         d2 = ps - p2
-    r1 = math.sqrt(math.sqrt(d1 * d1 + lam2))
-    r2 = math.sqrt(math.sqrt(d2 * d2 + lam2))
+    r1 = vm.sqrt(vm.sqrt(d1 * d1 + lam2))
+    r2 = vm.sqrt(vm.sqrt(d2 * d2 + lam2))
     # bulk modulus Eq. 10 (log10, p clamped at 0) and volumes Eq. 11
     cb = P[AA1] * P[EMAX] * 0.4342944819032518
     ap = P[AA2] / P[PMAX]
-    b1 = cb * math.log(ap * max(p1, 0.0) + P[AA3])
-    b2 = cb * math.log(ap * max(p2, 0.0) + P[AA3])
+    b1 = cb * vm.log(ap * max(p1, 0.0) + P[AA3])
+    b2 = cb * vm.log(ap * max(p2, 0.0) + P[AA3])
     v1 = P[A1] * xp + P[V01]
     v2 = P[A2] * (P[L_] - xp) + P[V02]
     inv = 1.0 / (gs * r1 * r2 * v1 * v2)
@@ -285,7 +290,8 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
 # step_sample, step_fast and step_multi repeat the same RK4 body on purpose. Factoring it
 # into one inline function (tried: ``_sample(..., nsub)`` called with nsub = 1) measured 251
 # vs 187 ns per sample; the one-step path only compiles to straight-line code when written
-# out. tests/plant/test_model.py checks batch rows (this path) equal to step-by-step runs.
+# out. hydrolab.plant.lanes.step_lanes is step_fast once more, per lane of a vectorised block;
+# tests/plant/test_lanes.py checks its rows equal to run_open_loop, bit for bit.
 @_jit_inline
 def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     """:func:`step_sample` with exactly one RK4 step, in place. Returns the sub-steps the
@@ -486,6 +492,9 @@ def run_open_loop(x0, u, dps, dpt, dm, fext, P, O, h, out, forces):
 def run_batch(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps, stops):
     """Integrate one trajectory per row of ``PP`` (parameter sets) in parallel over sets,
     each exactly as :func:`run_open_loop` (so a batch row equals the single run bit for bit).
+
+    The general batch path (any options); :func:`hydrolab.plant.lanes.run_batch_lanes`, ~2.7x
+    faster per set, covers the default leakage model without contact.
 
     ``X0`` (nsets, 7) initial states; ``out`` (nsets, n, 7); ``forces`` (nsets, n);
     ``status``/``kfail``/``substeps``/``stops`` (nsets,) per-set results.

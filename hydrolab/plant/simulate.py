@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrolab.errors import ParameterError, SimulationError
-from hydrolab.plant import kernels
+from hydrolab.plant import kernels, lanes
 from hydrolab.plant.model import STATE_NAMES, equilibrium_state
 from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import PARAM_NAMES, ServoParams
@@ -392,8 +392,11 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
 
     Notes
     -----
-    Uses all the threads numba is allowed (``numba.set_num_threads``); one set per thread
-    at a time.
+    Uses all the threads numba is allowed (``numba.set_num_threads``). With the default
+    leakage model and no contact, the sets advance in lock-step blocks of
+    :data:`hydrolab.plant.lanes.LANES`, vectorised across sets (:mod:`hydrolab.plant.lanes`),
+    one block per thread at a time; otherwise one set per thread at a time. Either way each
+    row equals :func:`simulate` of that set bit for bit.
     """
     options = ModelOptions() if options is None else options
     u = _check_u(u)
@@ -423,8 +426,8 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
     kfail = np.full(nsets, -1, dtype=np.int64)
     sub = np.zeros(nsets, dtype=np.int64)
     stops = np.zeros(nsets, dtype=np.int64)
-    kernels.run_batch(X0, u, dps, dpt, dm, fext, PP, O, dt, out, forces, status, kfail, sub,
-                      stops)
+    run = lanes.run_batch_lanes if lanes.supports(O) else kernels.run_batch
+    run(X0, u, dps, dpt, dm, fext, PP, O, dt, out, forces, status, kfail, sub, stops)
     t = t0 + dt * np.arange(n)
     return BatchResult(t=t, u=u, states=out, F=forces, status=status, k_fail=kfail,
                        substeps=sub, stop_samples=stops)
