@@ -2,8 +2,13 @@
 
 3 experiments x 5 s at 1 kHz (the three Fig. 2 programs recorded on the virtual test bed with a
 non-thesis truth), 12 free physical parameters plus the 4 x 3 initial states, all four
-channels, 4 DRAM chains. Targets: max R-hat <= 1.01, min bulk ESS >= 400, wall time <= 10 min
-on 2 cores. Also prints the truth against the 99 % interval of each parameter.
+channels, 4 adaptive-Metropolis chains. Targets: max R-hat <= 1.01, min bulk ESS >= 400, wall
+time <= 10 min on 2 cores. Also prints the truth against the 99 % interval of each parameter.
+
+Defaults (AM, 40000 draws after 10000 warm-up rows) from measurements on this problem: AM's
+ESS per likelihood evaluation beat DRAM's (the delayed-rejection stage costs a model call and
+rescues few proposals at ~20 % first-stage acceptance), and with 5000 warm-up rows one
+initial-state parameter kept R-hat 1.011 after 30000 draws (10000: 1.009).
 
 Kept apart from ``bench_mcmc.py`` (whose sampler sections belong to the mcmc engine and were
 being edited at the same time).
@@ -108,9 +113,9 @@ def sbc(n_datasets, args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--draws", type=int, default=15000)
-    ap.add_argument("--tune", type=int, default=5000)
-    ap.add_argument("--sampler", default="dram", choices=("dram", "am"))
+    ap.add_argument("--draws", type=int, default=40000)
+    ap.add_argument("--tune", type=int, default=10000)
+    ap.add_argument("--sampler", default="am", choices=("dram", "am"))
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default=None, help="save the posterior netCDF here")
     ap.add_argument("--sbc", type=int, default=0, metavar="N",

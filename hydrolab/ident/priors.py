@@ -155,8 +155,11 @@ def make_priors(free=TABLE2_PRINTED, *, base: ServoParams | None = None, bounds=
     start : dict name -> value, optional
         Start of the fit; default the ``base`` value.
     transform : dict name -> str, optional
-        Sampling transform; default ``"auto"`` (log for positive parameters, so that a
-        1e-13 leakage and a 1e3 N friction are both moved in relative steps).
+        Sampling transform; default ``"auto"``: log for positive parameters whose bounds span
+        three decades or more, otherwise linear in units of the start value (``"scale"``), so
+        that a 1e-13 leakage and a 1e3 N friction are both moved in relative steps; see
+        :class:`~hydrolab.mcmc.space.ParameterSpace` for why the default bounds (1/5..5x)
+        get the linear scale.
 
     Returns
     -------

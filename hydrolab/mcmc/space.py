@@ -23,6 +23,9 @@ import numpy as np
 from hydrolab.errors import ParameterError
 
 TRANSFORMS = ("none", "scale", "log", "auto")
+#: ``"auto"`` samples a positive parameter on the log scale when ``upper / lower`` is at least
+#: this (the bounds span three decades or more), on the linear ``"scale"`` otherwise.
+AUTO_LOG_SPAN = 1e3
 
 
 def _vector(name, value, d, default):
@@ -57,7 +60,15 @@ class ParameterSpace:
         without calling the model). Scalars broadcast; default unbounded.
     transform : str or sequence of str, optional
         ``"none"`` (default), ``"scale"``, ``"log"`` or ``"auto"`` per parameter. ``"auto"``
-        means ``"log"`` when ``lower >= 0`` and ``x0 > 0``, otherwise ``"scale"``.
+        means ``"log"`` when the parameter is positive and its bounds span decades
+        (``lower >= 0``, ``x0 > 0`` and ``upper >= AUTO_LOG_SPAN * lower``, which includes
+        ``lower = 0`` and ``upper = inf``), otherwise ``"scale"``. Both handle magnitudes
+        (a 1e-13 leakage next to a 1e3 N friction moves in relative steps either way); they
+        differ in the posterior's *shape*: a parameter that enters the model linearly and is
+        identified to tens of per cent has a straight ridge on the natural scale that the log
+        bends (measured on the hydraulic identification: Fc regressed on the other parameters
+        leaves 0.066 of its sd on the natural scale and 0.136 on the log scale, and the
+        adaptive proposal, being Gaussian, mixes ~5x slower along the bent ridge).
     scale : array_like, optional
         Magnitude used by ``"scale"`` and ``"log"``; default ``|x0|`` (1 where ``x0 == 0``).
     prior_mean, prior_sd : array_like, optional
@@ -133,7 +144,8 @@ class ParameterSpace:
         kinds = []
         for i, t in enumerate(tr):
             if t == "auto":
-                t = "log" if (lo[i] >= 0 and x0[i] > 0) else "scale"
+                t = "log" if (lo[i] >= 0 and x0[i] > 0 and hi[i] >= AUTO_LOG_SPAN * lo[i]) \
+                    else "scale"
             if t == "log" and lo[i] < 0:
                 raise ParameterError(
                     f"transform 'log' of {names[i]!r} needs lower >= 0, got lower = {lo[i]:g}"

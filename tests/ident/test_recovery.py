@@ -26,8 +26,10 @@ FREE = ("cs", "k", "zeta", "wn", "kv")
 def run(log_files, tmp_path_factory):
     out = tmp_path_factory.mktemp("post") / "post.nc"
     pri = make_priors(FREE, base=TRUTH, start={n: THESIS_START[n] for n in FREE})
+    # 4000 draws: over seeds 11-14 the largest R-hat of the five was 1.017-1.043 (2000 draws
+    # left the R-hat < 1.1 gate below to chance: 1.13 for kv at seed 11)
     idata = identify(log_files, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                     n_chains=2, n_draws=2000, n_tune=2000, seed=11, workers=1,
+                     n_chains=2, n_draws=4000, n_tune=2000, seed=11, workers=1,
                      progress=False, n_predictive=10, out=out)
     return idata, out
 
@@ -60,7 +62,7 @@ def test_inference_data_groups_and_provenance(run, log_files):
     post = idata.posterior
     assert set(FREE) <= set(post.data_vars) and "sigma2" in post
     assert list(post["sigma2"].coords["channel"].values) == ["xp", "p1", "p2", "us"]
-    assert post.sizes["chain"] == 2 and post.sizes["draw"] == 2000
+    assert post.sizes["chain"] == 2 and post.sizes["draw"] == 4000
     for k in ("lp", "accepted", "dr_stage", "n_evals"):
         assert k in idata.sample_stats
     np.testing.assert_array_equal(idata.observed_data["p1[1]"].values, read_log(log_files[1]).p1)
