@@ -5,10 +5,12 @@ non-thesis truth), 12 free physical parameters plus the 4 x 3 initial states, al
 channels, 4 adaptive-Metropolis chains. Targets: max R-hat <= 1.01, min bulk ESS >= 400, wall
 time <= 10 min on 2 cores. Also prints the truth against the 99 % interval of each parameter.
 
-Defaults (AM, 40000 draws after 10000 warm-up rows) from measurements on this problem: AM's
-ESS per likelihood evaluation beat DRAM's (the delayed-rejection stage costs a model call and
-rescues few proposals at ~20 % first-stage acceptance), and with 5000 warm-up rows one
-initial-state parameter kept R-hat 1.011 after 30000 draws (10000: 1.009).
+Defaults (AM, 60000 draws after 10000 warm-up rows) from measurements on this problem (2
+cores, quiet): AM's ESS per likelihood evaluation beat DRAM's (the delayed-rejection stage
+costs a model call and rescues few proposals at ~20 % first-stage acceptance). Max R-hat, an
+initial-state parameter each time: 30000 draws after 5000 warm-up 1.0114; 40000 after 10000
+1.0090 (seed 2026, 314 s) and 1.0064 (seed 1, 309 s); 60000 after 10000 1.0035 (seed 2026,
+450 s, min bulk ESS 1718) - the margin on R-hat is bought with wall time.
 
 Kept apart from ``bench_mcmc.py`` (whose sampler sections belong to the mcmc engine and were
 being edited at the same time).
@@ -54,7 +56,7 @@ def end_to_end(args):
     t0 = time.perf_counter()
     idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
                      sampler=args.sampler, n_chains=4, n_draws=args.draws, n_tune=args.tune,
-                     seed=2026, workers=args.workers, progress=False,
+                     seed=args.seed, workers=args.workers, progress=False,
                      out=args.out)
     wall = time.perf_counter() - t0
     print(summary(idata))
@@ -66,7 +68,7 @@ def end_to_end(args):
     print()
     print(f"machine: {os.cpu_count()} cores; 3 experiments x 5 s, {len(FREE)} free + "
           f"{len(par) - len(FREE)} initial-state parameters, 4 chains x {args.draws} draws "
-          f"(+{args.tune} tuning), sampler {args.sampler}")
+          f"(+{args.tune} tuning), sampler {args.sampler}, seed {args.seed}")
     print(f"wall time {wall:.1f} s (target <= 600 s)   max R-hat {max_rhat:.4f} "
           f"(target <= 1.01)   min bulk ESS {min_ess:.0f} (target >= 400)")
     print(f"min ESS per 1000 evaluations {min(r['ess_per_1k_evals'] for r in par):.3f}; "
@@ -113,9 +115,10 @@ def sbc(n_datasets, args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--draws", type=int, default=40000)
+    ap.add_argument("--draws", type=int, default=60000)
     ap.add_argument("--tune", type=int, default=10000)
     ap.add_argument("--sampler", default="am", choices=("dram", "am"))
+    ap.add_argument("--seed", type=int, default=2026, help="sampler seed (the data are fixed)")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default=None, help="save the posterior netCDF here")
     ap.add_argument("--sbc", type=int, default=0, metavar="N",

@@ -68,8 +68,8 @@ class PriorSet:
     mean, sd : tuple of float
         Gaussian prior terms; ``sd = inf`` means none.
     transform : tuple of str
-        Sampling transform per parameter: ``"auto"`` (``log`` for positive bounds, else
-        ``scale``), ``"log"``, ``"scale"``, ``"none"``.
+        Sampling transform per parameter: ``"auto"`` (``log`` for positive bounds spanning
+        three decades or more, else ``scale``), ``"log"``, ``"scale"``, ``"none"``.
     base : ServoParams
         Values of every parameter that is not free.
     """

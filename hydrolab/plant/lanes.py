@@ -4,7 +4,8 @@
 in lock-step: for each sample, one loop over :data:`LANES` sets performs the sample's RK4 step
 for all of them, and LLVM vectorises that loop (4 sets per AVX2 instruction). The loop body
 is :func:`hydrolab.plant.kernels.step_fast` written for lane ``j`` of a block: parameters,
-per-set cache and state are rows of one ``(ROWS, LANES)`` block, every ``if`` is a
+per-set cache and state are rows of one flat row-major block (element ``(row, lane)`` at
+``row * LANES + lane``), every ``if`` is a
 :func:`~hydrolab.plant.vmath.select`, and ``exp``/``log``/``sqrt`` come from
 :mod:`hydrolab.plant.vmath`. After the vector step a scalar pass handles, per set, what is
 rare: a sample that needs more than one RK4 sub-step is redone with
@@ -20,10 +21,13 @@ Scope: the default leakage model (Eqs. 7-8) without a contact model. With the fo
 leakage option or a contact, :func:`hydrolab.plant.kernels.run_batch` (one set per thread,
 the same results) is used instead.
 
-The block layout is fixed at compile time (:data:`LANES` and the row offsets are constants):
-with a run-time lane count LLVM needs a run-time alias check per pair of rows and gives up
-("too many memory checks"); with constants all rows of the input block form one checked
-range and the output block another.
+The block layout is fixed at compile time (flat arrays, :data:`LANES` and the row offsets
+constants): with 2-D blocks or a run-time lane count the row stride is a run-time value, LLVM
+needs a run-time alias check per pair of rows and gives up ("too many memory checks needed");
+with constant offsets all rows of the input block form one checked range and the output
+block another. (Also measured: an ``exp`` rounding with ``int(x / ln 2 + 0.5 + 1024)``
+vectorised alone but not inside this body; :func:`hydrolab.plant.vmath.exp` rounds with
+the 1.5·2^52 shifter, no float-to-int conversion at all.)
 """
 
 from __future__ import annotations
@@ -36,8 +40,9 @@ import numpy as np
 from hydrolab.plant import kernels as K
 from hydrolab.plant import vmath as vm
 
-#: Sets per block. 16 = four AVX2 vectors of 4 doubles; measured 74 ns per set and sample at
-#: 16 and 32, 285 ns at 8 (LLVM then keeps the loop scalar), vs ~190 ns for one set alone.
+#: Sets per block. 16 = four AVX2 vectors of 4 doubles. Measured on one core, 256 sets x 5 s:
+#: 14,900 simulated s per s at 16, 14,200 at 32, 4,760 at 8 (LLVM then keeps the loop scalar),
+#: vs ~5,400 for one set at a time.
 LANES = 16
 #: Row offsets in the input block: state (7), parameters (32), per-set cache (10).
 R_P = 7
