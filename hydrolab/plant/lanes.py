@@ -316,3 +316,11 @@ def supports(O) -> bool:
     """Whether :func:`run_batch_lanes` covers the options ``O`` (default leakage model, no
     contact)."""
     return O[K.O_FOUR_EDGE] == 0.0 and O[K.O_CONTACT] == 0.0
+
+
+def worthwhile(O, nsets: int) -> bool:
+    """Whether :func:`run_batch_lanes` should integrate ``nsets`` sets: options covered and at
+    least one full block. A block costs about as much as 16 sets whether they are real or
+    padding (~74 ns per sample on one core, vs ~190 ns for one set alone), so fewer sets are
+    faster one per thread."""
+    return supports(O) and nsets >= LANES

@@ -393,10 +393,10 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
     Notes
     -----
     Uses all the threads numba is allowed (``numba.set_num_threads``). With the default
-    leakage model and no contact, the sets advance in lock-step blocks of
-    :data:`hydrolab.plant.lanes.LANES`, vectorised across sets (:mod:`hydrolab.plant.lanes`),
-    one block per thread at a time; otherwise one set per thread at a time. Either way each
-    row equals :func:`simulate` of that set bit for bit.
+    leakage model, no contact and at least :data:`hydrolab.plant.lanes.LANES` sets, the sets
+    advance in lock-step blocks of that many, vectorised across sets
+    (:mod:`hydrolab.plant.lanes`), one block per thread at a time; otherwise one set per
+    thread at a time. Either way each row equals :func:`simulate` of that set bit for bit.
     """
     options = ModelOptions() if options is None else options
     u = _check_u(u)
@@ -426,7 +426,7 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
     kfail = np.full(nsets, -1, dtype=np.int64)
     sub = np.zeros(nsets, dtype=np.int64)
     stops = np.zeros(nsets, dtype=np.int64)
-    run = lanes.run_batch_lanes if lanes.supports(O) else kernels.run_batch
+    run = lanes.run_batch_lanes if lanes.worthwhile(O, nsets) else kernels.run_batch
     run(X0, u, dps, dpt, dm, fext, PP, O, dt, out, forces, status, kfail, sub, stops)
     t = t0 + dt * np.arange(n)
     return BatchResult(t=t, u=u, states=out, F=forces, status=status, k_fail=kfail,

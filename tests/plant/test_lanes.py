@@ -158,13 +158,16 @@ def test_stiff_samples_end_stops_and_a_failing_set():
     assert np.any(stops > 0)  # pistons reached an end stop
 
 
-def test_simulate_batch_uses_lanes_and_falls_back_for_four_edge_leakage():
+def test_simulate_batch_rows_equal_simulate_on_both_paths():
     u = 2 * np.sin(np.linspace(0, 8, 1200))
-    sets = [ServoParams.from_vector(r) for r in _random_sets(3, seed=6)]
+    sets = [ServoParams.from_vector(r) for r in _random_sets(lanes.LANES + 1, seed=6)]
+    O = kernels.pack_options(ModelOptions())
+    assert lanes.worthwhile(O, len(sets)) and not lanes.worthwhile(O, lanes.LANES - 1)
     for opts in (ModelOptions(), ModelOptions(leakage="four-edge")):
         batch = simulate_batch(u, sets, options=opts)
-        for j, p in enumerate(sets):
-            np.testing.assert_array_equal(batch.states[j], simulate(u, p, options=opts).state)
+        for j in (0, 7, len(sets) - 1):
+            np.testing.assert_array_equal(batch.states[j],
+                                          simulate(u, sets[j], options=opts).state)
     assert not lanes.supports(kernels.pack_options(ModelOptions(leakage="four-edge")))
     assert not lanes.supports(kernels.pack_options(ModelOptions(), (0.9, 1e6, 1.5, 0.0)))
 
