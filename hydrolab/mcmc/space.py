@@ -68,7 +68,8 @@ class ParameterSpace:
         identified to tens of per cent has a straight ridge on the natural scale that the log
         bends (measured on the hydraulic identification: Fc regressed on the other parameters
         leaves 0.066 of its sd on the natural scale and 0.136 on the log scale, and the
-        adaptive proposal, being Gaussian, mixes ~5x slower along the bent ridge).
+        adaptive proposal, being Gaussian, mixed Fc ~8x slower per evaluation along the bent
+        ridge).
     scale : array_like, optional
         Magnitude used by ``"scale"`` and ``"log"``; default ``|x0|`` (1 where ``x0 == 0``).
     prior_mean, prior_sd : array_like, optional

@@ -493,7 +493,7 @@ def run_batch(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, s
     """Integrate one trajectory per row of ``PP`` (parameter sets) in parallel over sets,
     each exactly as :func:`run_open_loop` (so a batch row equals the single run bit for bit).
 
-    The general batch path (any options); :func:`hydrolab.plant.lanes.run_batch_lanes`, ~2.7x
+    The general batch path (any options); :func:`hydrolab.plant.lanes.run_batch_lanes`, 2.3-2.7x
     faster per set, covers the default leakage model without contact.
 
     ``X0`` (nsets, 7) initial states; ``out`` (nsets, n, 7); ``forces`` (nsets, n);
