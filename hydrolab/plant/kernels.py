@@ -9,7 +9,8 @@ Integration scheme (one sample of length ``h`` with the valve command held, zero
 * ``n_sub`` is chosen per sample from a stiffness estimate (the largest of the pressure
   eigenvalues ``βe/V·∂Q/∂p`` — large when an orifice is nearly balanced and a chamber small —
   and the hydraulic natural frequency): ``n_sub = ceil(h·λ/c)`` with ``c = substep_factor``.
-  In ordinary operation that is one RK4 step per 1 ms sample.
+  In ordinary operation that is one RK4 step per 1 ms sample; a sample in which the spool
+  signal crosses zero (Eq. 6 switches edges: a kink) gets at least :data:`N_CROSS`.
 * End stops (SPEC §2.2 item 10) are inelastic: a sub-step that crosses ``0`` or ``L`` lands on
   the stop with ``vp = 0``; while the net force pushes outward the piston stays there.
 
@@ -41,6 +42,7 @@ STATUS_PRESSURE = 2
 P_FAIL_LOW = -10.0e6   #: a pressure below this is numerical failure, not physics (Pa)
 P_FAIL_HIGH = 100.0e6  #: a pressure above this is numerical failure (Pa)
 U_MAX = 10.0
+N_CROSS = 4  #: least RK4 sub-steps of a sample in which the spool signal crosses zero
 
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -108,7 +110,8 @@ def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
     # LuGre friction, Eqs. 3-5
     r = vp / P[VS]
     gs = P[FC] + (P[FS] - P[FC]) * vm.exp(-r * r)
-    # valve flows, Eq. 6, smoothed orifice law d / (d^2 + dp_lam^2)^(1/4)
+    # valve flows, Eq. 6: sign(d) sqrt|d| as d / (d^2 + dp_lam^2)^(1/4) (laminar band
+    # dp_lam, default 1 kPa: the printed law outside it; model.orifice)
     lam2 = O[O_DPLAM] * O[O_DPLAM]
     if us >= 0.0:
         d1 = ps - p1
@@ -166,6 +169,13 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     ``βmax`` the bulk modulus at the failure limit and ``ωh`` the hydraulic natural frequency
     bound at the end positions (both cached per parameter set). The common case of one
     sub-step is decided without square roots.
+
+    A sample in which the spool signal changes sign (start and end of the exact valve
+    solution) gets at least :data:`N_CROSS` sub-steps: Eq. 6 switches the open edges at
+    ``us = 0``, the flows have a kink there and one RK4 step across it is only first-order
+    accurate (measured on a 6 s multi-sine with 3.5 V steps through zero, 238 kg / 12 MPa,
+    against the independent printed-law reference: max |Δp2| 1.3 kPa with one step, 85 Pa
+    with 4, for ~5 % more sub-steps).
     """
     c = O[O_SUBF]
     bmax = cache[8]
@@ -181,8 +191,13 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     e2 = min(abs(ps - p2), abs(p2 - pt))
     leak = P[LI] + P[LL1] + P[LL2] + P[LL3] + P[LL4]
     cu = P[CS] * usmax
+    # a spool crossing zero inside the sample switches the open edges (Eq. 6): the flows have
+    # a kink there, and one RK4 step over it loses its order
+    e = x[4] - target
+    us_end = target + cache[4] * e + cache[5] * x[5]
+    ncross = N_CROSS if x[4] * us_end < 0.0 else 1
     g = c / h - wh  # allowed orifice eigenvalue for one sub-step
-    if g > 0.0:
+    if g > 0.0 and ncross == 1:
         r1 = g * v1 / bmax - leak
         r2 = g * v2 / bmax - leak
         if r1 > 0.0 and r2 > 0.0 and cu * cu <= r1 * r1 * (4.0 * e1 + lam) \
@@ -190,7 +205,7 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
             return 1
     g1 = bmax / v1 * (cu / math.sqrt(4.0 * e1 + lam) + leak)
     g2 = bmax / v2 * (cu / math.sqrt(4.0 * e2 + lam) + leak)
-    n = int(math.ceil(h * (max(g1, g2) + wh) / c))
+    n = max(int(math.ceil(h * (max(g1, g2) + wh) / c)), ncross)
     maxsub = int(O[O_MAXSUB])
     return 1 if n < 1 else (maxsub if n > maxsub else n)
 

@@ -146,14 +146,19 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub):
                 + B[(R_P + K.LL2) * LANES + j] + B[(R_P + K.LL3) * LANES + j]
                 + B[(R_P + K.LL4) * LANES + j])
         cu = B[(R_P + K.CS) * LANES + j] * usmax
+        # a spool crossing zero in the sample (kernels.substeps_needed): at least N_CROSS
+        us_end = target + (B[(R_C + 4) * LANES + j] * (us_now - target)
+                           + B[(R_C + 5) * LANES + j] * de)
+        cross = us_now * us_end < 0.0
         g = subf / h - wh
         r1 = g * v1 / bmax - leak
         r2 = g * v2 / bmax - leak
-        one = (g > 0.0) & (r1 > 0.0) & (r2 > 0.0) & (cu * cu <= r1 * r1 * (4.0 * e1 + lam)) \
-            & (cu * cu <= r2 * r2 * (4.0 * e2 + lam))
+        one = (~cross) & (g > 0.0) & (r1 > 0.0) & (r2 > 0.0) \
+            & (cu * cu <= r1 * r1 * (4.0 * e1 + lam)) & (cu * cu <= r2 * r2 * (4.0 * e2 + lam))
         g1 = bmax / v1 * (cu / vm.sqrt(4.0 * e1 + lam) + leak)
         g2 = bmax / v2 * (cu / vm.sqrt(4.0 * e2 + lam) + leak)
-        nf = math.ceil(h * (vm.fmax(g1, g2) + wh) / subf)
+        nf = vm.fmax(math.ceil(h * (vm.fmax(g1, g2) + wh) / subf),
+                     vm.select(cross, float(K.N_CROSS), 1.0))
         nf = vm.select(nf < 1.0, 1.0, vm.select(nf > maxsub, maxsub, nf))
         N[(R_NEED) * LANES + j] = vm.select(one, 1.0, nf)
         # ---- one RK4 step (step_fast with nsub = 1)

@@ -54,7 +54,13 @@ def steady_friction(vp, p: ServoParams):
 
 
 def orifice(dp, dp_lam):
-    """Smoothed orifice law ``Δp/(Δp² + dp_lam²)^(1/4)`` ≈ ``sign(Δp)·sqrt|Δp|`` (Eq. 6)."""
+    """Orifice law of Eq. 6, ``sign(Δp)·sqrt|Δp|``, as ``Δp/(Δp² + dp_lam²)^(1/4)``.
+
+    Equal to the printed law to ``(dp_lam/Δp)²/4`` relative outside the laminar band
+    ``|Δp| ≲ dp_lam`` (default 1 kPa, :class:`~hydrolab.plant.options.ModelOptions`), linear
+    and smooth inside it. The kernels (:func:`hydrolab.plant.kernels.derivs`) and the lanes
+    (:func:`hydrolab.plant.lanes.derivs_lanes`) evaluate the same expression.
+    """
     return dp / np.sqrt(np.sqrt(dp * dp + dp_lam * dp_lam))
 
 

@@ -1,4 +1,5 @@
-"""Model options: choices the thesis leaves open, each documented with its source (SPEC §2)."""
+"""Model options: choices the thesis leaves open, each documented with its source
+(docs/model-options.md)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ from hydrolab.errors import ParameterError
 
 LEAKAGE_MODELS = ("printed", "four-edge")
 P2_SIGNS = ("physical", "printed")
+#: Default laminar band of the orifice law (Pa): Eq. 6 as printed outside ±1 kPa.
+DP_LAM_PRINTED = 1.0e3
+#: The wide laminar band of hydrolab before issue 10 (Pa), kept to reproduce old results.
+DP_LAM_WIDE = 5.0e4
 
 
 @dataclass(frozen=True)
@@ -28,12 +33,19 @@ class ModelOptions:
         Width ``Uw`` (V) of the clipped linear ramp ``f = max(0, 1 - |us - usi|/Uw)`` of the
         four-edge model. Default 10 V. [INFERRED]
     dp_lam : float
-        Laminar-transition pressure (Pa) of the orifice law. Eq. 6's ``sign(Δp)·sqrt|Δp|`` is
-        replaced by ``Δp / (Δp² + dp_lam²)^(1/4)``: smooth (C∞) at Δp = 0, laminar (linear in
-        Δp) for |Δp| << dp_lam, and within ``(dp_lam/Δp)²/4`` relative of the turbulent law
-        above it (0.06 % at 1 MPa for the default 0.5 bar). A smooth law keeps fixed-step
-        integrators at their order and is the usual physical picture of a nearly closed edge.
-        [INFERRED]
+        Width (Pa) of the laminar band of the orifice law. Eq. 6's ``sign(Δp)·sqrt|Δp|`` is
+        evaluated as ``Δp / (Δp² + dp_lam²)^(1/4)``: smooth (C∞) at Δp = 0, laminar (linear in
+        Δp, slope ``1/sqrt(dp_lam)``) for |Δp| << dp_lam, and within ``(dp_lam/Δp)²/4``
+        relative of the printed law above it. The default, :data:`DP_LAM_PRINTED` = 1 kPa,
+        follows the printed law to 4e-5 relative at 80 kPa (a chamber near tank pressure)
+        and to 1e-6 at 0.5 MPa; the band only keeps the right-hand side smooth at a balanced
+        edge, where the printed law's slope is infinite. :data:`DP_LAM_WIDE` = 50 kPa, the
+        default before issue 10, is 8 % below the printed flow at 80 kPa: measured against an
+        independent implementation of the printed equations it moved a 6 s replay by ~10 µm
+        and biased identified friction (Fc, kv) by 3-6 %; keep it only to reproduce old
+        results. A narrower band makes a nearly balanced edge stiffer (slope bound
+        ``1/sqrt(4|Δp| + dp_lam)``); the integrator's sub-step rule accounts for it. The
+        smoothing itself is [INFERRED]; the law it approximates is Eq. 6 as printed.
     p2_sign : {"physical", "printed"}
         Sign of the ``A2·vp`` term in Eq. 9 for chamber 2. ``"physical"`` (+A2·vp, default:
         with V2 = A2(L - xp) + v02 a positive velocity compresses chamber 2); ``"printed"``
@@ -42,7 +54,7 @@ class ModelOptions:
 
     leakage: str = "printed"
     leak_width: float = 10.0
-    dp_lam: float = 5.0e4
+    dp_lam: float = DP_LAM_PRINTED
     p2_sign: str = "physical"
 
     def __post_init__(self):

@@ -142,7 +142,7 @@ def test_batch_rows_equal_single_runs_with_schedules_and_a_padded_block():
 
 def test_stiff_samples_end_stops_and_a_failing_set():
     n = 3000
-    u = np.concatenate([np.full(1200, 3.0), np.full(800, -3.0), np.zeros(1000)])
+    u = np.concatenate([np.full(1200, 4.0), np.full(800, -3.0), np.zeros(1000)])
     PP = _random_sets(lanes.LANES + 3, seed=5)
     # a set the force drives past 100 MPa (tiny piston and dead volumes): fails mid-block
     PP[2] = P0.replace(A1=2e-6, A2=1e-6, v01=1e-9, v02=1e-9).to_vector()
