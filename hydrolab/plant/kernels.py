@@ -42,7 +42,8 @@ STATUS_PRESSURE = 2
 P_FAIL_LOW = -10.0e6   #: a pressure below this is numerical failure, not physics (Pa)
 P_FAIL_HIGH = 100.0e6  #: a pressure above this is numerical failure (Pa)
 U_MAX = 10.0
-N_CROSS = 4  #: least RK4 sub-steps of a sample in which the spool signal crosses zero
+N_CROSS = 4  #: least RK4 sub-steps of a sample in which the spool signal crosses zero ...
+US_CROSS = 0.01  #: ... by a swing of more than this (V); the kink is ∝ the swing
 
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -171,11 +172,12 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     sub-step is decided without square roots.
 
     A sample in which the spool signal changes sign (start and end of the exact valve
-    solution) gets at least :data:`N_CROSS` sub-steps: Eq. 6 switches the open edges at
+    solution) by more than :data:`US_CROSS` gets at least :data:`N_CROSS` sub-steps: Eq. 6 switches the open edges at
     ``us = 0``, the flows have a kink there and one RK4 step across it is only first-order
     accurate (measured on a 6 s multi-sine with 3.5 V steps through zero, 238 kg / 12 MPa,
     against the independent printed-law reference: max |Δp2| 1.3 kPa with one step, 85 Pa
-    with 4, for ~5 % more sub-steps).
+    with 4, for ~5 % more sub-steps). The swing threshold keeps a spool resting at zero
+    (ADC-quantum wiggles of a replayed first row) on one sub-step.
     """
     c = O[O_SUBF]
     bmax = cache[8]
@@ -195,7 +197,7 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     # a kink there, and one RK4 step over it loses its order
     e = x[4] - target
     us_end = target + cache[4] * e + cache[5] * x[5]
-    ncross = N_CROSS if x[4] * us_end < 0.0 else 1
+    ncross = N_CROSS if x[4] * us_end < 0.0 and abs(us_end - x[4]) > US_CROSS else 1
     g = c / h - wh  # allowed orifice eigenvalue for one sub-step
     if g > 0.0 and ncross == 1:
         r1 = g * v1 / bmax - leak

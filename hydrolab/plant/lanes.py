@@ -149,7 +149,7 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub):
         # a spool crossing zero in the sample (kernels.substeps_needed): at least N_CROSS
         us_end = target + (B[(R_C + 4) * LANES + j] * (us_now - target)
                            + B[(R_C + 5) * LANES + j] * de)
-        cross = us_now * us_end < 0.0
+        cross = (us_now * us_end < 0.0) & (abs(us_end - us_now) > K.US_CROSS)
         g = subf / h - wh
         r1 = g * v1 / bmax - leak
         r2 = g * v2 / bmax - leak

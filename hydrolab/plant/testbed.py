@@ -368,16 +368,18 @@ class NamedExperiment:
         x[6] = 0.0
         return x
 
-    def testbed(self, truth: ServoParams | None = None, *, seed=None, sensors=None):
-        """A :class:`VirtualTestBed` configured for this experiment."""
+    def testbed(self, truth: ServoParams | None = None, *, seed=None, sensors=None,
+                options: ModelOptions | None = None):
+        """A :class:`VirtualTestBed` configured for this experiment (``options``: the true
+        plant's model options, default :class:`ModelOptions`)."""
         truth = (ServoParams() if truth is None else truth).replace(m=self.mass, ps=self.ps)
         return VirtualTestBed(truth, sensors=sensors, disturbances=self.disturbances,
-                              seed=self.seed if seed is None else seed)
+                              seed=self.seed if seed is None else seed, options=options)
 
     def run(self, truth: ServoParams | None = None, *, seed=None, sensors=None,
-            dt: float = 1e-3) -> ExperimentLog:
+            dt: float = 1e-3, options: ModelOptions | None = None) -> ExperimentLog:
         """Record this experiment on a fresh test bed."""
-        tb = self.testbed(truth, seed=seed, sensors=sensors)
+        tb = self.testbed(truth, seed=seed, sensors=sensors, options=options)
         return tb.run(self.inputs(dt), x0=self.initial_state(tb.truth), name=self.name,
                       meta={"description": self.description})
 
