@@ -176,8 +176,9 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     sub-steps: Eq. 6 switches the open edges at ``us = 0``, the flows have a kink there and
     one RK4 step across it is only first-order accurate (measured on a 6 s multi-sine with
     3.5 V steps through zero, 238 kg / 12 MPa, against the independent printed-law
-    reference: max |Δp2| 1.3 kPa with one step, 85 Pa with 4, for ~2 % more sub-steps). The swing threshold keeps a spool resting at zero
-    (ADC-quantum wiggles of a replayed first row) on one sub-step.
+    reference: max |Δp2| 1.3 kPa with one step, 85 Pa with 4, for ~2 % more sub-steps).
+    The swing threshold keeps a spool resting at zero (ADC-quantum wiggles of a replayed
+    first row) on one sub-step.
     """
     c = O[O_SUBF]
     bmax = cache[8]
