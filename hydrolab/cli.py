@@ -10,11 +10,13 @@ with status 2, with no traceback and no partial output file (outputs are written
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
+import warnings
 
-from hydrolab.errors import HydrolabError
+from hydrolab.errors import HydrolabError, HydrolabWarning
 
 
 def _command_modules():
@@ -50,8 +52,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _one_line_warnings():
+    """Print hydrolab's own warnings as one ``hydrolab: warning: ...`` line each."""
+    with warnings.catch_warnings():
+        default = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, HydrolabWarning):
+                print(f"hydrolab: warning: {str(message).replace(chr(10), ' ')}",
+                      file=sys.stderr)
+            else:
+                default(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     """Run the command line; return the exit status (0 ok, 1 failure, 2 bad input)."""
+    with _one_line_warnings():
+        return _main(argv)
+
+
+def _main(argv) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

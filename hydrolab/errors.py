@@ -56,3 +56,11 @@ class ConvergenceError(HydrolabError, RuntimeError):
 
 class SecurityError(HydrolabError, ValueError):
     """An input file tried something unsafe (XML entity expansion, external entities)."""
+
+
+class HydrolabWarning(UserWarning):
+    """Base class of the warnings hydrolab issues (the CLI prints each as one line)."""
+
+
+class CheckpointWarning(HydrolabWarning):
+    """A damaged checkpoint was replaced by its previous generation, or its chain restarted."""

@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "hydrolab"
 
-BASE = {"errors", "_rng", "_version"}
+BASE = {"errors", "_rng", "_version", "_files"}
 ENGINES = {"io", "mcmc", "optim"}
 WORKFLOWS = {"ident", "control", "calibration", "haptics"}
 
@@ -18,6 +18,7 @@ ALLOWED = {
     "errors": set(),
     "_rng": set(),
     "_version": set(),
+    "_files": {"errors"},
     "io": BASE,
     "mcmc": BASE,
     "optim": BASE,

@@ -123,9 +123,7 @@ class Reference:
         Raises
         ------
         DataError
-            Malformed file (named, with the line).
-        FileNotFoundError
-            If the file does not exist.
+            Malformed, missing or unreadable file (named, with the line).
         """
         from hydrolab.io.references import read_reference
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.control.closedloop import LoopResult, SwarmEvaluator, closed_loop, rest_state
 from hydrolab.control.controllers import ControllerSpec, Gains
 from hydrolab.control.costs import CostSettings
@@ -187,9 +188,10 @@ class TuningResult:
         """Read a result written by :meth:`save`."""
         path = Path(path)
         try:
-            d = json.loads(path.read_text())
+            d = json.loads(read_text(path, "tuning result JSON"))
         except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
+                            column=exc.colno) from None
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise DataError(f"not a {FORMAT} document", path=path)
         try:
@@ -199,8 +201,9 @@ class TuningResult:
                        cost=float(d["cost"]), optimize=OptimizeResult.from_dict(d["optimize"]),
                        metrics={k: (np.inf if v is None else v) for k, v in d["metrics"].items()},
                        feasible=bool(d["feasible"]))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DataError(f"malformed {FORMAT} document: {exc}", path=path) from None
+        except (KeyError, TypeError, ValueError, AttributeError, DataError, ParameterError) as exc:
+            msg = exc.bare_message if isinstance(exc, DataError) else exc
+            raise DataError(f"malformed {FORMAT} document: {msg}", path=path) from None
 
 
 def tune(problem: TuningProblem, method: str = "bfpso", *, max_evals: int | None = 600,

@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_with
 from hydrolab._version import __version__
-from hydrolab.errors import DataError, ParameterError
+from hydrolab.errors import CheckpointWarning, DataError, ParameterError
 from hydrolab.ident.executors import (
     CountingExecutor,
     InlineExecutor,
@@ -45,6 +46,7 @@ from hydrolab.mcmc import (
     sample,
     seed_sequence,
 )
+from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import THESIS_VALUES
 
@@ -250,31 +252,59 @@ def _save_init(directory, desc, lap, starts, start_evals):
 
 
 def _load_init(directory, desc):
+    """The stored initialisation, None if there is none; a damaged file is moved aside (and
+    reported) so that the deterministic initialisation is computed again."""
     path = Path(directory) / INIT_FILE
     if not path.exists():
         return None
-    with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays["meta"][()]))
-    stored = {k: meta.get(k) for k in desc}
+    what = "identification checkpoint"
+    try:
+        arrays = ckpt.read_npz(path, what)
+        meta = json.loads(str(arrays["meta"][()]))
+        stored = {k: meta.get(k) for k in desc}
+    except (DataError, KeyError, ValueError, TypeError, AttributeError, IndexError) as exc:
+        return _set_aside(path, exc, what)
     if stored != desc:
         diff = sorted(k for k in desc if stored.get(k) != desc[k])
         raise ParameterError(f"checkpoint directory {str(directory)!r} holds an identification "
                              f"of other data or settings (differs in: {', '.join(diff)}); use "
                              "another directory or the same inputs")
-    lap = LaplaceInit(theta=arrays["theta"], cov=arrays["cov"], cov_natural=arrays["cov_natural"],
-                      sigma2=arrays["sigma2"], n_evals=int(meta["n_evals"]),
-                      success=bool(meta["success"]), message=str(meta["message"]))
-    return lap, arrays["starts"], int(meta["start_evals"]), meta
+    try:
+        theta = np.asarray(arrays["theta"], dtype=float)
+        d = theta.shape[0]
+        shapes = {"theta": (d,), "cov": (d, d), "cov_natural": (d, d)}
+        for key, shape in shapes.items():
+            if arrays[key].shape != shape or not np.all(np.isfinite(arrays[key])):
+                raise ValueError(f"{key} has shape {arrays[key].shape}, expected {shape}")
+        if arrays["starts"].ndim != 2 or arrays["starts"].shape[1] != d:
+            raise ValueError(f"starts has shape {arrays['starts'].shape}")
+        lap = LaplaceInit(theta=theta, cov=arrays["cov"], cov_natural=arrays["cov_natural"],
+                          sigma2=arrays["sigma2"], n_evals=int(meta["n_evals"]),
+                          success=bool(meta["success"]), message=str(meta["message"]))
+        return lap, arrays["starts"], int(meta["start_evals"]), meta
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        return _set_aside(path, exc, what)
+
+
+def _set_aside(path, exc, what):
+    problem = str(exc) if isinstance(exc, DataError) else f"{path}: damaged {what} ({exc})"
+    aside = path.with_name(path.name + ".damaged")
+    os.replace(path, aside)
+    warnings.warn(f"{problem} (moved aside to {aside}); computing the initialisation again "
+                  "(deterministic: the same starts)", CheckpointWarning, stacklevel=3)
+    return None
 
 
 def _stored_entropy(directory):
     path = Path(directory) / INIT_FILE
     if not path.exists():
         return None
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"][()]))
-    return int(meta["seed_entropy"])
+    try:
+        meta = json.loads(str(ckpt.read_npz(path, "identification checkpoint")["meta"][()]))
+        return int(meta["seed_entropy"])
+    except (DataError, KeyError, ValueError, TypeError, IndexError) as exc:
+        raise DataError(f"cannot resume without a seed: the run's seed is stored in {path}, "
+                        f"which is damaged ({exc}); pass the original seed (--seed)") from None
 
 
 # ------------------------------------------------------------------------ identify
@@ -572,10 +602,37 @@ def load(path):
     path = Path(path)
     if not path.is_file():
         raise DataError("posterior file not found", path=path)
-    try:
-        idata = az.from_netcdf(str(path))
-    except (OSError, ValueError, KeyError) as exc:
-        raise DataError(f"not a netCDF posterior: {exc}", path=path) from None
-    if not hasattr(idata, "posterior") or "names" not in idata.posterior.attrs:
-        raise DataError("not a hydrolab posterior (no posterior group with names)", path=path)
+    idata = read_with(lambda: az.from_netcdf(str(path)), path,
+                      "netCDF posterior (expected a hydrolab identification posterior)")
+    problem = _posterior_problem(idata)
+    if problem:
+        raise DataError(f"not a hydrolab posterior: {problem}", path=path)
     return idata
+
+
+def _posterior_problem(idata) -> str | None:
+    """What keeps ``idata`` from being a posterior :func:`identify` wrote, or None."""
+    if not hasattr(idata, "posterior"):
+        return "no posterior group"
+    attrs = idata.posterior.attrs
+    if "names" not in attrs:
+        return "no 'names' attribute in the posterior group"
+    try:
+        names = json.loads(attrs["names"])
+        ident = json.loads(attrs.get("ident", "{}"))
+        elapsed = json.loads(attrs.get("elapsed_s", "[0]"))
+        int(attrs.get("total_evals", 1))
+    except (TypeError, ValueError) as exc:
+        return f"unreadable attributes ({exc})"
+    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+        return "the 'names' attribute is not a list of parameter names"
+    if not isinstance(ident, dict) or not isinstance(elapsed, list) or not elapsed:
+        return "unreadable 'ident' or 'elapsed_s' attribute"
+    for n in names:
+        if n not in idata.posterior or idata.posterior[n].dims[:2] != ("chain", "draw"):
+            return f"parameter {n!r} is not a (chain, draw) variable of the posterior"
+    if "sigma2" in idata.posterior and "channel" not in idata.posterior["sigma2"].dims:
+        return "sigma2 has no channel dimension"
+    if not hasattr(idata, "sample_stats"):
+        return "no sample_stats group"
+    return None

@@ -23,12 +23,12 @@ Prior files are TOML, SI units, every table optional::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.plant.params import PARAM_NAMES, ServoParams, check_names, default_bounds
 
@@ -243,16 +243,8 @@ def load_priors(path, *, free=None, default_free=TABLE2_PRINTED,
         TOML, an unknown table or name, or any check of :func:`make_priors`.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError("prior file not found", path=path) from None
-    except OSError as exc:
-        raise DataError(f"cannot read prior file: {exc.strerror}", path=path) from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DataError(f"not valid TOML: {exc}", path=path) from None
+    text = read_text(path, "TOML prior file")
+    doc = parse_toml(text, path, "a TOML prior file")
     lines = {}
     for i, line in enumerate(text.splitlines(), start=1):
         key = line.split("=")[0].strip()

@@ -40,6 +40,7 @@ import defusedxml
 import defusedxml.ElementTree as safe_et
 import numpy as np
 
+from hydrolab._files import read_bytes
 from hydrolab.errors import DataError, ParameterError, SecurityError
 from hydrolab.io.atomic import write_text_atomic
 
@@ -410,10 +411,12 @@ def parse_cal(text, *, path=None) -> CalFile:
         ) from None
     except _stdlib_et.ParseError as exc:
         line, col = getattr(exc, "position", (None, None))
-        raise DataError(f"not well-formed XML ({exc})", path=path, line=line,
+        raise DataError(f"not well-formed XML ({exc}); expected an ATI .cal XML file",
+                        path=path, line=line,
                         column=None if col is None else col + 1) from None
     if root.tag != "FTSensor":
-        raise DataError(f"root element is <{root.tag}>, expected <FTSensor>", path=path)
+        raise DataError(f"root element is <{root.tag}>, expected <FTSensor> (an ATI .cal file)",
+                        path=path)
     cals = root.findall("Calibration")
     if not cals:
         raise DataError("no <Calibration> element", path=path)
@@ -484,12 +487,10 @@ def read_cal(path) -> CalFile:
         resources (XXE); nothing is expanded or fetched.
     DataError
         If the XML is malformed (line and column named), rows are missing, duplicated or not six
-        finite numbers, or units are unknown.
-    FileNotFoundError
-        If ``path`` does not exist.
+        finite numbers, or units are unknown; or the file is missing or a directory.
     """
     path = Path(path)
-    data = path.read_bytes()
+    data = read_bytes(path, "ATI .cal file")
     return parse_cal(data, path=str(path))
 
 

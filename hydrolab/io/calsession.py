@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.io.atical import AXES, FORCE_UNITS, TORQUE_UNITS, si_row_factors
 from hydrolab.io.atomic import write_text_atomic
@@ -242,16 +243,11 @@ def read_session(path) -> CalibrationSession:
     Raises
     ------
     DataError
-        Malformed file, with the file, line and column named (see the module docstring).
-    FileNotFoundError
-        If ``path`` does not exist.
+        Malformed file, with the file, line and column named (see the module docstring); a
+        missing file, a directory, or a file that is not UTF-8 text.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise DataError(f"not a UTF-8 text file ({exc.reason} at byte {exc.start})",
-                        path=str(path)) from None
+    text = read_text(path, "calibration session CSV")
     return parse_session(text, path=str(path))
 
 

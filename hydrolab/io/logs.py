@@ -72,6 +72,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from hydrolab._files import decode_text, read_bytes
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.io.atomic import write_text_atomic
 
@@ -755,30 +756,11 @@ class ExperimentLog:
 
 
 def _read_bytes(path) -> bytes:
-    p = Path(path)
-    try:
-        return p.read_bytes()
-    except FileNotFoundError:
-        raise DataError("file not found", path=path) from None
-    except IsADirectoryError:
-        raise DataError("is a directory, expected a log file", path=path) from None
-    except OSError as exc:
-        raise DataError(f"cannot read the file: {exc.strerror or exc}", path=path) from None
+    return read_bytes(path, "log file")
 
 
 def _decode(raw: bytes, path) -> str:
-    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise DataError("the file is UTF-16; save it as UTF-8", path=path, line=1)
-    if raw.startswith(b"\xef\xbb\xbf"):
-        raw = raw[3:]
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        raise DataError(
-            f"not valid UTF-8 (byte 0x{raw[exc.start]:02x}); save the file as UTF-8",
-            path=path, line=line,
-        ) from None
+    return decode_text(raw, path, "log file")
 
 
 def _meta_line(line: str):

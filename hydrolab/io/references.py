@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.errors import DataError
 
 
@@ -18,14 +19,11 @@ def read_reference(path) -> tuple[np.ndarray, np.ndarray]:
     Raises
     ------
     DataError
-        Malformed file: the message names the file and the line.
-    FileNotFoundError
-        If the file does not exist.
+        Malformed file: the message names the file and the line; also for a missing file, a
+        directory or a file that is not UTF-8 text.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(2, "No such file or directory", str(path))
-    text = path.read_text(encoding="utf-8-sig") if path.suffix.lower() != ".mat" else None
+    text = None if path.suffix.lower() == ".mat" else read_text(path, "reference CSV (t,xref)")
     if text is None or text.lstrip().startswith("#"):
         from hydrolab.io.logs import read_log
 
@@ -33,8 +31,12 @@ def read_reference(path) -> tuple[np.ndarray, np.ndarray]:
         if not log.has("xref"):
             raise DataError("the log has no xref column", path=path)
         return np.asarray(log["t"]), np.asarray(log["xref"])
-    rows = [(i, r) for i, r in enumerate(csv.reader(text.splitlines()), start=1)
-            if r and any(c.strip() for c in r)]
+    try:
+        rows = [(i, r) for i, r in enumerate(csv.reader(text.splitlines()), start=1)
+                if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise DataError(f"not a readable CSV ({exc}); expected a header row 't,xref' and two "
+                        "numbers per row", path=path) from None
     if not rows or [c.strip() for c in rows[0][1]] != ["t", "xref"]:
         raise DataError("expected a header row 't,xref'", path=path, line=rows[0][0] if rows
                         else 1)

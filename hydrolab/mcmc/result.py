@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrolab.errors import DataError
+from hydrolab._files import read_with
 
 
 def _arviz():
@@ -256,11 +256,8 @@ class MCMCResult:
             If the file is not a hydrolab MCMC netCDF.
         """
         az = _arviz()
-        try:
-            idata = az.from_netcdf(path)
-            return cls.from_inference_data(idata)
-        except (KeyError, ValueError, OSError) as exc:
-            raise DataError(f"not a hydrolab MCMC result: {exc}", path=path) from exc
+        return read_with(lambda: cls.from_inference_data(az.from_netcdf(str(path))), path,
+                         "hydrolab MCMC result (netCDF)")
 
     @classmethod
     def from_inference_data(cls, idata) -> MCMCResult:

@@ -9,11 +9,12 @@ import multiprocessing
 import os
 import pickle
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from hydrolab.errors import ParameterError
+from hydrolab.errors import CheckpointWarning, DataError, ParameterError
 from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.chain import BLOCK_ROWS, advance, initial_state
 from hydrolab.mcmc.initial_cov import resolve_initial_cov
@@ -255,7 +256,12 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         Posterior(model, sp).check_start(sp.u0)  # counted below as initialisation calls
     if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
             checkpoint_dir):
-        entropy = ckpt.stored_fingerprint(checkpoint_dir)["seed_entropy"]
+        try:
+            entropy = ckpt.stored_fingerprint(checkpoint_dir)["seed_entropy"]
+        except (DataError, KeyError) as exc:
+            raise DataError(f"cannot resume without a seed: the run's seed is stored in "
+                            f"{ckpt.run_path(checkpoint_dir)}, which is damaged ({exc}); pass "
+                            "the original seed") from None
         seed = np.random.SeedSequence(int(entropy))
     ss = seed_sequence(seed)
     fingerprint = _jsonable({
@@ -268,11 +274,18 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         "init_cov": init_cov if isinstance(init_cov, str) or init_cov is None else "given",
     })
     stored = None
+    notes = []
     if checkpoint_dir is not None and ckpt.has_checkpoint(checkpoint_dir):
         if not resume:
             raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
                                  "run; pass resume=True to continue it or use another directory")
-        stored = ckpt.load_run(checkpoint_dir, fingerprint)
+        stored, note = ckpt.load_or_set_aside_run(checkpoint_dir, fingerprint)
+        notes += [note] if note else []
+    if checkpoint_dir is not None and resume:
+        notes += [n for k in range(n_chains) if (n := ckpt.repair_chain(
+            checkpoint_dir, k, fingerprint, settings.n_try, post.n_channels))]
+    for note in notes:
+        warnings.warn(note, CheckpointWarning, stacklevel=2)
     if stored is not None:
         r0, run_info = stored
         init_evals, init_desc = int(run_info["init_evals"]), run_info["init_desc"]
@@ -304,6 +317,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     info = {"settings": settings.to_dict(), "space": space.to_dict(),
             "model": _model_description(model), "seed_entropy": str(ss.entropy),
             "init_cov": init_desc, "block_rows": BLOCK_ROWS}
+    if notes:
+        info["checkpoint_repairs"] = notes
     return _assemble(outs, space, model, sampler, int(n_tune), init_evals, info, True)
 
 

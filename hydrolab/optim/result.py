@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.errors import DataError
 
 FORMAT = "hydrolab-optimize-result"
@@ -246,7 +247,7 @@ class OptimizeResult:
                 seed=d["seed"],
                 history=None if d["history"] is None else History.from_dict(d["history"]),
             )
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise DataError(f"malformed {FORMAT} document: {exc}") from exc
 
     def save(self, path) -> Path:
@@ -266,13 +267,14 @@ class OptimizeResult:
         """
         path = Path(path)
         try:
-            d = json.loads(path.read_text())
+            d = json.loads(read_text(path, "optimisation result JSON"))
         except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno) from exc
+            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
+                            column=exc.colno) from None
         try:
             return cls.from_dict(d)
         except DataError as exc:
-            raise DataError(exc.bare_message, path=path) from exc
+            raise DataError(exc.bare_message, path=path) from None
 
 
 def _jsonable(v):

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.io.atomic import write_text_atomic
 
@@ -197,16 +197,8 @@ class ServoParams:
             parameter or gives a value that is not a number or fails validation.
         """
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise DataError("parameter file not found", path=path) from None
-        except OSError as exc:
-            raise DataError(f"cannot read parameter file: {exc.strerror}", path=path) from None
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise DataError(f"not valid TOML: {exc}", path=path) from None
+        text = read_text(path, "TOML parameter file")
+        doc = parse_toml(text, path, "a TOML parameter file with a [params] table")
         table = doc.get("params")
         if not isinstance(table, dict):
             raise DataError("expected a [params] table of name = value pairs", path=path)

@@ -14,7 +14,7 @@ from pathlib import Path
 from nbconvert import HTMLExporter
 
 from hydrolab.io.atomic import write_text_atomic
-from hydrolab.report.notebooks import execute_notebook
+from hydrolab.report.notebooks import execute_notebook, read_notebook
 
 PACKAGES = ("numpy", "scipy", "numba", "emcee", "arviz", "statsmodels", "pydoe", "matplotlib")
 
@@ -31,10 +31,13 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                  timeout: int = 1800, progress=print) -> dict:
     """Execute ``notebooks_dir/*.ipynb`` in name order and write ``out_dir``.
 
-    Returns the manifest (also written as ``manifest.json``). A notebook that fails stops
-    the build with its error; the pages already written stay.
+    Returns the manifest (also written as ``manifest.json``). Every notebook is read first,
+    so an unreadable one stops the build before anything is written; a notebook that fails
+    while running stops the build with its error; the pages already written stay.
     """
     notebooks_dir, out_dir = Path(notebooks_dir), Path(out_dir)
+    for nb_path in sorted(notebooks_dir.glob("*.ipynb")):
+        read_notebook(nb_path)
     out_dir.mkdir(parents=True, exist_ok=True)
     exporter = HTMLExporter()
     entries = []

@@ -8,6 +8,27 @@ from pathlib import Path
 import nbformat
 from nbclient import NotebookClient
 
+from hydrolab._files import read_text
+from hydrolab.errors import DataError
+
+
+def read_notebook(path):
+    """Read a ``.ipynb`` file as an nbformat v4 notebook.
+
+    Raises
+    ------
+    DataError
+        If the file is missing, not UTF-8 text or not a notebook (named).
+    """
+    path = Path(path)
+    text = read_text(path, "Jupyter notebook (.ipynb)")
+    try:
+        return nbformat.reads(text, as_version=4)
+    except Exception as exc:  # nbformat raises JSON, validation and version errors
+        msg = str(exc).replace("\n", " ")[:200]
+        raise DataError(f"not a readable Jupyter notebook ({type(exc).__name__}: {msg})",
+                        path=path) from None
+
 
 def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
     """Execute a notebook and return the executed :class:`nbformat.NotebookNode`.
@@ -31,11 +52,13 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
 
     Raises
     ------
+    DataError
+        If the file is missing, not UTF-8 text or not a notebook (named).
     nbclient.exceptions.CellExecutionError
         If a cell raises.
     """
     path = Path(path)
-    nb = nbformat.read(path, as_version=4)
+    nb = read_notebook(path)
     env_before = os.environ.get("HYDROLAB_FAST")
     os.environ["HYDROLAB_FAST"] = "1" if fast else "0"
     os.environ.setdefault("MPLBACKEND", "Agg")
