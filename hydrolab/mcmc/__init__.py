@@ -34,7 +34,10 @@ Contract for workflow packages (``hydrolab.ident``):
   ``accepted``, ``dr_stage``, ``n_evals``, ``ss``) and warm-up groups; provenance is in
   ``posterior.attrs``. A workflow adds ``observed_data``/``posterior_predictive`` itself.
 * ``checkpoint_dir=..., resume=True`` continues a killed run bit-identically; a checkpoint of
-  a different run (other data description, seed, settings) is refused.
+  a different run (other data description, seed, settings) is refused. Each chain keeps its
+  previous checkpoint generation too: a damaged file on resume is reported (a
+  :class:`~hydrolab.errors.CheckpointWarning` naming the chain and the file) and replaced by
+  the previous generation, or that chain restarts from its seed; the draws stay the same.
 
 References
 ----------

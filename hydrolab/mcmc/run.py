@@ -195,7 +195,11 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         Seconds between checkpoints of a chain (0: at every block boundary).
     resume : bool
         Continue from ``checkpoint_dir``; the result equals an uninterrupted run bit for bit.
-        Without a checkpoint there, start afresh.
+        Without a checkpoint there, start afresh. A damaged chain checkpoint is replaced by its
+        previous generation or the chain restarts from its seed, and a damaged ``run.npz`` is
+        recomputed (see :func:`~hydrolab.mcmc.checkpoint.repair_chain`); each repair is issued
+        as a :class:`~hydrolab.errors.CheckpointWarning` naming the chain and the file, and
+        listed in ``result.info["checkpoint_repairs"]``.
     progress : bool
         One tqdm bar per chain.
     emcee_settings : EmceeSettings, optional
@@ -211,6 +215,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         On invalid arguments, an unusable start (non-finite log-density, wrong SS shape),
         an unpicklable model with worker processes, or a checkpoint directory holding another
         run (or, without ``resume``, any run).
+    DataError
+        On resume without a seed when ``run.npz``, which stores it, is damaged.
 
     References
     ----------

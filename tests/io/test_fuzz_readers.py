@@ -387,3 +387,20 @@ def test_binary_params_through_the_installed_command(tmp_path, valid):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and str(bad) in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("kind", ["params", "priors"])
+def test_toml_syntax_error_names_line_and_column(tmp_path, capsys, valid, kind):
+    path = _write(tmp_path / "bad.toml", b"# a comment\n[bounds]\ncs = [1e-9, 1e-7\nFc = 3\n"
+                  if kind == "priors" else b"[params]\ncs = 3e-8\nFc = = 5\n")
+    with pytest.raises(HydrolabError) as info:
+        _reader(kind)(path)
+    exc = info.value
+    assert exc.line == (4 if kind == "priors" else 3) and exc.column is not None
+    assert f"{path}, line {exc.line}, column {exc.column}: not valid TOML" in str(exc)
+    log = _write(tmp_path / "log.csv", valid["log"])
+    argv = (["validate", str(log), "--params", str(path)] if kind == "params" else
+            ["identify", str(log), "--priors", str(path), "--out", str(tmp_path / "p.nc")])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"line {exc.line}, column {exc.column}" in err
