@@ -52,9 +52,14 @@ def read_bytes(path, what: str = "file") -> bytes:
     except FileNotFoundError:
         raise DataError(f"{what} not found", path=path) from None
     except IsADirectoryError:
-        raise DataError(f"is a directory, expected a {what}", path=path) from None
+        raise DataError(f"is a directory, expected {_a(what)}", path=path) from None
     except OSError as exc:
         raise DataError(f"cannot read the {what}: {exc.strerror or exc}", path=path) from None
+
+
+def _a(what: str) -> str:
+    """``what`` with its indefinite article."""
+    return f"{'an' if what[:1].lower() in 'aeiou' else 'a'} {what}"
 
 
 def binary_kind(raw: bytes) -> str | None:
@@ -75,24 +80,24 @@ def decode_text(raw: bytes, path, what: str = "file") -> str:
         names the file and the line of the first offending byte and says what was expected.
     """
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise DataError(f"the file is UTF-16; expected a UTF-8 {what} (save it as UTF-8)",
+        raise DataError(f"the file is UTF-16; expected {_a(what)} in UTF-8 (save it as UTF-8)",
                         path=path, line=1)
     kind = binary_kind(raw)
     if kind is not None:
-        raise DataError(f"this is {kind}, expected a UTF-8 text {what}", path=path, line=1)
+        raise DataError(f"this is {kind}, expected {_a(what)} (UTF-8 text)", path=path, line=1)
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     nul = raw.find(b"\x00")
     if nul >= 0:
-        raise DataError(f"binary data (a NUL byte at byte {nul}); expected a UTF-8 text {what}",
+        raise DataError(f"binary data (a NUL byte at byte {nul}); expected {_a(what)} (UTF-8 text)",
                         path=path, line=raw.count(b"\n", 0, nul) + 1)
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise DataError(
-            f"not valid UTF-8 (byte 0x{raw[exc.start]:02x} at byte {exc.start}); expected a "
-            f"UTF-8 text {what}",
+            f"not valid UTF-8 (byte 0x{raw[exc.start]:02x} at byte {exc.start}); expected "
+            f"{_a(what)} (UTF-8 text)",
             path=path, line=line,
         ) from None
 

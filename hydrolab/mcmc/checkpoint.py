@@ -113,7 +113,7 @@ def read_npz(path, what: str = "checkpoint") -> dict:
     """
     raw = read_bytes(path, what)
     if not raw.startswith(b"PK\x03\x04"):
-        raise DataError(f"not an .npz archive (expected a hydrolab {what})", path=path)
+        raise DataError(f"not an .npz archive; expected hydrolab's {what}", path=path)
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
@@ -172,8 +172,10 @@ def stored_fingerprint(directory) -> dict:
     return fingerprint
 
 
-def load_run(directory, fingerprint: dict):
+def load_run(directory, fingerprint: dict, required_info=()):
     """Return ``(R0, info)`` if ``directory`` holds a run with this fingerprint, else None.
+
+    ``required_info`` names the keys ``info`` must hold (else the file counts as damaged).
 
     Raises
     ------
@@ -190,8 +192,12 @@ def load_run(directory, fingerprint: dict):
     arrays = read_npz(path, what)
     meta = _meta(arrays, path, what)
     stored = meta.get("fingerprint")
-    if not isinstance(stored, dict) or not isinstance(meta.get("info"), dict):
+    info = meta.get("info")
+    if not isinstance(stored, dict) or not isinstance(info, dict):
         raise DataError(f"not a hydrolab {what}: no fingerprint or info", path=path)
+    missing = [k for k in required_info if k not in info]
+    if missing:
+        raise DataError(f"damaged {what}: info lacks {', '.join(missing)}", path=path)
     if stored != fingerprint:
         keys = set(stored) | set(fingerprint)
         diff = sorted(k for k in keys if stored.get(k) != fingerprint.get(k))
@@ -204,10 +210,10 @@ def load_run(directory, fingerprint: dict):
     if (r0 is None or r0.dtype.kind != "f" or r0.ndim != 2 or r0.shape[0] != r0.shape[1]
             or (d is not None and r0.shape[0] != d) or not np.all(np.isfinite(r0))):
         raise DataError(f"damaged {what}: R0 is not a finite square matrix", path=path)
-    return r0, meta["info"]
+    return r0, info
 
 
-def load_or_set_aside_run(directory, fingerprint: dict):
+def load_or_set_aside_run(directory, fingerprint: dict, required_info=()):
     """:func:`load_run`, except that a damaged ``run.npz`` is moved aside, not fatal.
 
     Returns
@@ -218,7 +224,7 @@ def load_or_set_aside_run(directory, fingerprint: dict):
         ``note`` is None or one line naming the file and saying what was done.
     """
     try:
-        return load_run(directory, fingerprint), None
+        return load_run(directory, fingerprint, required_info), None
     except DataError as exc:
         aside = _move_aside(run_path(directory))
         return None, (f"{exc} (moved aside to {aside}); recomputing the initial proposal "
@@ -347,23 +353,47 @@ def repair_chain(directory, index: int, fingerprint: dict, n_try: int,
                  n_channels: int) -> str | None:
     """Check chain ``index``'s checkpoint before a resume; replace a damaged one.
 
-    The latest generation is used when it is sound (nothing to report). A damaged latest
-    generation is moved aside to ``chain_NNN.npz.damaged`` and the previous generation, when
-    sound, takes its place; when neither is sound both are moved aside and the chain restarts
-    from its seed (the same draws as an uninterrupted run, computed again).
-
-    Returns
-    -------
-    str or None
-        None when the latest generation was sound or the chain had no checkpoint yet; else one
-        line saying which chain, which files and what was done.
+    :func:`repair_generations` with :func:`load_chain` as the check; see there.
 
     Raises
     ------
     ParameterError
         If a checkpoint belongs to another run (that is the user's directory, not damage).
     """
-    cur = chain_path(directory, index)
+    return repair_generations(
+        chain_path(directory, index),
+        lambda p: load_chain(p, fingerprint, n_try, n_channels),
+        f"chain {index}", lambda st: f"row {st.i} of {st.n_total}")
+
+
+def repair_generations(path, load, label: str, describe=None) -> str | None:
+    """Make ``path`` a sound latest generation before a resume, or remove it.
+
+    The latest generation is kept when ``load(path)`` succeeds (nothing to report). When it
+    raises :class:`~hydrolab.errors.DataError`, the damaged file is moved aside to
+    ``NAME.damaged`` and the previous generation (:func:`previous_path`), when ``load``
+    accepts it, takes its place; when neither is sound both are moved aside, so the caller
+    starts that unit (e.g. the chain) from its seed. Any other exception of ``load`` (e.g. a
+    :class:`~hydrolab.errors.ParameterError` for a checkpoint of another run) propagates.
+
+    Parameters
+    ----------
+    path : path
+        The latest generation (``chain_000.npz``).
+    load : callable
+        ``load(path)`` -> state; raises DataError on a damaged file.
+    label : str
+        What the file belongs to, for the message (``"chain 0"``).
+    describe : callable, optional
+        ``describe(state)`` -> text (``"row 1200 of 4000"``) for the message.
+
+    Returns
+    -------
+    str or None
+        None when the latest generation was sound or there was no checkpoint yet; else one
+        line saying what the file belongs to, which files were damaged and what was done.
+    """
+    cur = Path(path)
     prev = previous_path(cur)
     if not cur.exists() and not prev.exists():
         return None
@@ -373,7 +403,7 @@ def repair_chain(directory, index: int, fingerprint: dict, n_try: int,
             problems.append(f"{p} is missing")
             continue
         try:
-            st = load_chain(p, fingerprint, n_try, n_channels)
+            state = load(p)
         except DataError as exc:
             problems.append(str(exc))
             continue
@@ -381,11 +411,11 @@ def repair_chain(directory, index: int, fingerprint: dict, n_try: int,
             return None
         aside = [str(_move_aside(cur))] if cur.exists() else []
         os.replace(prev, cur)
-        return (f"chain {index}: {'; '.join(problems)}"
+        where = f" ({describe(state)}, now {cur.name})" if describe else f" (now {cur.name})"
+        return (f"{label}: {'; '.join(problems)}"
                 + (f" (moved aside to {aside[0]})" if aside else "")
-                + f"; resumed from the previous checkpoint generation {prev} (row {st.i} of "
-                f"{st.n_total}, now {cur.name})")
+                + f"; resumed from the previous checkpoint generation {prev}{where}")
     aside = [str(_move_aside(p)) for p in (cur, prev) if p.exists()]
-    return (f"chain {index}: {'; '.join(problems)}; no sound checkpoint generation left, "
-            f"restarting chain {index} from its seed (same draws, computed again)"
+    return (f"{label}: {'; '.join(problems)}; no sound checkpoint generation left, "
+            f"restarting {label} from its seed (same draws, computed again)"
             + (f"; damaged files moved aside to {', '.join(aside)}" if aside else ""))

@@ -285,7 +285,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         if not resume:
             raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
                                  "run; pass resume=True to continue it or use another directory")
-        stored, note = ckpt.load_or_set_aside_run(checkpoint_dir, fingerprint)
+        stored, note = ckpt.load_or_set_aside_run(checkpoint_dir, fingerprint,
+                                                  ("init_evals", "init_desc"))
         notes += [note] if note else []
     if checkpoint_dir is not None and resume:
         notes += [n for k in range(n_chains) if (n := ckpt.repair_chain(
