@@ -118,6 +118,7 @@ def cmd_posterior(args) -> int:
 
 def cmd_study(args) -> int:
     """``hydrolab study``."""
+    from hydrolab.ident.priors import load_priors
     from hydrolab.ident.study import (
         merge_study,
         prior_sweep,
@@ -125,15 +126,22 @@ def cmd_study(args) -> int:
         separate_and_joint,
         study_table,
     )
+    from hydrolab.io.logs import read_log
 
     _check_logs(args.logs)
     cfg = _config(args)
     seed = 0 if args.seed is None else args.seed
+    # every input is read here first, so a damaged file stops the study before any task runs
+    for log in args.logs:
+        read_log(log)
+    if args.priors:
+        load_priors(args.priors, default_free=cfg.free)
     if args.prior_sweep:
         files = [p.strip() for p in args.prior_sweep.split(",") if p.strip()]
         for f in files:
             if not Path(f).is_file():
                 raise ParameterError(f"{f}: prior file not found")
+            load_priors(f, default_free=cfg.free)
         tasks = prior_sweep(args.logs, files, config=cfg, seed=seed)
     elif args.design == "joint":
         tasks = separate_and_joint(args.logs, config=cfg, seed=seed, priors=args.priors)[-1:]

@@ -404,3 +404,20 @@ def test_toml_syntax_error_names_line_and_column(tmp_path, capsys, valid, kind):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"line {exc.line}, column {exc.column}" in err
+
+
+@pytest.mark.parametrize("which", ["prior-sweep", "log"])
+def test_study_reads_every_input_before_any_task(tmp_path, capsys, valid, which):
+    """A damaged prior or log stops ``hydrolab study`` with one line, before a task runs."""
+    good = _write(tmp_path / "good.csv", valid["log"])
+    if which == "log":
+        bad = _write(tmp_path / "cut.csv", valid["log"][: len(valid["log"]) // 2] + b"x,")
+        argv = ["study", str(good), str(bad)]
+    else:
+        bad = _write(tmp_path / "p.toml", valid["zip"])
+        argv = ["study", str(good), "--prior-sweep", str(bad)]
+    out = tmp_path / "study"
+    assert main([*argv, "--out-dir", str(out), "--no-progress", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(bad) in err
+    assert not out.exists()
