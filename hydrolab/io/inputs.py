@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.errors import DataError
 from hydrolab.io import logs
 from hydrolab.io.logs import REQUIRED_COLUMNS, ExperimentLog, read_log
@@ -74,7 +75,7 @@ def read_input(path) -> InputProgram:
         cells, time not strictly increasing or unevenly sampled (1 % jitter), ``|u| > 10.5 V``,
         fewer than 2 samples; or any data-contract violation of a whole log.
     """
-    text = logs._decode(logs._read_bytes(path), path)
+    text = read_text(path, "input CSV (t, u) or experiment log")
     columns, meta, where = logs._parse_csv(text, path)
     if all(c in columns for c in REQUIRED_COLUMNS):
         log = read_log(path)
