@@ -3,8 +3,12 @@
 Modules: :mod:`~hydrolab.calibration.sensor` (sensor model, synthetic Omega160),
 :mod:`~hydrolab.calibration.envelope` (compound-load rule), :mod:`~hydrolab.calibration.designs`
 (CCD and other loading designs), :mod:`~hydrolab.calibration.fits` (traditional fit, response
-surfaces, % FS errors), :mod:`~hydrolab.calibration.recalibrate` (online CCD and ridge
-re-calibration, gravity loadings), :mod:`~hydrolab.calibration.validity` (validity tests of
+surfaces, % FS errors), :mod:`~hydrolab.calibration.recalibrate` (online re-calibration, gravity
+loadings) with :mod:`~hydrolab.calibration.drift` (drift models, their fit and automatic
+choice), :mod:`~hydrolab.calibration.ccd_drift` (the Fig. 21 CCD loop over a drift model),
+:mod:`~hydrolab.calibration.uncertainty` (predicted 95 % error over the envelope),
+:mod:`~hydrolab.calibration.nextload` (the next best loading),
+:mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices), :mod:`~hydrolab.calibration.validity` (validity tests of
 §6.3), :mod:`~hydrolab.calibration.dynamic` (the slider squeezing a ball, on hydrolab's plant)
 and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).
 """
@@ -18,6 +22,7 @@ from hydrolab.calibration.designs import (
     scale_into_envelope,
     standard_loadings,
 )
+from hydrolab.calibration.drift import DRIFT_MODELS, UnderdeterminedError
 from hydrolab.calibration.envelope import (
     ATI_COMPOUND_LIMIT,
     CompoundLoadCheck,
@@ -33,11 +38,13 @@ from hydrolab.calibration.fits import (
     fit_response_surface,
     fit_traditional,
 )
+from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import (
     RecalibrationResult,
     RecalibrationSettings,
     gravity_loads,
     gravity_orientations,
+    prior_problem,
     recalibrate,
     ridge_update,
 )
@@ -52,6 +59,8 @@ from hydrolab.calibration.sensor import (
 )
 
 __all__ = [
+    "DRIFT_MODELS", "UnderdeterminedError", "next_loading", "plan_loadings", "standard_fixtures",
+    "prior_problem",
     "ATI_COMPOUND_LIMIT", "CCDSettings", "CompoundLoadCheck", "Design", "ErrorReport",
     "OMEGA160_RANGES", "RecalibrationResult", "RecalibrationSettings", "ResponseSurface",
     "SPEC_UNVERIFIED", "SensorModel", "SensorRanges", "TraditionalFit", "axes_design", "ccd",

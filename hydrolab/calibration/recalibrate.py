@@ -1,25 +1,27 @@
 """Online (in-place) re-calibration from 2–6 loadings (SPEC §9.5, Reading B; Figs. 21, 29;
 Tables 7–8).
 
-``recalibrate(prior, session, method=...)`` corrects a prior (factory or last) calibration matrix
-``C0`` with a few known loadings recorded in place:
+``recalibrate(prior, session, method=..., model=...)`` corrects a prior (factory or last)
+calibration matrix ``C0`` with a few known loadings recorded in place.
 
-``method="ccd"`` — the thesis's CCD-based experimental optimisation as reconstructed in SPEC §9.5
-    (Reading B, INFERRED): the factors are multiplicative corrections ``c_ij ← c_ij·(1 + δ_ij)``
-    of the matrix elements; the *sensitivity* of each element (Fig. 29) is the RMS change, in %
-    FS, of its axis's output on the recorded loadings per 1 % change of the element; per axis
-    row the most sensitive, mutually independent elements (column-pivoted QR; at most as many as
-    there are loadings) become the CCD factors, coded ±1 = ±``step_pct``; every CCD run is a
-    *computation* on the same recorded voltages (no extra loadings): the response is the mean
-    squared error in (% FS)²; a second-order response surface is fitted (statsmodels formula OLS,
-    :func:`~hydrolab.calibration.fits.fit_response_surface`), and its stationary point is taken
-    when it is a minimum inside the design region, otherwise the region moves by a ridge-analysis
-    step to its boundary and the loop repeats (the flowchart of Fig. 21). Rows are independent
-    (an element of row i changes only axis i), so one CCD is run per axis.
+``model`` — what may have drifted (:mod:`~hydrolab.calibration.drift`): ``gauge-gain``,
+    ``gauge-gain+offset``, ``axis-gain``, ``element`` (with its drift prior) or ``full``;
+    ``"auto"`` (default) chooses from the session (Bayesian evidence, or leave-one-loading-out
+    cross-validation) and reports which model and why. A model with more unknowns than the
+    loadings identify is refused (:class:`~hydrolab.calibration.drift.UnderdeterminedError`),
+    never fitted silently.
 
-    Note: the mean squared error is exactly quadratic in δ, so the fitted surface is exact and
-    the loop ends in one step unless the minimum lies outside the region — the CCD is then a
-    faithful but elaborate way to reach the least-squares correction in the selected subspace.
+``method="auto"``/``"ls"`` — weighted least squares in the model (posterior mean for
+    ``element``), with its covariance and the predicted 95 % error over the envelope
+    (:mod:`~hydrolab.calibration.uncertainty`).
+
+``method="ccd"`` — the thesis's CCD-based experimental optimisation (Fig. 21, Reading B of
+    docs/model.md §9.5, INFERRED), now over the drift model's unknowns and iterated to
+    convergence (:mod:`~hydrolab.calibration.ccd_drift`): the response (weighted residual sum of
+    squares) is exactly quadratic in the factors, so the converged loop reaches the
+    least-squares point of the model; the number of loop steps is logged. The sensitivity of
+    each element (Fig. 29) is still reported: the RMS change, in % FS, of its axis's output on
+    the recorded loadings per 1 % change of the element.
 
 ``method="ridge"`` — the regularised update toward the prior (baseline of SPEC §9.5):
     ``Ĉ = argmin ‖ΔU − C·ΔV‖² + λ‖C − C0‖²``, i.e. ``Ĉ = (ΔU·ΔVᵀ + λ·C0)(ΔV·ΔVᵀ + λ·I)⁻¹``
@@ -31,7 +33,8 @@ Tables 7–8).
 
 Bias: with tare rows (zero load) in the session, their mean voltage is the bias and every loaded
 row is a loading; without tare rows (e.g. gravity loadings, where the tool is always attached)
-loads and voltages are centred, which removes the unknown bias at the cost of one loading.
+the drift fits carry a free load offset (equivalent to centring, which costs one loading), and
+the bias is then recovered from the fitted matrix.
 
 Gravity loadings (:func:`gravity_loads`): a known tool mass held by the manipulator in several
 orientations loads the sensor with ``F = Rᵀ·m·g`` and ``T = r × F`` — the in-situ approach used for
@@ -47,11 +50,20 @@ import json
 import math
 
 import numpy as np
-import scipy.linalg
 
-from hydrolab.calibration.designs import CCDSettings, ccd
+from hydrolab.calibration.ccd_drift import ccd_drift_fit, trust_region_step
+from hydrolab.calibration.drift import (
+    DRIFT_MODELS,
+    DriftFit,
+    DriftProblem,
+    ModelChoice,
+    choose_model,
+    fit_drift,
+    fit_with_choice,
+)
 from hydrolab.calibration.envelope import SensorRanges, require_in_envelope
-from hydrolab.calibration.fits import ErrorReport, error_report, fit_response_surface
+from hydrolab.calibration.fits import ErrorReport, error_report
+from hydrolab.calibration.uncertainty import PredictedError, predicted_error
 from hydrolab.errors import ParameterError
 from hydrolab.io.atical import AXES, CalFile
 from hydrolab.io.calsession import CalibrationSession
@@ -186,6 +198,10 @@ class RecalibrationResult:
     full_scale: np.ndarray | None = None
     success: bool = True
     message: str = ""
+    model: str | None = None
+    choice: ModelChoice | None = None
+    fit: DriftFit | None = None
+    predicted: PredictedError | None = None
 
     def summary(self) -> str:
         lines = [f"re-calibration ({self.method}) from {self.n_loadings} loading(s): "
@@ -199,7 +215,21 @@ class RecalibrationResult:
                 (f"{100 * x:+7.3f}" if np.isfinite(x) else "    nan") + ("*" if s else " ")
                 for x, s in zip(row, sel, strict=True)))
         if self.method == "ccd":
-            lines.append("  (* = CCD factor)")
+            lines.append("  (* = element changed by the CCD factors)")
+            steps = {}
+            for d in self.iterations:
+                steps[d["block"]] = d["iteration"]
+            lines.append("  CCD loop steps per block: " + ", ".join(f"{k} {v}"
+                                                                   for k, v in steps.items()))
+        if self.choice is not None:
+            lines.append(f"  drift model chosen: {self.choice.reason}")
+            lines.append("  leave-one-loading-out RMS error (% FS): " + "; ".join(
+                f"{m} {v:.3g}" if isinstance(v, float) else f"{m} ({v})"
+                for m, v in self.choice.scores.items()))
+        elif self.model is not None:
+            lines.append(f"  drift model: {self.model} (given)")
+        if self.predicted is not None:
+            lines.append("  " + self.predicted.summary())
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -207,7 +237,16 @@ class RecalibrationResult:
                 "matrix": self.matrix.tolist(), "prior_matrix": self.prior_matrix.tolist(),
                 "bias": self.bias.tolist(), "sensitivity": self.sensitivity.tolist(),
                 "selected": self.selected.tolist(), "message": self.message,
-                "final_rms_pct_fs": self.final.rms_pct_fs.tolist()}
+                "final_rms_pct_fs": self.final.rms_pct_fs.tolist(),
+                "model": self.model,
+                "model_choice": None if self.choice is None else {
+                    "model": self.choice.model, "reason": self.choice.reason,
+                    "cv_rms_pct_fs": self.choice.scores},
+                "matrix_std": None if self.fit is None else self.fit.matrix_std.tolist(),
+                "matrix_cov": None if self.fit is None else self.fit.matrix_cov.tolist(),
+                "noise_scale": None if self.fit is None else self.fit.sigma2,
+                "ccd_steps": len(self.iterations), "converged": bool(self.success),
+                "predicted_95": None if self.predicted is None else self.predicted.to_dict()}
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1)
@@ -261,133 +300,6 @@ def element_sensitivity(matrix, dV, full_scale) -> np.ndarray:
     return np.abs(C) * rms[None, :] / np.asarray(full_scale, float)[:, None]
 
 
-def trust_region_step(b, B, radius: float):
-    """Minimise ``bᵀx + xᵀBx`` over ``‖x‖ ≤ radius`` (ridge analysis of a response surface).
-
-    The unconstrained stationary point is returned when it is a minimum inside the ball;
-    otherwise the minimiser on the sphere, ``(2B + μI)x = −b`` with the μ ≥ max(0, −2λ_min) that
-    gives ``‖x‖ = radius`` (Moré & Sorensen 1983, incl. the "hard case").
-
-    Returns
-    -------
-    x : numpy.ndarray
-    interior : bool
-        True if the unconstrained minimum was inside.
-    """
-    b = np.asarray(b, float)
-    B = np.asarray(B, float)
-    lam, Q = np.linalg.eigh(2 * B)
-    g = Q.T @ b
-    if lam[0] > 0:
-        x = -Q @ (g / lam)
-        if np.linalg.norm(x) <= radius:
-            return x, True
-
-    def norm(mu):
-        return np.linalg.norm(g / (lam + mu))
-
-    lo = max(0.0, -lam[0]) * (1 + 1e-12) + 1e-300
-    if norm(lo) < radius:  # hard case: add the eigenvector of the smallest eigenvalue
-        mu = max(0.0, -lam[0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.where(np.abs(lam + mu) > 1e-14 * max(1.0, np.abs(lam).max()),
-                         -g / (lam + mu), 0.0)
-        tau = math.sqrt(max(radius ** 2 - float(z @ z), 0.0))
-        z[0] += tau
-        return Q @ z, False
-    hi = lo + 1.0
-    while norm(hi) > radius:
-        hi = lo + 2 * (hi - lo)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if norm(mid) > radius:
-            lo = mid
-        else:
-            hi = mid
-    return -Q @ (g / (lam + hi)), False
-
-
-def _select(A, m_max, rtol, min_rel):
-    """Column-pivoted QR: up to m_max well-conditioned columns of A (n, 6), in order.
-
-    Columns whose RMS is below ``min_rel`` of the largest are never candidates (Fig. 29: only
-    influential elements become factors).
-    """
-    if not np.any(A):
-        return []
-    cn = np.sqrt(np.mean(A ** 2, axis=0))
-    cand = np.flatnonzero(cn >= min_rel * cn.max())
-    _, R, piv = scipy.linalg.qr(A[:, cand], mode="economic", pivoting=True)
-    piv = cand[piv]
-    d = np.abs(np.diag(R))
-    keep = [int(piv[i]) for i in range(min(m_max, d.size)) if d[i] > rtol * d[0]]
-    return keep
-
-
-def _local_design(m, settings: CCDSettings | None):
-    if m == 1:
-        a = math.sqrt(2.0)
-        return np.array([[-a], [-1.0], [0.0], [0.0], [1.0], [a]]), a
-    d = ccd(settings)
-    return d.coded, d.alpha
-
-
-def _ccd_rows(C0, dU, dV, fs, st: RecalibrationSettings, n_eff):
-    C = C0.copy()
-    step = st.step_pct / 100.0
-    selected = np.zeros((6, 6), bool)
-    log = []
-    surfaces = []
-    m_max = min(st.max_factors_per_row, n_eff)
-    for i in range(6):
-        A_full = 100 * (C0[i][:, None] * dV).T / fs[i]      # (n, 6): error change per unit δ
-        S = _select(A_full, m_max, st.selection_rtol, st.min_relative_sensitivity)
-        if not S:
-            continue
-        selected[i, S] = True
-        m = len(S)
-        A = A_full[:, S] * step                                # per coded unit
-        r0 = 100 * (C0[i] @ dV - dU[i]) / fs[i]
-
-        def mse(X, A=A, r0=r0):
-            R = r0[None, :] + np.atleast_2d(X) @ A.T
-            return np.mean(R ** 2, axis=1)
-
-        cset = None if m == 1 else CCDSettings(m, alpha=st.alpha, center=(1, 1))
-        Xd, alpha = _local_design(m, cset)
-        centre = np.zeros(m)
-        width = 1.0          # coded units of the global grid per local coded unit
-        rs = None
-        for it in range(st.max_iterations):
-            y = mse(centre + width * Xd)
-            rs = fit_response_surface(Xd, y)
-            if rs.nature == "minimum" and np.linalg.norm(rs.stationary_point) <= alpha:
-                move = rs.stationary_point
-                interior = True
-            else:
-                move, interior = trust_region_step(rs.b, rs.B, alpha)
-            predicted = float(rs.predict(move)[0] - rs.predict(np.zeros(m))[0])
-            new_centre = centre + width * move
-            actual = float(mse(new_centre)[0] - mse(centre)[0])
-            accepted = actual <= 0
-            if accepted:
-                centre = new_centre
-            log.append({"row": AXES[i], "iteration": it + 1, "nature": rs.nature,
-                        "interior": bool(interior), "accepted": bool(accepted),
-                        "moved": float(width * np.linalg.norm(move)) if accepted else 0.0,
-                        "width": width, "response": float(mse(centre)[0]),
-                        "factors": [int(j) for j in S]})
-            if accepted and (interior or width * np.linalg.norm(move) < st.tol_step):
-                break
-            # flowchart: the optimum lies beyond the region -> move there and widen it when the
-            # surface predicted the gain well, narrow it when it did not
-            ratio = actual / predicted if predicted < 0 else 0.0
-            width = width * 2.0 if ratio > 0.75 else width * 0.5 if ratio < 0.25 else width
-        surfaces.append(rs)
-        C[i, S] = C0[i, S] * (1 + step * centre)
-    return C, selected, tuple(log), tuple(surfaces)
-
-
 def ridge_update(C0, dU, dV, *, lam=None, weighting="relative", full_scale=None,
                  drift_prior_pct=3.0, noise_std=1e-3, load_std_pct_fs=0.02) -> np.ndarray:
     """Regularised update of a calibration matrix toward the prior (SPEC §9.5 baseline).
@@ -436,40 +348,14 @@ def ridge_update(C0, dU, dV, *, lam=None, weighting="relative", full_scale=None,
     return C
 
 
-def recalibrate(prior, session: CalibrationSession, method: str = "ccd", *,
-                ranges: SensorRanges | None = None,
-                settings: RecalibrationSettings | None = None) -> RecalibrationResult:
-    """Correct a prior calibration matrix with a few in-place loadings (SPEC §9.5, Fig. 21).
+def drift_problem(prior, session: CalibrationSession, *, ranges: SensorRanges | None = None,
+                  settings: RecalibrationSettings | None = None) -> DriftProblem:
+    """The linear drift problem (:class:`~hydrolab.calibration.drift.DriftProblem`) of a session.
 
-    Parameters
-    ----------
-    prior : CalFile or array_like, shape (6, 6)
-        First matrix ``C0`` (factory or last calibration), SI per volt.
-    session : CalibrationSession
-        Known loadings and recorded voltages (2–6 loadings is the thesis's use; any number works),
-        with tare rows or, without them, at least two loadings.
-    method : {"ccd", "ridge"}
-        See the module docstring.
-    ranges : SensorRanges, optional
-        Full scale for % FS; default the prior file's ``max`` or the session's peak load.
-    settings : RecalibrationSettings, optional
-
-    Returns
-    -------
-    RecalibrationResult
-
-    Raises
-    ------
-    ParameterError
-        Unknown method, or a session without usable loadings.
-
-    References
-    ----------
-    Roozbahani (2015) §5.6, §6.2.3 (titles); SPEC §9.5 Reading B; Hoerl (1959) ridge analysis.
+    With tare rows the bias is their mean and ``ΔV = V − bias``; without, raw voltages and a
+    free load offset (see :mod:`~hydrolab.calibration.drift`).
     """
     st = settings or RecalibrationSettings()
-    if method not in ("ccd", "ridge"):
-        raise ParameterError(f"method must be 'ccd' or 'ridge', got {method!r}")
     C0, fs_prior = _prior_matrix(prior)
     if ranges is not None:
         fs = ranges.vector
@@ -478,17 +364,125 @@ def recalibrate(prior, session: CalibrationSession, method: str = "ccd", *,
     else:
         fs = np.max(np.abs(session.loads), axis=0)
         fs = np.where(fs > 0, fs, 1.0)
-    dU, dV, bias, n = increments(session)
-    n_eff = n if bias is not None else n - 1
-    sens = element_sensitivity(C0, dV, fs)
-    log, surfaces = (), ()
-    if method == "ccd":
-        C, selected, log, surfaces = _ccd_rows(C0, dU, dV, fs, st, n_eff)
+    bias = session.bias()
+    if bias is not None:
+        ld = session.loaded()
+        if ld.n_rows == 0:
+            raise ParameterError("session has only tare rows; apply at least one loading")
+        U, dV = ld.loads, ld.voltages - bias
     else:
+        if session.n_rows < 2:
+            raise ParameterError("without tare rows at least two loadings are needed (the bias "
+                                 "is unknown)")
+        U, dV = session.loads, session.voltages
+    return DriftProblem(C0=C0, U=np.array(U, float), dV=np.array(dV, float),
+                        tare=bias is not None, full_scale=np.asarray(fs, float),
+                        noise_std=st.noise_std, load_std_pct_fs=st.load_std_pct_fs,
+                        drift_prior_pct=st.drift_prior_pct, bias=bias)
+
+
+def prior_problem(prior, ranges: SensorRanges | None = None,
+                  settings: RecalibrationSettings | None = None) -> DriftProblem:
+    """A drift problem with no loadings yet (tare assumed): the start of a sequential design."""
+    st = settings or RecalibrationSettings()
+    C0, fs_prior = _prior_matrix(prior)
+    fs = ranges.vector if ranges is not None else fs_prior
+    if fs is None:
+        raise ParameterError("a prior matrix without full scale needs ranges")
+    return DriftProblem(C0=C0, U=np.zeros((0, 6)), dV=np.zeros((0, 6)), tare=True,
+                        full_scale=np.asarray(fs, float), noise_std=st.noise_std,
+                        load_std_pct_fs=st.load_std_pct_fs, drift_prior_pct=st.drift_prior_pct,
+                        bias=np.zeros(6))
+
+
+def recalibrate(prior, session: CalibrationSession, method: str = "auto", *,
+                model: str = "auto", ranges: SensorRanges | None = None,
+                settings: RecalibrationSettings | None = None,
+                candidates=DRIFT_MODELS, selection: str = "evidence",
+                predict: bool = True) -> RecalibrationResult:
+    """Correct a prior calibration matrix with a few in-place loadings (Fig. 21; Tables 7–8).
+
+    Parameters
+    ----------
+    prior : CalFile or array_like, shape (6, 6)
+        First matrix ``C0`` (factory or last calibration), SI per volt.
+    session : CalibrationSession
+        Known loadings and recorded voltages, with tare rows or, without them, at least two
+        loadings.
+    method : {"auto", "ls", "ccd", "ridge"}
+        ``"auto"`` (default) and ``"ls"``: weighted least squares in the drift model;
+        ``"ccd"``: the thesis's CCD response-surface loop over the drift model's unknowns,
+        iterated to convergence (:mod:`~hydrolab.calibration.ccd_drift`); ``"ridge"``: the
+        regularised update of :func:`ridge_update` (ignores ``model``).
+    model : str
+        A drift model of :data:`~hydrolab.calibration.drift.DRIFT_MODELS`, or ``"auto"``
+        (default): chosen from the session among ``candidates``
+        (:func:`~hydrolab.calibration.drift.choose_model`); the choice and its reason are in
+        the result.
+    ranges : SensorRanges, optional
+        Full scale for % FS and the envelope; default the prior file's ``max`` or the session's
+        peak load.
+    settings : RecalibrationSettings, optional
+    candidates : sequence of str
+        Models ``model="auto"`` chooses from.
+    selection : {"evidence", "cv"}
+        How ``model="auto"`` chooses: Bayesian evidence (default) or leave-one-loading-out
+        cross-validation.
+    predict : bool
+        Compute the predicted 95 % error over the envelope (:mod:`.uncertainty`).
+
+    Returns
+    -------
+    RecalibrationResult
+
+    Raises
+    ------
+    ParameterError
+        Unknown method or model, or a session without usable loadings.
+    UnderdeterminedError
+        Fewer (or more collinear) loadings than the requested model needs.
+
+    References
+    ----------
+    Roozbahani (2015) §5.6, §6.2.3 (titles); docs/model.md §9.5; Hoerl (1959) ridge analysis.
+    """
+    st = settings or RecalibrationSettings()
+    if method not in ("auto", "ls", "ccd", "ridge"):
+        raise ParameterError(f"method must be 'auto', 'ls', 'ccd' or 'ridge', got {method!r}")
+    if model != "auto" and model not in DRIFT_MODELS:
+        raise ParameterError(f"model must be 'auto' or one of {', '.join(DRIFT_MODELS)}, got "
+                             f"{model!r}")
+    pr = drift_problem(prior, session, ranges=ranges, settings=st)
+    C0, fs = pr.C0, pr.full_scale
+    dU, dV, bias, n = increments(session)
+    sens = element_sensitivity(C0, dV, fs)
+    log, surfaces, choice, fit, converged = (), (), None, None, True
+    chosen = None
+    if method == "ridge":
         C = ridge_update(C0, dU, dV, lam=st.lam, weighting=st.weighting, full_scale=fs,
                          drift_prior_pct=st.drift_prior_pct, noise_std=st.noise_std,
                          load_std_pct_fs=st.load_std_pct_fs)
         selected = np.ones((6, 6), bool)
+    else:
+        if model == "auto":
+            choice = choose_model(pr, candidates, selection=selection)
+            chosen = choice.model
+        else:
+            chosen = model
+        if method == "ccd":
+            fit, log, surfaces, converged = ccd_drift_fit(
+                pr, chosen, step_pct=st.step_pct, alpha=st.alpha,
+                max_iterations=st.max_iterations, tol_step=st.tol_step)
+        elif choice is not None:
+            fit = fit_with_choice(pr, choice)
+        else:
+            fit = fit_drift(pr, chosen)
+        if method == "ccd" and choice is not None:
+            z = choice.noise_scale.get(chosen, 1.0)
+            if z > fit.sigma2:
+                fit = dataclasses.replace(fit, cov=fit.cov * (z / fit.sigma2), sigma2=z)
+        C = fit.matrix
+        selected = np.abs(C - C0) > 0
     if bias is None:
         V, U = session.voltages, session.loads
         bias = V.mean(0) - np.linalg.solve(C, U.mean(0))
@@ -497,12 +491,23 @@ def recalibrate(prior, session: CalibrationSession, method: str = "ccd", *,
     final = error_report(C, session, bias=bias, ranges=rs)
     with np.errstate(divide="ignore", invalid="ignore"):
         corr = np.where(C0 != 0, C / C0 - 1, np.nan)
+    pred = None
+    if predict and fit is not None:
+        pred = predicted_error(fit, rs, noise_std=st.noise_std, seed=0)
     msg = (f"worst recorded-load error {initial.worst_pct_fs:.3g} -> {final.worst_pct_fs:.3g} "
-           f"% FS; {int(selected.sum())} element(s) adjusted")
+           f"% FS")
+    if chosen is not None:
+        msg += f"; drift model {chosen}" + (f" ({choice.reason})" if choice else " (given)")
+    if method == "ccd":
+        msg += (f"; CCD loop {len(log)} step(s), "
+                + ("converged" if converged else "NOT converged"))
+    if pred is not None:
+        msg += f"; predicted 95 % worst-axis error {pred.worst_axis:.3g} % FS"
     return RecalibrationResult(matrix=C, prior_matrix=C0, bias=np.asarray(bias, float),
                                method=method, n_loadings=n, corrections=corr, sensitivity=sens,
                                selected=selected, initial=initial, final=final, iterations=log,
-                               surfaces=surfaces, full_scale=fs, success=True, message=msg)
+                               surfaces=surfaces, full_scale=fs, success=converged, message=msg,
+                               model=chosen, choice=choice, fit=fit, predicted=pred)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -12,8 +12,11 @@ parsed and checked before anything is written; outputs are written atomically.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import shlex
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -26,9 +29,18 @@ from hydrolab.calibration.designs import (
     standard_loadings,
     write_design_csv_text,
 )
+from hydrolab.calibration.drift import DRIFT_MODELS
 from hydrolab.calibration.envelope import SensorRanges
 from hydrolab.calibration.fits import error_report, fit_traditional
-from hydrolab.calibration.recalibrate import recalibrate
+from hydrolab.calibration.nextload import next_loading
+from hydrolab.calibration.recalibrate import (
+    RecalibrationSettings,
+    drift_problem,
+    gravity_loads,
+    gravity_orientations,
+    prior_problem,
+    recalibrate,
+)
 from hydrolab.calibration.sensor import (
     OMEGA160_RANGES,
     SensorModel,
@@ -40,6 +52,7 @@ from hydrolab.errors import ParameterError
 from hydrolab.io.atical import AXES, CalFile, read_cal, write_cal
 from hydrolab.io.atomic import write_text_atomic
 from hydrolab.io.calsession import read_session, write_session
+from hydrolab.io.loadset import read_loads
 
 ORDER = 50
 
@@ -167,11 +180,23 @@ def _cmd_calibrate(args) -> int:
     return 0
 
 
+def _settings(args) -> RecalibrationSettings:
+    if not (args.noise_mv >= 0 and args.load_std_pct > 0 and args.drift_prior_pct > 0):
+        raise ParameterError("--noise-mv must be >= 0, --load-std-pct and --drift-prior-pct > 0")
+    return RecalibrationSettings(noise_std=args.noise_mv * 1e-3,
+                                 load_std_pct_fs=args.load_std_pct,
+                                 drift_prior_pct=args.drift_prior_pct)
+
+
 def _cmd_recalibrate(args) -> int:
     prior = read_cal(args.prior)
     ses = read_session(args.session)
     val = read_session(args.validate) if args.validate else None
-    res = recalibrate(prior, ses, args.method)
+    with open(args.session, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
+    st = _settings(args)
+    res = recalibrate(prior, ses, args.method, model=args.model, settings=st,
+                      selection=args.select)
     ranges = SensorRanges.from_vector(prior.full_scale_si, name=prior.part_number)
     print(res.summary())
     if val is not None:
@@ -181,12 +206,88 @@ def _cmd_recalibrate(args) -> int:
     else:
         _print_errors("error on the recorded loadings (re-calibrated):", res.final)
     note = dict(prior.attributes.get("Calibration", {}))
+    pred = res.predicted
     note["Note"] = (f"re-calibrated in place by hydrolab ({args.method}, {res.n_loadings} "
                     f"loadings) from {prior.serial} {prior.part_number}")
+    if res.model is not None:
+        note["HydrolabDriftModel"] = res.model
+    if pred is not None:
+        note["HydrolabPredicted95PctFS"] = " ".join(f"{x:.4g}" for x in pred.per_axis)
+    note["HydrolabSessionSHA256"] = digest
     attrs = dict(prior.attributes)
     attrs["Calibration"] = note
-    write_cal(args.out, prior.with_matrix_si(res.matrix, attributes=attrs))
-    print(f"wrote {args.out} (UserAxis in {prior.force_units}, {prior.torque_units})")
+    out = Path(args.out)
+    side = out.with_suffix(".json")
+    doc = res.to_dict()
+    doc.update({"session": str(args.session), "session_sha256": digest,
+                "prior": str(args.prior), "method": args.method,
+                "settings": {"noise_mv": args.noise_mv, "load_std_pct_fs": args.load_std_pct,
+                             "drift_prior_pct": args.drift_prior_pct}})
+    text = json.dumps(doc, indent=1)
+    cal_out = prior.with_matrix_si(res.matrix, attributes=attrs)
+    if pred is not None:
+        print("predicted 95 % error over the envelope, % FS:")
+        print("  axis   " + " ".join(f"{a:>8}" for a in AXES))
+        print("  95 %   " + " ".join(f"{x:8.3f}" for x in pred.per_axis)
+              + f"   (worst axis {pred.worst_axis:.3f})")
+    write_text_atomic(side, text)
+    write_cal(out, cal_out)
+    print(f"wrote {out} (UserAxis in {prior.force_units}, {prior.torque_units}) and {side}")
+    return 0
+
+
+def _payload(text: str):
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 4 or not all(np.isfinite(v)) or v[0] <= 0:
+        raise ParameterError(f"--payload expects MASS_KG,RX,RY,RZ (m) with mass > 0, got "
+                             f"{text!r}")
+    return v[0], tuple(v[1:])
+
+
+def _cmd_design_next(args) -> int:
+    prior = read_cal(args.prior)
+    ranges = SensorRanges.from_vector(prior.full_scale_si, name=prior.part_number)
+    st = _settings(args)
+    if (args.candidates is None) == (not args.payload):
+        raise ParameterError("give exactly one of --candidates CSV or --payload (repeatable)")
+    if args.candidates is not None:
+        cand = read_loads(args.candidates)
+        what = args.candidates
+    else:
+        cand = gravity_loads([_payload(p) for p in args.payload],
+                             gravity_orientations(args.orientations))
+        what = f"{len(args.payload)} payload(s) x {args.orientations} orientations"
+    from hydrolab.calibration.envelope import check_compound_load
+    chk = check_compound_load(cand, ranges)
+    if not chk.all_ok:
+        bad = int(np.flatnonzero(~chk.ok)[0])
+        raise ParameterError(f"{what}: candidate {bad} is outside the compound envelope of "
+                             f"{args.prior}")
+    if args.session:
+        ses = read_session(args.session)
+        prob = drift_problem(prior, ses, settings=st)
+        model = args.model
+        C = None
+        if model == "auto":
+            res = recalibrate(prior, ses, "auto", settings=st, predict=False,
+                              selection=args.select)
+            model, C = res.model, res.matrix
+        else:
+            C = recalibrate(prior, ses, "ls", model=model, settings=st, predict=False).matrix
+    else:
+        prob = prior_problem(prior, ranges, st)
+        model = "element" if args.model == "auto" else args.model
+        C = None
+    nl = next_loading(prob, cand, model=model, matrix=C, tol_pct_fs=args.tol,
+                      criterion=args.criterion)
+    print(f"candidates: {what} ({cand.shape[0]} loads); loadings so far: {prob.n}")
+    print(nl.summary())
+    if args.out:
+        write_text_atomic(args.out, json.dumps(nl.to_dict() | {"model": model}, indent=1))
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -257,7 +358,10 @@ def register(subparsers) -> None:
                               help="online re-calibration of a prior .cal with a few loadings")
     r.add_argument("session")
     r.add_argument("--prior", required=True)
-    r.add_argument("--method", choices=("ccd", "ridge"), default="ccd")
+    r.add_argument("--method", choices=("auto", "ls", "ccd", "ridge"), default="auto",
+                   help="auto/ls: least squares in the drift model; ccd: the Fig. 21 loop over "
+                        "the model's unknowns; ridge: relative ridge (default auto)")
+    _drift_args(r)
     r.add_argument("--validate", default=None)
     r.add_argument("--out", required=True)
     r.set_defaults(func=_cmd_recalibrate)
@@ -276,3 +380,32 @@ def register(subparsers) -> None:
     dc.add_argument("--fill", type=float, default=0.9)
     dc.add_argument("--out", required=True)
     dc.set_defaults(func=_cmd_design_ccd)
+    dn = dp.add_parser("next-loading",
+                       help="the next loading that most reduces the predicted worst-axis error")
+    dn.add_argument("--prior", required=True, help="the prior .cal")
+    dn.add_argument("--session", default=None, help="loadings so far (CSV); none: start")
+    dn.add_argument("--candidates", default=None,
+                    help="CSV of feasible fixture loads (columns Fx,Fy,Fz,Tx,Ty,Tz; N, N-m)")
+    dn.add_argument("--payload", action="append", default=[],
+                    help="gravity loadings of a known payload MASS_KG,RX,RY,RZ (repeatable)")
+    dn.add_argument("--orientations", type=positive_int, default=14,
+                    help="orientations per payload (1-14, default 14)")
+    dn.add_argument("--criterion", choices=("I", "D"), default="I")
+    dn.add_argument("--tol", type=float, default=1.0,
+                    help="stop when the predicted worst-axis 95 %% error is within this (%% FS)")
+    _drift_args(dn)
+    dn.add_argument("--out", default=None, help="write the proposal as JSON")
+    dn.set_defaults(func=_cmd_design_next)
+
+
+def _drift_args(p) -> None:
+    p.add_argument("--model", choices=("auto",) + DRIFT_MODELS, default="auto",
+                   help="drift model (default auto: chosen from the session, see --select)")
+    p.add_argument("--select", choices=("evidence", "cv"), default="evidence",
+                   help="how --model auto chooses: Bayesian evidence (default) or "
+                        "leave-one-loading-out cross-validation")
+    p.add_argument("--noise-mv", type=float, default=1.0, help="gauge noise, mV (default 1)")
+    p.add_argument("--load-std-pct", type=float, default=0.1,
+                   help="uncertainty of each applied load component, %% FS (default 0.1)")
+    p.add_argument("--drift-prior-pct", type=float, default=3.0,
+                   help="prior size of element drift, %% (default 3)")

@@ -15,7 +15,7 @@ from hydrolab.io.atical import AXES
 __all__ = ["fig20_loading_graph", "fig26_raw_outputs", "fig27_noise_control",
            "fig29_sensitivity", "fig30_after_calibration", "fig32_dynamic_output",
            "fig33_dynamic_inputs", "fig34_dynamic_error", "fig35_repetition",
-           "fig_accuracy_vs_loadings", "fig_matrices"]
+           "fig_accuracy_vs_loadings", "fig_matrices", "fig_real_sensors"]
 
 
 def fig20_loading_graph(ranges: SensorRanges, loads=None, *, title=None) -> Figure:
@@ -241,5 +241,34 @@ def fig_matrices(first, final, *, title="First (Table 7) and final (Table 8) mat
     ax.set_xticks(range(6), [f"g{j}" for j in range(6)])
     ax.set_yticks(range(6), AXES)
     ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def fig_real_sensors(results, *, tol_pct_fs: float = 1.0,
+                     title="Re-calibration on real ATI matrices and the synthetic Omega160"):
+    """Worst-axis validation error per sensor and scenario (``auto`` method), with the predicted
+    95 % error and the tolerance line.
+
+    ``results`` is a list of :class:`~hydrolab.calibration.scenarios.ScenarioResult`.
+    """
+    scen = list(results[0].errors)
+    fig = Figure(figsize=(9.0, 4.2))
+    ax = fig.subplots()
+    w = 0.8 / len(scen)
+    for j, sc in enumerate(scen):
+        x = np.arange(len(results)) + (j - (len(scen) - 1) / 2) * w
+        med = [np.median(r.errors[sc]["auto"]) for r in results]
+        mx = [np.max(r.errors[sc]["auto"]) for r in results]
+        pr = [np.median(r.predicted[sc]) for r in results]
+        ax.bar(x, med, w * 0.9, label=f"{sc} (median)")
+        ax.plot(x, mx, "k_", ms=10)
+        ax.plot(x, pr, "rv", ms=4)
+    ax.axhline(tol_pct_fs, color="grey", ls="--", lw=1)
+    ax.set_xticks(range(len(results)), [r.label for r in results], rotation=20, fontsize=8)
+    ax.set_ylabel("worst-axis max |error|, % FS")
+    ax.set_title(title + "\n(bars: median; black: max; red: predicted 95 %, median)",
+                 fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return fig

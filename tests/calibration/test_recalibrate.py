@@ -42,7 +42,8 @@ def _exact(s):
 def test_noise_free_six_loadings_recover_true_matrix(pair, method, settings):
     base, true = pair
     ses = _exact(true).session(standard_loadings(6, base.ranges))
-    r = recalibrate(base.matrix, ses, method, ranges=base.ranges, settings=settings)
+    r = recalibrate(base.matrix, ses, method, model="full", ranges=base.ranges,
+                    settings=settings)
     rel = np.max(np.abs(r.matrix - true.matrix)) / np.max(np.abs(true.matrix))
     assert rel < 1e-10
     np.testing.assert_allclose(r.bias, true.bias, atol=1e-15)
@@ -81,16 +82,16 @@ def test_trust_region_step_known_answers():
 def test_ccd_loop_log_and_sensitivity(pair):
     base, true = pair
     ses = true.session(standard_loadings(3, base.ranges), seed=2)
-    r = recalibrate(base.matrix, ses, "ccd", ranges=base.ranges)
-    assert r.selected.sum(axis=1).max() <= 3           # at most one factor per loading and row
-    assert r.iterations and {d["row"] for d in r.iterations} <= set("Fx Fy Fz Tx Ty Tz".split())
-    assert all(d["interior"] for d in r.iterations if d is r.iterations[-1])
+    r = recalibrate(base.matrix, ses, "ccd", model="element", ranges=base.ranges)
+    assert r.iterations and {d["row"] for d in r.iterations} == {f"row {a}" for a in
+                                                                 "Fx Fy Fz Tx Ty Tz".split()}
+    assert r.success and r.iterations[-1]["interior"]
     # sensitivity of element (i, j): RMS_k |c_ij ΔV_jk| / FS_i in % FS per 1 % change
     dV = (ses.loaded().voltages - ses.bias())
     S = np.abs(base.matrix) * np.sqrt(np.mean(dV ** 2, 0))[None, :] / base.ranges.vector[:, None]
     np.testing.assert_allclose(r.sensitivity, S)
     assert r.final.worst_pct_fs < r.initial.worst_pct_fs
-    assert "CCD factor" in r.summary()
+    assert "CCD loop steps" in r.summary()
 
 
 @pytest.mark.parametrize("method", ["ccd", "ridge"])

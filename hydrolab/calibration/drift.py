@@ -1,0 +1,501 @@
+"""Drift models of a calibration matrix, their least-squares fit, covariance and automatic choice.
+
+A re-calibration corrects the prior (factory or last) matrix ``C0`` from a few known loadings
+(Roozbahani 2015 §5.6, §6.2.3; docs/model.md §9.5). *What* can drift decides how many loadings
+are needed, so the drift is an explicit, linear model ``C(θ) = C0 + Σ_p θ_p·B_p`` plus, where
+needed, a load-space offset ``d`` (``U = C(θ)·(V − V0) + d``):
+
+``gauge-gain``          ``C = C0·diag(1 + θ)`` — one gain per gauge (strain-gauge factor or
+                        amplifier gain), 6 unknowns; the commonest drift of a strain-gauge body.
+``gauge-gain+offset``   the same plus a gauge zero that moved after the tare reading
+                        (``d = −C·δV0``), 12 unknowns.
+``axis-gain``           ``C = diag(1 + θ)·C0`` — one scale per output axis, 6 unknowns.
+``element``             ``c_ij ← c_ij·(1 + θ_ij)`` with the drift prior ``θ_ij ~ N(0, σ_d²)``
+                        (σ_d = ``drift_prior_pct``): 36 unknowns held by the prior, so any number
+                        of loadings gives a (regularised) answer; this is the relative ridge of
+                        :func:`~hydrolab.calibration.recalibrate.ridge_update`.
+``full``                every element free, no prior (plain least squares), 36 unknowns.
+
+Without tare rows the bias is unknown and every model carries the free offset ``d``
+(equivalent to centring, which costs one loading).
+
+Each loading gives six equations. Equation ``i`` is weighted by ``1/s_i``,
+``s_i² = σ_v²·‖c0_i‖² + (σ_L·FS_i)²`` (gauge noise σ_v through row i, load uncertainty σ_L of
+full scale), so residuals are in units of their expected noise. A model is fitted only when its
+unknowns are identified — ``6·n ≥ p`` and every unpenalised direction of the weighted design
+is pinned to better than a third of itself (smallest singular value ≥ 3; or a prior holds it);
+otherwise :class:`UnderdeterminedError` names how many loadings it needs.
+
+Covariance: ``Σ = σ̂²·(XᵀX + P)⁻¹`` with the prior precision ``P`` and
+``σ̂² = max(1, RSS/(N − p))`` when residual degrees of freedom remain (the stated noise is a
+floor; a misfit inflates it), else 1 (the stated noise). [INFERRED: our construction; the
+thesis gives no uncertainty for its matrices.]
+
+Automatic choice (:func:`choose_model`), by default an information criterion: the Bayesian evidence
+(marginal likelihood, :func:`log_evidence`) of each model the loadings identify, every unknown
+under the same drift prior σ_d (and load offsets under 1 % FS); taken simplest first, a model with
+more unknowns wins only with a log Bayes factor above 3 over the current choice ("strong" on the
+scale of Kass & Raftery 1995), and the reason quotes the Bayes factor. Evidence penalises unknowns
+the data do not need, so 3 loadings under a gauge-gain drift choose ``gauge-gain`` and 6 under
+element drift choose ``element``. The alternative ``selection="cv"`` is leave-one-loading-out
+cross-validation: every model that can be fitted from ``n − 1`` loadings predicts the held-out
+loading; the score is the RMS prediction error (% FS); the smallest wins, a model with more
+unknowns having to beat a simpler one by ``parsimony`` (20 %). The cross-validation scores are
+computed either way: they are reported, and their standardised mean square floors the chosen fit's
+σ̂², so a misfit the in-sample residuals cannot see still widens the predicted error.
+[INFERRED: the thesis chooses no model; the evidence beat cross-validation in the benchmark, whose
+misselections with 3–6 loadings cost up to 2 % FS.]
+
+References
+----------
+MacKay, "Bayesian interpolation", Neural Computation 4 (1992) 415–447 (evidence); Kass &
+Raftery, "Bayes factors", J. Am. Stat. Assoc. 90 (1995) 773–795; Hastie, Tibshirani & Friedman,
+*The Elements of Statistical Learning* (2009) §7.10 (cross-validation); Gelman et al.,
+*Bayesian Data Analysis* (2013) §14 (linear regression with a Gaussian prior).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hydrolab.errors import ParameterError
+
+__all__ = ["DRIFT_MODELS", "UnderdeterminedError", "DriftProblem", "DriftFit", "fit_drift",
+           "has_offset", "choose_model", "log_evidence", "fit_with_choice", "ModelChoice",
+           "min_loadings", "model_jacobian", "n_params", "apply_params", "predict_loads"]
+
+#: The drift models, simplest first (the order breaks cross-validation ties).
+DRIFT_MODELS = ("axis-gain", "gauge-gain", "gauge-gain+offset", "element", "full")
+
+
+class UnderdeterminedError(ParameterError):
+    """Too few (or too collinear) loadings for the drift model's unknowns."""
+
+
+def _check_model(model: str) -> None:
+    if model not in DRIFT_MODELS:
+        raise ParameterError(f"drift model must be one of {', '.join(DRIFT_MODELS)}, got "
+                             f"{model!r}")
+
+
+def n_params(model: str) -> int:
+    """Number of matrix unknowns θ of a drift model (the offset ``d`` not counted)."""
+    _check_model(model)
+    return {"axis-gain": 6, "gauge-gain": 6, "gauge-gain+offset": 6, "element": 36,
+            "full": 36}[model]
+
+
+def has_offset(model: str, tare: bool) -> bool:
+    """Whether the fit carries the free load offset ``d`` (gauge zero unknown)."""
+    return model == "gauge-gain+offset" or not tare
+
+
+def min_loadings(model: str, tare: bool = True) -> int:
+    """Fewest loadings that can identify the model (``6·n ≥ p``; ``element`` needs 1)."""
+    _check_model(model)
+    if model == "element":
+        return 1 if tare else 2
+    p = n_params(model) + (6 if has_offset(model, tare) else 0)
+    return int(np.ceil(p / 6))
+
+
+def model_jacobian(model: str, C0, dV) -> np.ndarray:
+    """∂(C(θ)·ΔV)/∂θ for each loading: shape (n, 6, p).
+
+    Parameters
+    ----------
+    model : str
+    C0 : array_like, shape (6, 6)
+    dV : array_like, shape (n, 6)
+        Voltage increments (rows are loadings).
+    """
+    C0 = np.asarray(C0, float)
+    dV = np.atleast_2d(np.asarray(dV, float))
+    n = dV.shape[0]
+    if model in ("gauge-gain", "gauge-gain+offset"):
+        return C0[None, :, :] * dV[:, None, :]
+    if model == "axis-gain":
+        J = np.zeros((n, 6, 6))
+        y = dV @ C0.T
+        J[:, range(6), range(6)] = y
+        return J
+    J = np.zeros((n, 6, 36))
+    if model == "element":
+        for i in range(6):
+            J[:, i, 6 * i:6 * i + 6] = C0[i][None, :] * dV
+        return J
+    if model == "full":
+        s = np.max(np.abs(C0), axis=1)
+        for i in range(6):
+            J[:, i, 6 * i:6 * i + 6] = s[i] * dV
+        return J
+    _check_model(model)
+    raise AssertionError  # pragma: no cover
+
+
+def apply_params(model: str, C0, theta) -> np.ndarray:
+    """The matrix ``C(θ)`` of a drift model."""
+    C0 = np.asarray(C0, float)
+    t = np.asarray(theta, float)
+    if model in ("gauge-gain", "gauge-gain+offset"):
+        return C0 * (1 + t)[None, :]
+    if model == "axis-gain":
+        return (1 + t)[:, None] * C0
+    if model == "element":
+        return C0 * (1 + t.reshape(6, 6))
+    if model == "full":
+        return C0 + np.max(np.abs(C0), axis=1)[:, None] * t.reshape(6, 6)
+    _check_model(model)
+    raise AssertionError  # pragma: no cover
+
+
+@dataclasses.dataclass(frozen=True)
+class DriftProblem:
+    """The linear re-calibration problem of one session.
+
+    Attributes
+    ----------
+    C0 : numpy.ndarray, shape (6, 6)
+        Prior matrix (SI per volt).
+    U : numpy.ndarray, shape (n, 6)
+        Known loads of the loadings (tare rows excluded).
+    dV : numpy.ndarray, shape (n, 6)
+        Voltages minus the tare bias (raw voltages when there is no tare).
+    tare : bool
+        Whether a tare (no-load) reading fixed the bias.
+    full_scale : numpy.ndarray, shape (6,)
+    noise_std : float
+        Gauge noise σ_v (V).
+    load_std_pct_fs : float
+        Uncertainty σ_L of each applied load component (% FS).
+    drift_prior_pct : float
+        σ_d of the ``element`` model (%).
+    bias : numpy.ndarray or None
+        The tare bias (V).
+    """
+
+    C0: np.ndarray
+    U: np.ndarray
+    dV: np.ndarray
+    tare: bool
+    full_scale: np.ndarray
+    noise_std: float = 1e-3
+    load_std_pct_fs: float = 0.1
+    drift_prior_pct: float = 3.0
+    bias: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.U.shape[0]
+
+    @property
+    def eq_std(self) -> np.ndarray:
+        """Expected noise ``s_i`` of each axis equation (SI)."""
+        s2 = (self.noise_std ** 2 * np.sum(self.C0 ** 2, axis=1)
+              + (self.load_std_pct_fs / 100 * self.full_scale) ** 2)
+        return np.sqrt(np.maximum(s2, 1e-300))
+
+    def subset(self, rows) -> DriftProblem:
+        rows = np.asarray(rows)
+        return dataclasses.replace(self, U=self.U[rows], dV=self.dV[rows])
+
+    def design(self, model: str):
+        """Weighted design ``X`` (6n, p[+6]), response ``y`` (6n,), prior precision ``P``."""
+        J = model_jacobian(model, self.C0, self.dV)            # (n, 6, p)
+        s = self.eq_std
+        r = self.U - self.dV @ self.C0.T                       # (n, 6)
+        X = J / s[None, :, None]
+        p = X.shape[2]
+        P = np.zeros(p)
+        if model == "element":
+            P[:] = 1.0 / (self.drift_prior_pct / 100) ** 2
+        if has_offset(model, self.tare):
+            D = np.broadcast_to((self.full_scale / s)[None, :, None] * np.eye(6)[None],
+                                (self.n, 6, 6))
+            X = np.concatenate([X, D], axis=2)
+            P = np.concatenate([P, np.zeros(6)])
+        return X.reshape(6 * self.n, -1), (r / s[None, :]).ravel(), P
+
+
+@dataclasses.dataclass(frozen=True)
+class DriftFit:
+    """Least-squares (or posterior-mean) fit of one drift model.
+
+    Attributes
+    ----------
+    model : str
+    theta : numpy.ndarray
+        Matrix unknowns θ (relative for the gain and element models).
+    offset : numpy.ndarray, shape (6,)
+        Load offset ``d`` (SI); zeros when the model carries none.
+    cov : numpy.ndarray
+        Covariance of ``(θ, d/FS)``.
+    matrix : numpy.ndarray, shape (6, 6)
+        ``C(θ)``.
+    sigma2 : float
+        Noise scale factor σ̂² (1 = the stated noise).
+    dof : int
+        Residual degrees of freedom ``6n − p`` (prior-held models: 0).
+    rss : float
+        Weighted residual sum of squares.
+    n_loadings : int
+    """
+
+    model: str
+    theta: np.ndarray
+    offset: np.ndarray
+    cov: np.ndarray
+    matrix: np.ndarray
+    sigma2: float
+    dof: int
+    rss: float
+    n_loadings: int
+
+    @property
+    def matrix_cov(self) -> np.ndarray:
+        """Covariance (36, 36) of the matrix elements ``vec(C)`` (row-major)."""
+        B = _basis(self.model, self.matrix_prior)
+        p = B.shape[1]
+        return B @ self.cov[:p, :p] @ B.T
+
+    matrix_prior: np.ndarray | None = None
+
+    @property
+    def matrix_std(self) -> np.ndarray:
+        """Standard deviation of each element of ``C`` (6, 6)."""
+        return np.sqrt(np.maximum(np.diag(self.matrix_cov), 0)).reshape(6, 6)
+
+
+def _basis(model, C0):
+    """∂vec(C)/∂θ (36, p)."""
+    p = n_params(model)
+    B = np.zeros((36, p))
+    for k in range(p):
+        e = np.zeros(p)
+        e[k] = 1.0
+        B[:, k] = (apply_params(model, C0, e) - np.asarray(C0, float)).ravel()
+    return B
+
+
+def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
+    """Fit a drift model to a session (weighted least squares, with the prior where it has one).
+
+    Raises
+    ------
+    UnderdeterminedError
+        If the loadings cannot identify the model's unknowns.
+    """
+    _check_model(model)
+    pr = problem
+    need = min_loadings(model, pr.tare)
+    if pr.n < need:
+        raise UnderdeterminedError(
+            f"drift model {model!r} has {n_params(model)} unknowns"
+            + (" plus 6 offsets" if has_offset(model, pr.tare) else "")
+            + f" and needs at least {need} loading(s); the session has {pr.n}")
+    X, y, P = pr.design(model)
+    p = X.shape[1]
+    A = X.T @ X + np.diag(P)
+    # identifiability: the unpenalised directions must be excited by the loadings
+    free = P == 0
+    if free.any():
+        Xf = X[:, free]
+        sv = np.linalg.svd(Xf, compute_uv=False)
+        # weighted units: 1/sv is the standard deviation of the worst-determined unknown
+        # (relative); above 1/3 the loadings do not determine it
+        if sv.size == 0 or sv[-1] <= max(1e-9 * sv[0], 3.0):
+            raise UnderdeterminedError(
+                f"drift model {model!r}: the {pr.n} loading(s) do not excite all "
+                f"{int(free.sum())} unknowns (rank-deficient design); add loadings along other "
+                "directions")
+    theta_all = np.linalg.solve(A, X.T @ y)
+    res = y - X @ theta_all
+    rss = float(res @ res)
+    dof = int(X.shape[0] - p) if not np.any(P > 0) else 0
+    sigma2 = max(1.0, rss / dof) if dof > 0 else 1.0
+    cov = sigma2 * np.linalg.inv(A)
+    k = n_params(model)
+    theta = theta_all[:k]
+    offset = theta_all[k:] * pr.full_scale if has_offset(model, pr.tare) else np.zeros(6)
+    if not has_offset(model, pr.tare):
+        c = np.zeros((k + 6, k + 6))
+        c[:k, :k] = cov
+        cov = c
+    return DriftFit(model=model, theta=theta, offset=offset, cov=cov,
+                    matrix=apply_params(model, pr.C0, theta), sigma2=sigma2, dof=dof, rss=rss,
+                    n_loadings=pr.n, matrix_prior=np.asarray(pr.C0, float))
+
+
+def predict_loads(fit: DriftFit, problem: DriftProblem) -> np.ndarray:
+    """Loads the fitted model reads from the problem's voltages (n, 6)."""
+    return problem.dV @ fit.matrix.T + fit.offset
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelChoice:
+    """Outcome of :func:`choose_model`.
+
+    Attributes
+    ----------
+    model : str
+        The chosen drift model.
+    scores : dict
+        Model -> leave-one-loading-out RMS prediction error (% FS), or the reason it could not
+        be scored.
+    reason : str
+        One sentence: which model and why.
+    noise_scale : dict
+        Model -> mean squared standardised held-out residual ``r²/(1 + h)`` (1 when the model
+        and the stated noise are right); :func:`fit_with_choice` floors the fit's σ̂² by it, so
+        a misfit the in-sample residuals cannot see (too few degrees of freedom) still widens
+        the predicted error.
+    log_evidence : dict
+        Model -> log marginal likelihood (selection ``"evidence"``).
+    """
+
+    model: str
+    scores: dict
+    reason: str
+    noise_scale: dict = dataclasses.field(default_factory=dict)
+    log_evidence: dict = dataclasses.field(default_factory=dict)
+
+
+def log_evidence(problem: DriftProblem, model: str, *,
+                 offset_prior_pct_fs: float = 1.0) -> float:
+    """Log marginal likelihood of a drift model (Bayesian evidence), up to a shared constant.
+
+    In the weighted units of :meth:`DriftProblem.design` the equations are
+    ``y = X·θ + e``, ``e ~ N(0, I)``; with the prior ``θ ~ N(0, Λ)`` — every matrix unknown
+    ``σ_d = drift_prior_pct`` (relative gains and elements; the ``full`` model's additive
+    unknowns in units of each row's largest element), every load offset
+    ``offset_prior_pct_fs`` of full scale — ``y ~ N(0, I + X·Λ·Xᵀ)`` and
+
+        log p(y | model) = −½·yᵀ(I + XΛXᵀ)⁻¹y − ½·log det(I + XΛXᵀ) − (6n/2)·log 2π.
+
+    A model with more unknowns spreads its prior over more data sets, so it wins only when the
+    data need it (MacKay 1992, "Bayesian interpolation").
+    """
+    X, y, _ = problem.design(model)
+    p = n_params(model)
+    lam = np.full(X.shape[1], (problem.drift_prior_pct / 100) ** 2)
+    lam[p:] = (offset_prior_pct_fs / 100) ** 2
+    S = np.eye(y.size) + (X * lam[None, :]) @ X.T
+    L = np.linalg.cholesky(S)
+    a = np.linalg.solve(L, y)
+    return float(-0.5 * a @ a - np.sum(np.log(np.diag(L))))
+
+
+def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
+                 selection: str = "evidence", parsimony: float = 0.2,
+                 strong: float = 3.0) -> ModelChoice:
+    """Choose the drift model from the session (see module docstring).
+
+    ``selection="evidence"`` (default): the Bayesian evidence (:func:`log_evidence`) of the
+    models the loadings identify, simplest first; a model with more unknowns replaces a simpler
+    one only with a log Bayes factor above ``strong`` (3: "strong" evidence, Kass & Raftery
+    1995); ``"cv"``: the smallest leave-one-loading-out error,
+    a model with more unknowns having to beat a simpler one by ``parsimony``. The
+    cross-validation scores are computed either way (they are reported and floor σ̂²).
+
+    Raises
+    ------
+    UnderdeterminedError
+        If no candidate can be fitted at all.
+    """
+    cands = [m for m in DRIFT_MODELS if m in set(candidates)]
+    if not cands:
+        raise ParameterError("no candidate drift model")
+    if selection not in ("evidence", "cv"):
+        raise ParameterError(f"selection must be 'evidence' or 'cv', got {selection!r}")
+    n = problem.n
+    scores = {}
+    zscale = {}
+    if n < 2 and selection == "cv":
+        usable = [m for m in cands if n >= min_loadings(m, problem.tare)]
+        if not usable:
+            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
+        m = "element" if "element" in usable else usable[0]
+        return ModelChoice(m, {c: "needs 2 loadings to cross-validate" for c in cands},
+                           f"{m}: a single loading cannot be cross-validated; the model held by "
+                           "its drift prior is used")
+    fs = problem.full_scale
+    for m in cands:
+        if n < 2:
+            scores[m] = "needs 2 loadings to cross-validate"
+            continue
+        if n - 1 < min_loadings(m, problem.tare):
+            scores[m] = f"needs {min_loadings(m, problem.tare) + 1} loadings to cross-validate"
+            continue
+        err, z2 = [], []
+        s_eq = problem.eq_std
+        try:
+            for k in range(n):
+                train = problem.subset([j for j in range(n) if j != k])
+                f = fit_drift(train, m)
+                held = problem.subset([k])
+                pred = predict_loads(f, held)[0]
+                err.append(100 * (pred - problem.U[k]) / fs)
+                J = model_jacobian(m, problem.C0, held.dV)[0] / s_eq[:, None]
+                p = J.shape[1]
+                h = np.einsum("ip,pq,iq->i", J, f.cov[:p, :p] / f.sigma2, J)
+                z2.append(((pred - problem.U[k]) / s_eq) ** 2 / (1 + h))
+        except (UnderdeterminedError, np.linalg.LinAlgError) as e:
+            scores[m] = str(e)
+            continue
+        scores[m] = float(np.sqrt(np.mean(np.square(err))))
+        zscale[m] = float(np.mean(z2))
+    num = {m: s for m, s in scores.items() if isinstance(s, float)}
+    if not num and selection == "cv":
+        usable = [m for m in cands if n >= min_loadings(m, problem.tare)]
+        if not usable:
+            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
+        m = "element" if "element" in usable else usable[0]
+        return ModelChoice(m, scores, f"{m}: no model could be cross-validated from {n} "
+                                      "loadings; the prior-held model is used")
+    evid = {}
+    if selection == "evidence":
+        for m in cands:
+            if n < min_loadings(m, problem.tare):
+                continue
+            try:
+                fit_drift(problem, m)               # identified by these loadings?
+            except (UnderdeterminedError, np.linalg.LinAlgError):
+                continue
+            evid[m] = log_evidence(problem, m)
+        if not evid:
+            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
+        best = None
+        for m in cands:                 # simplest first: a larger model needs strong evidence
+            if m in evid and (best is None or evid[m] > evid[best] + strong):
+                best = m
+        order = sorted(evid, key=evid.get, reverse=True)
+        runner = next((m for m in order if m != best), None)
+        why = f"{best}: Bayesian evidence over {n} loadings"
+        if runner is not None:
+            why += (f" (log Bayes factor {evid[best] - evid[runner]:+.3g} against {runner}; a "
+                    f"model with more unknowns needs > {strong:g})")
+        return ModelChoice(best, scores, why, zscale, evid)
+    best = None
+    for m in cands:                     # simplest first: a later model must win by `parsimony`
+        if m not in num:
+            continue
+        if best is None or num[m] < (1 - parsimony) * num[best]:
+            best = m
+    order = sorted(num, key=num.get)
+    runner = next((m for m in order if m != best), None)
+    why = (f"{best}: smallest leave-one-loading-out error {num[best]:.3g} % FS RMS over {n} "
+           "loadings")
+    if runner is not None:
+        why += f" (next {runner} {num[runner]:.3g})"
+    return ModelChoice(best, scores, why, zscale)
+
+
+def fit_with_choice(problem: DriftProblem, choice: ModelChoice) -> DriftFit:
+    """Fit the chosen model, its σ̂² floored by the cross-validated noise scale."""
+    f = fit_drift(problem, choice.model)
+    z = choice.noise_scale.get(choice.model, 1.0)
+    if z > f.sigma2:
+        f = dataclasses.replace(f, cov=f.cov * (z / f.sigma2), sigma2=z)
+    return f

@@ -1,0 +1,265 @@
+"""The next best loading: sequential optimal design of an in-place re-calibration.
+
+Given the prior matrix, a drift model and the loadings recorded so far, each feasible candidate
+load (a user's set of fixtures, or gravity orientations of a known payload — all inside the
+compound envelope) is scored by the *predicted worst-axis error after adding it*:
+
+    score(c) = max_i max_{u ∈ envelope} 1.96·sqrt(a_i(u)ᵀ Σ_c a_i(u) + r_i²) / FS_i
+
+with ``Σ_c = σ̂²·(A + J_cᵀJ_c)⁻¹`` the covariance of the model's unknowns once the candidate's
+six weighted equations ``J_c`` (predicted from the current matrix estimate) join the information
+``A = XᵀX + P`` of the session, ``a_i(u)`` the sensitivity of axis i's reading at envelope load u
+to the unknowns, and ``r_i`` the reading noise. The candidate with the smallest score is proposed
+(a minimax-I-optimal choice over the envelope; ``criterion="D"`` uses ``log det Σ_c`` instead).
+The procedure says *stop* when the predicted worst-axis error of the current session is already
+within the tolerance. For the design the model's unknowns carry the drift prior ``N(0, σ_d²)``
+(``drift_prior_pct``) even when the fit itself has none, so a design can start from zero
+loadings; the offsets of a tare-less session are marginalised. [INFERRED: beyond the thesis and
+ATI's software; Atkinson, Donev & Tobias, *Optimum Experimental Designs, with SAS* (2007)
+ch. 10–11 for D- and I-optimality and sequential design.]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hydrolab.calibration.designs import standard_loadings
+from hydrolab.calibration.drift import DriftProblem, has_offset, model_jacobian, n_params
+from hydrolab.calibration.envelope import (
+    ATI_COMPOUND_LIMIT,
+    SensorRanges,
+    compound_utilisation,
+    require_in_envelope,
+)
+from hydrolab.calibration.uncertainty import envelope_points
+from hydrolab.errors import ParameterError
+from hydrolab.io.atical import AXES
+
+__all__ = ["NextLoading", "next_loading", "plan_loadings", "standard_fixtures"]
+
+
+@dataclasses.dataclass(frozen=True)
+class NextLoading:
+    """Proposal of :func:`next_loading`.
+
+    Attributes
+    ----------
+    index : int
+        Row of the proposed candidate.
+    load : numpy.ndarray, shape (6,)
+    current_pct_fs : float
+        Predicted worst-axis 95 % error of the session as it is (% FS).
+    after_pct_fs : numpy.ndarray
+        Predicted worst-axis 95 % error after each candidate (% FS).
+    stop : bool
+        The current session already meets ``tol_pct_fs``.
+    message : str
+    """
+
+    index: int
+    load: np.ndarray
+    current_pct_fs: float
+    after_pct_fs: np.ndarray
+    stop: bool
+    message: str
+
+    def summary(self) -> str:
+        return self.message
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "load": dict(zip(AXES, map(float, self.load), strict=True)),
+                "current_pct_fs": self.current_pct_fs,
+                "after_pct_fs": [float(x) for x in self.after_pct_fs], "stop": self.stop,
+                "message": self.message}
+
+
+class _Design:
+    """Information of a session for one model, and the envelope sensitivities."""
+
+    def __init__(self, problem: DriftProblem, model: str, matrix, n_points: int, seed):
+        self.pr = problem
+        self.model = model
+        C = np.asarray(matrix, float)
+        if not np.all(np.isfinite(C)) or np.linalg.cond(C) > 1e8:
+            C = np.asarray(problem.C0, float)      # an unusable estimate: design on the prior
+        self.C = C
+        self.p = n_params(model)
+        self.off = has_offset(model, problem.tare)
+        q = self.p + (6 if self.off else 0)
+        P = np.full(q, 1.0 / (problem.drift_prior_pct / 100) ** 2)
+        if self.off:
+            P[self.p:] = 1e-8
+        self.A = np.diag(P)
+        if problem.n:
+            X, _, _ = problem.design(model)
+            self.A = self.A + X.T @ X
+        rs = SensorRanges.from_vector(problem.full_scale)
+        pts = envelope_points(rs, n_points, seed=seed)
+        dV = np.linalg.solve(self.C, pts.T).T
+        self.Jp = model_jacobian(model, problem.C0, dV)                 # (m, 6, p)
+        self.read2 = problem.noise_std ** 2 * np.sum(self.C ** 2, axis=1)
+
+    def rows(self, load):
+        """Weighted information rows (6, q) of one candidate load."""
+        dv = np.linalg.solve(self.C, np.asarray(load, float))
+        s = self.pr.eq_std
+        J = model_jacobian(self.model, self.pr.C0, dv[None])[0] / s[:, None]
+        if self.off:
+            J = np.hstack([J, np.diag(self.pr.full_scale / s)])
+        return J
+
+    def score(self, A, criterion="I"):
+        cov = np.linalg.inv(A)[:self.p, :self.p]
+        if criterion == "D":
+            return float(np.linalg.slogdet(cov)[1])
+        J2 = self.Jp.reshape(-1, self.p)
+        var = np.sum((J2 @ cov) * J2, axis=1).reshape(-1, 6) + self.read2[None, :]
+        return float(np.max(1.96 * np.sqrt(np.max(var, axis=0)) / self.pr.full_scale * 100))
+
+
+def _candidates(candidates, ranges):
+    U = np.atleast_2d(np.asarray(candidates, float))
+    if U.ndim != 2 or U.shape[1] != 6 or U.shape[0] == 0 or not np.all(np.isfinite(U)):
+        raise ParameterError(f"candidates must be a finite (k, 6) array of loads, got shape "
+                             f"{U.shape}")
+    if np.any(np.all(U == 0, axis=1)):
+        raise ParameterError("a candidate load is zero (a tare is not a loading)")
+    require_in_envelope(U, ranges, what="candidate load")
+    return U
+
+
+def next_loading(problem: DriftProblem, candidates, *, model: str = "element", matrix=None,
+                 tol_pct_fs: float = 1.0, criterion: str = "I", n_points: int = 120,
+                 seed=0, exclude=()) -> NextLoading:
+    """Propose the next loading among ``candidates`` (module docstring).
+
+    Parameters
+    ----------
+    problem : DriftProblem
+        The session so far (may have zero loadings: ``U`` and ``dV`` of shape (0, 6)).
+    candidates : array_like, shape (k, 6)
+        Feasible loads (SI); every one must be inside the compound envelope.
+    model : str
+        Drift model the design assumes.
+    matrix : array_like, shape (6, 6), optional
+        Current estimate of the matrix (predicts a candidate's voltages); default the prior.
+    tol_pct_fs : float
+        Stop when the predicted worst-axis error is within this.
+    criterion : {"I", "D"}
+    n_points : int
+        Envelope loads of the criterion.
+    seed : int
+        Envelope loads.
+    exclude : sequence of int
+        Candidates already used (never proposed again).
+    """
+    if criterion not in ("I", "D"):
+        raise ParameterError(f"criterion must be 'I' or 'D', got {criterion!r}")
+    rs = SensorRanges.from_vector(problem.full_scale)
+    U = _candidates(candidates, rs)
+    d = _Design(problem, model, problem.C0 if matrix is None else matrix, n_points, seed)
+    current = d.score(d.A)
+    after = np.full(U.shape[0], np.inf)
+    sel = np.full(U.shape[0], np.inf)
+    for k, u in enumerate(U):
+        if k in set(exclude):
+            continue
+        R = d.rows(u)
+        A = d.A + R.T @ R
+        after[k] = d.score(A)
+        sel[k] = after[k] if criterion == "I" else d.score(A, "D")
+    if not np.isfinite(sel).any():
+        raise ParameterError("every candidate has been used")
+    best = int(np.argmin(sel))
+    stop = current <= tol_pct_fs
+    msg = (f"next loading: candidate {best} ("
+           + ", ".join(f"{a}={x:.4g}" for a, x in zip(AXES, U[best], strict=True))
+           + f"); predicted worst-axis 95 % error {current:.3g} -> {after[best]:.3g} % FS "
+           f"({model} model, {criterion}-optimal)")
+    msg += ("; STOP: the session already meets " if stop else "; continue: target ") \
+        + f"{tol_pct_fs:g} % FS"
+    return NextLoading(index=best, load=U[best].copy(), current_pct_fs=current,
+                       after_pct_fs=after, stop=stop, message=msg)
+
+
+def plan_loadings(problem: DriftProblem, candidates, n: int, *, model: str = "element",
+                  criterion: str = "I", n_points: int = 120, seed=0,
+                  exchange: bool = True) -> list[int]:
+    """Plan ``n`` loadings from the prior alone (no measurement in between).
+
+    Greedy forward selection, then (``exchange``) Fedorov-type exchange passes: each chosen load
+    is swapped for the candidate that lowers the criterion most, until no swap helps (at most
+    three passes). The order of the returned loadings is the greedy order, so every prefix is a
+    good design too. [Atkinson, Donev & Tobias (2007) §12.6]
+    """
+    if not (isinstance(n, int) and n >= 1):
+        raise ParameterError(f"n must be a positive int, got {n!r}")
+    rs = SensorRanges.from_vector(problem.full_scale)
+    U = _candidates(candidates, rs)
+    d = _Design(problem, model, problem.C0, n_points, seed)
+    A = d.A.copy()
+    chosen: list[int] = []
+    for _ in range(min(n, U.shape[0])):
+        best, bs, bA = None, np.inf, None
+        for k, u in enumerate(U):
+            if k in chosen:
+                continue
+            R = d.rows(u)
+            Ak = A + R.T @ R
+            s = d.score(Ak, criterion)
+            if s < bs:
+                best, bs, bA = k, s, Ak
+        chosen.append(best)
+        A = bA
+    if not exchange or len(chosen) < 2:
+        return chosen
+    rows = {k: d.rows(u) for k, u in enumerate(U)}
+    info = {k: R.T @ R for k, R in rows.items()}
+    cur = d.score(A, criterion)
+    for _ in range(3):
+        improved = False
+        for pos in range(len(chosen)):
+            base = A - info[chosen[pos]]
+            best, bs = None, cur
+            for k in range(U.shape[0]):
+                if k in chosen:
+                    continue
+                s = d.score(base + info[k], criterion)
+                if s < bs - 1e-9 * abs(bs):
+                    best, bs = k, s
+            if best is not None:
+                chosen[pos] = best
+                A = base + info[best]
+                cur = bs
+                improved = True
+        if not improved:
+            break
+    return chosen
+
+
+def standard_fixtures(ranges: SensorRanges, *, fill: float = 0.95) -> np.ndarray:
+    """A candidate set of feasible fixture loads (SI), each scaled to ``fill`` of the envelope.
+
+    ±each single axis (12), the eight Hadamard combined loads of
+    :func:`~hydrolab.calibration.designs.standard_loadings` and their negatives (16), and ±every
+    pair of axes (30): 58 loads a lab with a hanger and lever arms can apply. [INFERRED]
+    """
+    rows = []
+    for j in range(6):
+        for s in (1.0, -1.0):
+            u = np.zeros(6)
+            u[j] = s
+            rows.append(u)
+    H = standard_loadings(8, ranges, fill=1.0) / ranges.vector
+    rows += list(H) + list(-H)
+    for a in range(6):
+        for b in range(a + 1, 6):
+            for s in (1.0, -1.0):
+                u = np.zeros(6)
+                u[a], u[b] = 1.0, s
+                rows.append(u)
+    U = np.array(rows) * ranges.vector
+    util = compound_utilisation(U, ranges).max(axis=1)
+    return U * (fill * ATI_COMPOUND_LIMIT / util)[:, None]

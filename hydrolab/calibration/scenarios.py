@@ -1,0 +1,281 @@
+"""Drift scenarios on real sensors: the measurement behind ``benchmarks/bench_calibration.py``
+and notebook 05 (issue 11).
+
+For one sensor (a published ATI matrix read from its ``.cal`` file, or the synthetic Omega160),
+``n_sensors`` drifted copies are simulated with the sensor model of
+:mod:`~hydrolab.calibration.sensor` (1 mV gauge noise, 16-bit quantisation over ±10 V, standard
+loads known to ``load_error_pct_fs`` per component), re-calibrated from the loadings of each
+scenario, and scored on ``n_validation`` independent loads spread inside the compound envelope:
+the worst axis's max |error|, % FS.
+
+Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone by
+:func:`~hydrolab.calibration.nextload.plan_loadings` among
+:func:`~hydrolab.calibration.nextload.standard_fixtures`, I-optimal for the named model):
+
+* ``gauge-gain`` — gains ±3 % (uniform) per gauge, 3 loadings;
+* ``element`` — every element N(0, 3 %), 6 loadings;
+* ``gauge-offset`` — gains ±3 % plus gauge zeros moved N(0, 20 mV) after the tare, 3 loadings;
+* ``mixed`` — gains ±3 % plus elements N(0, 0.3 %), 3 loadings.
+
+Methods: ``auto`` (model chosen from the session, least squares), ``ccd`` (the Fig. 21 loop over
+the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-true`` (least
+squares in the scenario's true model). Also the accuracy against the number of loadings, the
+coverage of the predicted 95 % worst-axis error, and the loadings the sequential design needs
+to reach ``tol_pct_fs`` against the fixed standard design, under element drift. [INFERRED:
+the scenario sizes are ours; the issue fixes the 3 % drifts, noise, quantisation and load error]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from hydrolab._rng import as_generator
+from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
+from hydrolab.calibration.fits import error_report
+from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
+from hydrolab.calibration.recalibrate import (
+    RecalibrationSettings,
+    drift_problem,
+    prior_problem,
+    recalibrate,
+)
+from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
+from hydrolab.io.atical import read_cal
+from hydrolab.io.calsession import CalibrationSession
+
+__all__ = ["SCENARIOS", "METHODS", "ScenarioResult", "real_sensors", "drifted_copy",
+           "scenario_session", "evaluate_sensor"]
+
+#: Scenario -> (true drift model, loadings).
+SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
+             "gauge-offset": ("gauge-gain+offset", 3), "mixed": ("gauge-gain", 3)}
+#: Methods compared in every scenario.
+METHODS = ("auto", "ccd", "ridge", "ls-true")
+
+
+def real_sensors(directory, *, omega160: bool = True):
+    """``(label, SensorModel)`` for every ``.cal`` in ``directory`` (sorted), plus the synthetic
+    Omega160. Each real sensor gets a fixed random bias (0.05 V RMS, seed 100 + index)."""
+    out = []
+    for i, f in enumerate(sorted(Path(directory).glob("*.cal"))):
+        cal = read_cal(f)
+        bias = 0.05 * np.random.default_rng(100 + i).standard_normal(6)
+        out.append((f"{cal.body_style} {cal.serial}", SensorModel.from_calfile(cal, bias=bias)))
+    if omega160:
+        out.append(("Omega160 synthetic", synthetic_omega160(seed=0)))
+    return out
+
+
+def drifted_copy(base: SensorModel, scenario: str, seed=None) -> SensorModel:
+    """The sensor after the scenario's drift (matrix only; the bias is re-measured by a tare)."""
+    rng = as_generator(seed)
+    C = base.matrix
+    if scenario in ("gauge-gain", "gauge-offset", "mixed"):
+        C = C * (1 + rng.uniform(-0.03, 0.03, 6))[None, :]
+    if scenario == "element":
+        C = C * (1 + 0.03 * rng.standard_normal((6, 6)))
+    if scenario == "mixed":
+        C = C * (1 + 0.003 * rng.standard_normal((6, 6)))
+    return dataclasses.replace(base, matrix=C)
+
+
+def scenario_session(true: SensorModel, loads, scenario: str, *, load_error_pct_fs=0.5,
+                     seed=None) -> CalibrationSession:
+    """A tare row then the loadings; ``gauge-offset`` moves the gauge zeros after the tare."""
+    rng = as_generator(seed)
+    ses = true.session(loads, seed=rng, load_error_pct_fs=load_error_pct_fs)
+    if scenario == "gauge-offset":
+        db = np.round(rng.normal(0, 0.020, 6) / true.lsb) * true.lsb
+        V = ses.voltages + (~ses.tare_mask)[:, None] * db[None, :]
+        ses = CalibrationSession(ses.loads, V, ses.metadata, ses.run_ids)
+    return ses
+
+
+def _worst(C, val, ranges) -> float:
+    return float(error_report(C, val, ranges=ranges).max_pct_fs.max())
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioResult:
+    """Errors of every method and scenario on one sensor's drifted copies.
+
+    Attributes
+    ----------
+    label : str
+    errors : dict
+        scenario -> method -> array (n_sensors,) of worst-axis validation error (% FS).
+    predicted : dict
+        scenario -> array (n_sensors,) of the predicted 95 % worst-axis error (auto).
+    chosen : dict
+        scenario -> list of the models ``auto`` chose.
+    ccd_ratio : numpy.ndarray
+        ccd error / least-squares error in the same model, every case.
+    ccd_steps : numpy.ndarray
+        CCD loop steps, every case.
+    sweep : dict
+        drift -> (loadings, array (n_sensors, len(loadings)) of errors, auto).
+    need_fixed, need_sequential : numpy.ndarray
+        Loadings to reach ``tol_pct_fs`` under element drift (NaN: not within 12).
+    tol_pct_fs : float
+    """
+
+    label: str
+    errors: dict
+    predicted: dict
+    chosen: dict
+    ccd_ratio: np.ndarray
+    ccd_steps: np.ndarray
+    sweep: dict
+    need_fixed: np.ndarray
+    need_sequential: np.ndarray
+    tol_pct_fs: float = 1.0
+
+    def coverage(self, scenario=None) -> float:
+        """Fraction of cases whose validation error is within the predicted 95 % error."""
+        scs = [scenario] if scenario else list(self.errors)
+        hit = np.concatenate([np.asarray(self.errors[s]["auto"]) <= self.predicted[s]
+                              for s in scs])
+        return float(np.mean(hit))
+
+    def targets(self) -> dict:
+        """The issue's targets on this sensor: name -> bool."""
+        big = 13.0
+        out = {"gauge-3<=1": bool(np.max(self.errors["gauge-gain"]["auto"]) <= self.tol_pct_fs),
+               "element-6<=1": bool(np.max(self.errors["element"]["auto"]) <= self.tol_pct_fs),
+               "ccd<=1.1ls": bool(np.max(self.ccd_ratio) <= 1.10),
+               "coverage>=90": self.coverage() >= 0.90}
+        for key, (_, E) in self.sweep.items():
+            w = E.mean(axis=0)
+            out[f"mono-{key}"] = bool(np.all(np.diff(w) <= 0.02 * w[:-1] + 0.01))
+        if self.need_fixed.size:
+            nf = np.where(np.isfinite(self.need_fixed), self.need_fixed, big)
+            ns = np.where(np.isfinite(self.need_sequential), self.need_sequential, big)
+            out["seq<fixed"] = bool(np.median(ns) < np.median(nf))
+        return out
+
+    def summary(self) -> str:
+        n = len(next(iter(self.predicted.values())))
+        lines = [f"--- {self.label} ({n} drifted sensors; worst-axis max |error| on the "
+                 "validation loads, % FS) ---",
+                 f"  {'scenario':<13} {'n':>2} {'method':<8} {'median':>7} {'max':>7}  chosen"]
+        for sc, (_, k) in SCENARIOS.items():
+            for m in METHODS:
+                v = np.asarray(self.errors[sc][m])
+                extra = ""
+                if m == "auto":
+                    u, c = np.unique(self.chosen[sc], return_counts=True)
+                    extra = ",".join(f"{a}:{b}" for a, b in zip(u, c, strict=True))
+                lines.append(f"  {sc:<13} {k:>2} {m:<8} {np.median(v):7.3f} {np.max(v):7.3f}  "
+                             f"{extra}")
+            lines.append(f"  {sc:<13}    predicted 95 % worst-axis error: median "
+                         f"{np.median(self.predicted[sc]):.3f}; covers validation on "
+                         f"{100 * self.coverage(sc):.0f} %")
+        for key, (ns, E) in self.sweep.items():
+            lines.append(f"  accuracy vs loadings ({key} drift, auto, mean): " + "  ".join(
+                f"{k}:{x:.3f}" for k, x in zip(ns, E.mean(axis=0), strict=True)))
+        if self.need_fixed.size:
+            def med(x):
+                return f"{np.nanmedian(x):g}" if np.isfinite(x).any() else "-"
+            lines.append(
+                f"  loadings to reach {self.tol_pct_fs:g} % FS (element drift): fixed standard "
+                f"design median {med(self.need_fixed)} (not within 12: "
+                f"{int(np.sum(~np.isfinite(self.need_fixed)))}), sequential design median "
+                f"{med(self.need_sequential)} (not within 12: "
+                f"{int(np.sum(~np.isfinite(self.need_sequential)))})")
+        lines.append(f"  ccd / least squares in the chosen model: max ratio "
+                     f"{np.max(self.ccd_ratio):.4f}; loop steps median "
+                     f"{np.median(self.ccd_steps):g}, max {int(np.max(self.ccd_steps))}")
+        lines.append(f"  coverage over all scenarios {100 * self.coverage():.0f} %; targets: "
+                     + ", ".join(f"{k} {'PASS' if v else 'FAIL'}"
+                                 for k, v in self.targets().items()))
+        return "\n".join(lines)
+
+
+def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=0,
+                    load_error_pct_fs: float = 0.5, n_validation: int = 300,
+                    tol_pct_fs: float = 1.0, sequential: bool = True,
+                    sweep: bool = True) -> ScenarioResult:
+    """Run every scenario on ``n_sensors`` drifted copies of one sensor (module docstring)."""
+    rng = as_generator(seed)
+    st = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
+                               drift_prior_pct=3.0)
+    R = base.ranges
+    fixtures = standard_fixtures(R)
+    p0 = prior_problem(base.matrix, R, st)
+    plans = {s: fixtures[plan_loadings(p0, fixtures, n, model=m)]
+             for s, (m, n) in SCENARIOS.items()}
+    plan_el = fixtures[plan_loadings(p0, fixtures, 10, model="element")] if sweep else None
+    errors = {s: {m: [] for m in METHODS} for s in SCENARIOS}
+    pred = {s: [] for s in SCENARIOS}
+    chosen = {s: [] for s in SCENARIOS}
+    steps, ratio = [], []
+    sweeps = {"element": list(range(3, 11)), "gauge-gain": [2, 3, 4, 6, 8]} if sweep else {}
+    sweep_err = {k: [] for k in sweeps}
+    need_f, need_s = [], []
+
+    def fit(ses, method="auto", **kw):
+        return recalibrate(base.matrix, ses, method, ranges=R, settings=st, **kw)
+
+    for _ in range(n_sensors):
+        vl = scale_into_envelope(random_design(n_validation, seed=rng), R, fill=0.95).physical
+        for sc, (mtrue, _) in SCENARIOS.items():
+            true = drifted_copy(base, sc, rng)
+            val = true.session(vl, seed=rng)
+            ses = scenario_session(true, plans[sc], sc, load_error_pct_fs=load_error_pct_fs,
+                                   seed=rng)
+            r = fit(ses)
+            errors[sc]["auto"].append(_worst(r.matrix, val, R))
+            pred[sc].append(r.predicted.worst_axis)
+            chosen[sc].append(r.model)
+            rc = fit(ses, "ccd", model=r.model, predict=False)
+            errors[sc]["ccd"].append(_worst(rc.matrix, val, R))
+            steps.append(len(rc.iterations))
+            ratio.append(errors[sc]["ccd"][-1] / errors[sc]["auto"][-1])
+            errors[sc]["ridge"].append(_worst(fit(ses, "ridge").matrix, val, R))
+            errors[sc]["ls-true"].append(_worst(fit(ses, "ls", model=mtrue,
+                                                    predict=False).matrix, val, R))
+        for key, ns in sweeps.items():
+            true = drifted_copy(base, key, rng)
+            val = true.session(vl, seed=rng)
+            ses = scenario_session(true, plan_el, key, load_error_pct_fs=load_error_pct_fs,
+                                   seed=rng)
+            sweep_err[key].append([_worst(fit(ses.first_loadings(k), predict=False).matrix,
+                                          val, R) for k in ns])
+        if not sequential:
+            continue
+        true = drifted_copy(base, "element", rng)
+        val = true.session(vl, seed=rng)
+        std = true.session(standard_loadings(12, R, seed=rng), seed=rng,
+                           load_error_pct_fs=load_error_pct_fs)
+        nf = np.nan
+        for k in range(1, 13):
+            if _worst(fit(std.first_loadings(k), predict=False).matrix, val, R) <= tol_pct_fs:
+                nf = k
+                break
+        need_f.append(nf)
+        used, ses, C, nsq = [], None, base.matrix, np.nan
+        for k in range(1, 13):
+            prob = p0 if ses is None else drift_problem(base.matrix, ses, ranges=R, settings=st)
+            nl = next_loading(prob, fixtures, model="element", matrix=C, exclude=used,
+                              n_points=60)
+            used.append(nl.index)
+            new = true.session(fixtures[[nl.index]], seed=rng,
+                               load_error_pct_fs=load_error_pct_fs,
+                               tare_rows=1 if ses is None else 0)
+            ses = new if ses is None else CalibrationSession.concatenate([ses, new])
+            C = fit(ses, predict=False).matrix
+            if _worst(C, val, R) <= tol_pct_fs:
+                nsq = k
+                break
+        need_s.append(nsq)
+    return ScenarioResult(
+        label=label, errors={s: {m: np.array(v) for m, v in d.items()}
+                             for s, d in errors.items()},
+        predicted={s: np.array(v) for s, v in pred.items()}, chosen=chosen,
+        ccd_ratio=np.array(ratio), ccd_steps=np.array(steps),
+        sweep={k: (sweeps[k], np.array(v)) for k, v in sweep_err.items()},
+        need_fixed=np.array(need_f, float), need_sequential=np.array(need_s, float),
+        tol_pct_fs=tol_pct_fs)
