@@ -8,7 +8,8 @@ loadings) with :mod:`~hydrolab.calibration.drift` (drift models, their fit and a
 choice), :mod:`~hydrolab.calibration.ccd_drift` (the Fig. 21 CCD loop over a drift model),
 :mod:`~hydrolab.calibration.uncertainty` (predicted 95 % error over the envelope),
 :mod:`~hydrolab.calibration.nextload` (the next best loading),
-:mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices), :mod:`~hydrolab.calibration.validity` (validity tests of
+:mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices),
+:mod:`~hydrolab.calibration.validity` (validity tests of
 §6.3), :mod:`~hydrolab.calibration.dynamic` (the slider squeezing a ball, on hydrolab's plant)
 and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).
 """

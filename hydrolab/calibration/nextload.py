@@ -191,8 +191,8 @@ def plan_loadings(problem: DriftProblem, candidates, n: int, *, model: str = "el
 
     Greedy forward selection, then (``exchange``) Fedorov-type exchange passes: each chosen load
     is swapped for the candidate that lowers the criterion most, until no swap helps (at most
-    three passes). The order of the returned loadings is the greedy order, so every prefix is a
-    good design too. [Atkinson, Donev & Tobias (2007) §12.6]
+    three passes). An exchanged load takes the place of the one it replaces, so a prefix of the
+    plan is a greedy prefix only without exchange. [Atkinson, Donev & Tobias (2007) §12.6]
     """
     if not (isinstance(n, int) and n >= 1):
         raise ParameterError(f"n must be a positive int, got {n!r}")

@@ -382,14 +382,19 @@ def drift_problem(prior, session: CalibrationSession, *, ranges: SensorRanges | 
 
 
 def prior_problem(prior, ranges: SensorRanges | None = None,
-                  settings: RecalibrationSettings | None = None) -> DriftProblem:
-    """A drift problem with no loadings yet (tare assumed): the start of a sequential design."""
+                  settings: RecalibrationSettings | None = None, *,
+                  tare: bool = True) -> DriftProblem:
+    """A drift problem with no loadings yet: the start of a sequential design.
+
+    ``tare=False`` when no no-load reading will be possible (gravity loadings with the tool
+    attached): the design then marginalises the unknown offset.
+    """
     st = settings or RecalibrationSettings()
     C0, fs_prior = _prior_matrix(prior)
     fs = ranges.vector if ranges is not None else fs_prior
     if fs is None:
         raise ParameterError("a prior matrix without full scale needs ranges")
-    return DriftProblem(C0=C0, U=np.zeros((0, 6)), dV=np.zeros((0, 6)), tare=True,
+    return DriftProblem(C0=C0, U=np.zeros((0, 6)), dV=np.zeros((0, 6)), tare=tare,
                         full_scale=np.asarray(fs, float), noise_std=st.noise_std,
                         load_std_pct_fs=st.load_std_pct_fs, drift_prior_pct=st.drift_prior_pct,
                         bias=np.zeros(6))

@@ -6,7 +6,8 @@ For one sensor (a published ATI matrix read from its ``.cal`` file, or the synth
 :mod:`~hydrolab.calibration.sensor` (1 mV gauge noise, 16-bit quantisation over ±10 V, standard
 loads known to ``load_error_pct_fs`` per component), re-calibrated from the loadings of each
 scenario, and scored on ``n_validation`` independent loads spread inside the compound envelope:
-the worst axis's max |error|, % FS.
+the worst axis's max |error|, % FS. Loads that would drive a gauge of the prior sensor above
+:data:`SATURATION_MARGIN_V` are shrunk (planned loadings) or dropped (validation loads).
 
 Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone by
 :func:`~hydrolab.calibration.nextload.plan_loadings` among
@@ -46,8 +47,8 @@ from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
 from hydrolab.io.atical import read_cal
 from hydrolab.io.calsession import CalibrationSession
 
-__all__ = ["SCENARIOS", "METHODS", "ScenarioResult", "real_sensors", "drifted_copy",
-           "scenario_session", "evaluate_sensor"]
+__all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
+           "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -92,6 +93,30 @@ def scenario_session(true: SensorModel, loads, scenario: str, *, load_error_pct_
         V = ses.voltages + (~ses.tare_mask)[:, None] * db[None, :]
         ses = CalibrationSession(ses.loads, V, ses.metadata, ses.run_ids)
     return ses
+
+
+#: Gauge voltage (V) a planned load may reach on the prior sensor: real ATI matrices (the Nano17
+#: FT8884, the Nano25 FT4931) reach the ±10 V ADC limit inside the compound envelope, and a
+#: saturated reading is flagged by ATI's DAQ software and never used.
+SATURATION_MARGIN_V = 9.5
+
+
+def unsaturated(base: SensorModel, loads, *, limit: float = SATURATION_MARGIN_V,
+                scale: bool = True) -> np.ndarray:
+    """Loads kept below ``limit`` volts on every gauge of ``base`` (bias included).
+
+    ``scale=True`` shrinks an offending load until it fits (fixtures: the same direction,
+    smaller); ``False`` drops it (validation loads).
+    """
+    U = np.atleast_2d(np.asarray(loads, float))
+    V = np.abs(base.ideal_voltages(U))
+    peak = V.max(axis=1)
+    if scale:
+        dv = np.abs(U @ base.sensitivity.T).max(axis=1)
+        room = limit - np.abs(base.bias).max()
+        f = np.where(peak > limit, room / np.maximum(dv, 1e-300), 1.0)
+        return U * np.minimum(f, 1.0)[:, None]
+    return U[peak <= limit]
 
 
 def _worst(C, val, ranges) -> float:
@@ -203,7 +228,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     st = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
                                drift_prior_pct=3.0)
     R = base.ranges
-    fixtures = standard_fixtures(R)
+    fixtures = unsaturated(base, standard_fixtures(R))
     p0 = prior_problem(base.matrix, R, st)
     plans = {s: fixtures[plan_loadings(p0, fixtures, n, model=m)]
              for s, (m, n) in SCENARIOS.items()}
@@ -220,7 +245,8 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
         return recalibrate(base.matrix, ses, method, ranges=R, settings=st, **kw)
 
     for _ in range(n_sensors):
-        vl = scale_into_envelope(random_design(n_validation, seed=rng), R, fill=0.95).physical
+        vl = unsaturated(base, scale_into_envelope(random_design(n_validation, seed=rng), R,
+                                                   fill=0.95).physical, scale=False)
         for sc, (mtrue, _) in SCENARIOS.items():
             true = drifted_copy(base, sc, rng)
             val = true.session(vl, seed=rng)
@@ -248,7 +274,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             continue
         true = drifted_copy(base, "element", rng)
         val = true.session(vl, seed=rng)
-        std = true.session(standard_loadings(12, R, seed=rng), seed=rng,
+        std = true.session(unsaturated(base, standard_loadings(12, R, seed=rng)), seed=rng,
                            load_error_pct_fs=load_error_pct_fs)
         nf = np.nan
         for k in range(1, 13):

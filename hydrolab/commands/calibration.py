@@ -3,8 +3,16 @@
 ``hydrolab sensor simulate``   a synthetic calibration session from a ``.cal`` sensor
 ``hydrolab sensor omega160``   write the synthetic Omega160 ``.cal`` (SPEC §10.3)
 ``hydrolab calibrate``         traditional calibration of a session -> ``.cal``
-``hydrolab recalibrate``       online re-calibration of a prior ``.cal`` with a few loadings
+``hydrolab recalibrate``       online re-calibration of a prior ``.cal`` with a few loadings:
+                               ``--method auto`` (default) fits the drift model chosen from the
+                               session (``--model``), prints the chosen model and why, and the
+                               predicted 95 % error per axis; writes ``OUT.cal`` (with the model,
+                               the predicted error and the session's SHA-256 in its Calibration
+                               attributes) and ``OUT.json`` beside it (matrix, covariance, choice)
 ``hydrolab design ccd``        a central composite design (coded and, with ranges, physical)
+``hydrolab design next-loading`` the candidate load (fixtures CSV or gravity orientations of a
+                               payload) that most reduces the predicted worst-axis error, and
+                               whether to stop
 
 Each prints the per-axis error in % FS (on ``--validate SESSION.csv`` when given). Inputs are
 parsed and checked before anything is written; outputs are written atomically.
@@ -278,7 +286,7 @@ def _cmd_design_next(args) -> int:
         else:
             C = recalibrate(prior, ses, "ls", model=model, settings=st, predict=False).matrix
     else:
-        prob = prior_problem(prior, ranges, st)
+        prob = prior_problem(prior, ranges, st, tare=args.candidates is not None)
         model = "element" if args.model == "auto" else args.model
         C = None
     nl = next_loading(prob, cand, model=model, matrix=C, tol_pct_fs=args.tol,
