@@ -232,7 +232,9 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     p0 = prior_problem(base.matrix, R, st)
     plans = {s: fixtures[plan_loadings(p0, fixtures, n, model=m)]
              for s, (m, n) in SCENARIOS.items()}
-    plan_el = fixtures[plan_loadings(p0, fixtures, 10, model="element")] if sweep else None
+    # growing sessions: a greedy plan, whose every prefix is the greedy design of its size
+    plan_el = (fixtures[plan_loadings(p0, fixtures, 10, model="element", exchange=False)]
+               if sweep else None)
     errors = {s: {m: [] for m in METHODS} for s in SCENARIOS}
     pred = {s: [] for s in SCENARIOS}
     chosen = {s: [] for s in SCENARIOS}

@@ -20,6 +20,7 @@ from hydrolab.calibration.recalibrate import (
     prior_problem,
     recalibrate,
 )
+from hydrolab.calibration.scenarios import unsaturated
 from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
 from hydrolab.io.atical import read_cal
 from hydrolab.io.calsession import CalibrationSession
@@ -100,9 +101,10 @@ def test_auto_choice_gauge_vs_element(path):
     0.3–0.6 % FS measured, so 1 % is the issue's target, not a loose band)."""
     base = _base(path)
     rng = np.random.default_rng(11)
-    fx = standard_fixtures(base.ranges)
+    fx = unsaturated(base, standard_fixtures(base.ranges))    # the Nano17 saturates at 10 V
     p0 = prior_problem(base.matrix, base.ranges, ST)
-    val_loads = scale_into_envelope(random_design(300, seed=1), base.ranges, fill=0.95).physical
+    val_loads = unsaturated(base, scale_into_envelope(random_design(300, seed=1), base.ranges,
+                                                      fill=0.95).physical, scale=False)
     true = _drifted(base, "gauge", rng)
     ses = true.session(fx[plan_loadings(p0, fx, 3, model="gauge-gain")], seed=rng,
                        load_error_pct_fs=0.5)
