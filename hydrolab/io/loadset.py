@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import read_text
 from hydrolab.errors import DataError
 
 __all__ = ["LOAD_COLUMNS", "parse_loads", "read_loads"]
@@ -62,8 +63,4 @@ def parse_loads(text: str, *, path=None) -> np.ndarray:
 def read_loads(path) -> np.ndarray:
     """Read candidate loads from a CSV file (see :func:`parse_loads`)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise DataError(f"{p}: cannot read ({e})") from None
-    return parse_loads(text, path=p)
+    return parse_loads(read_text(p, "candidate-load CSV (Fx,Fy,Fz,Tx,Ty,Tz)"), path=p)
