@@ -15,7 +15,7 @@ from hydrolab.haptics.device import forward_kinematics, inverse_kinematics
 
 __all__ = ["fig41_workspace", "fig42_joint_space", "fig43_interaction", "fig44_contact",
            "fig45_slider_contact", "fig_high_frequency", "fig_passivity",
-           "fig_calibration_in_loop"]
+           "fig_calibration_in_loop", "fig_teleop_switch"]
 
 
 def _box(ax, w, h, **kw):
@@ -227,5 +227,41 @@ def fig_calibration_in_loop(results: dict) -> Figure:
     ax.set_title("Force reflection error with each calibration in the loop")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+_EVENT_STYLE = {"switch": ("C2", "-"), "revert": ("C3", "--"), "commit": ("C0", ":")}
+
+
+def fig_teleop_switch(result) -> Figure:
+    """Teleoperation under the intelligent switch: (a) slider reference and position with the
+    hand-overs marked, (b) the gains the loop applied (``g_<name>`` columns, relative to the
+    baseline) — switch (green), revert (red dashed), commit (blue dotted)."""
+    t = result.t
+    fig = Figure(figsize=(10, 5.5))
+    a, b = fig.subplots(2, 1, sharex=True)
+    a.plot(t, 1e3 * result["xref"], "--", lw=0.9, label="xref")
+    a.plot(t, 1e3 * result["xp_true"], lw=1.0, label="xp")
+    a.set_ylabel("slider position (mm)")
+    gains = [k for k in result.columns if k.startswith("g_")]
+    for k in gains:
+        g = result[k]
+        b.plot(t, g / g[0], label=f"{k[2:]} / {g[0]:g}")
+    b.set_ylabel("gain / baseline")
+    b.set_xlabel("t (s)")
+    seen = set()
+    for e in result.events:
+        if e.kind in _EVENT_STYLE:
+            color, ls = _EVENT_STYLE[e.kind]
+            for ax in (a, b):
+                ax.axvline(e.t, color=color, ls=ls, lw=1.0,
+                           label=e.kind if (ax is a and e.kind not in seen) else None)
+            seen.add(e.kind)
+    a.legend(fontsize=8, ncol=5)
+    b.legend(fontsize=8)
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    a.set_title("(a) slave under the intelligent switch  (b) gains handed over")
     fig.tight_layout()
     return fig

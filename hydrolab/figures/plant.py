@@ -8,6 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from hydrolab.plant import model
+from hydrolab.figures.units import typeset_unit
 from hydrolab.plant.params import PARAM_INFO, THESIS_VALUES, ServoParams
 
 TABLE1 = ("A1", "A2", "L", "m", "ps", "pt", "v01", "v02")
@@ -15,14 +16,24 @@ TABLE2 = ("a1", "a2", "a3", "Emax", "pmax", "cs", "Fc", "Fs", "k", "kv", "l1", "
           "Li", "us1", "us2", "us3", "us4", "vs", "zeta", "sigma0", "sigma1", "wn")
 
 
-def parameter_table(names, params: ServoParams | None = None) -> str:
-    """A Markdown table of parameters: symbol, value, thesis value, unit, meaning."""
+def parameter_rows(names, params: ServoParams | None = None):
+    """Header and rows of a parameter table: symbol, value, thesis value, unit (typeset HTML),
+    meaning."""
     p = ServoParams() if params is None else params
-    rows = ["| symbol | value | thesis | unit | meaning |", "|---|---|---|---|---|"]
+    rows = []
     for n in names:
         unit, desc, _src = PARAM_INFO[n]
-        rows.append(f"| {n} | {getattr(p, n):.6g} | {THESIS_VALUES[n]:.6g} | {unit} | {desc} |")
-    return "\n".join(rows)
+        rows.append([n, f"{getattr(p, n):.6g}", f"{THESIS_VALUES[n]:.6g}", typeset_unit(unit),
+                     desc])
+    return ["symbol", "value", "thesis", "unit", "meaning"], rows
+
+
+def parameter_table(names, params: ServoParams | None = None) -> str:
+    """A Markdown table of parameters: symbol, value, thesis value, unit (typeset), meaning."""
+    header, rows = parameter_rows(names, params)
+    lines = ["| " + " | ".join(header) + " |", "|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
 
 
 def valve_step(res, params: ServoParams | None = None) -> Figure:
@@ -61,36 +72,60 @@ def friction_curve(params: ServoParams | None = None, vmax: float = 0.6) -> Figu
 
 
 _CASE_CHANNEL = {
-    1: ("p2", 1e-6, "p2 (MPa)"), 2: ("xp", 1e3, "xp (mm)"), 3: ("p1", 1e-6, "p1 (MPa)"),
+    1: ("p2", 1e-6, "p2 (MPa)", "MPa"), 2: ("xp", 1e3, "xp (mm)", "mm"),
+    3: ("p1", 1e-6, "p1 (MPa)", "MPa"),
 }
 
 
-def fig2(cases, bands=None) -> Figure:
-    """Fig. 2: verification of the identified model — measured vs simulated, three cases.
+def fig2_channel(case: int) -> tuple[str, float, str]:
+    """The output channel plotted for Fig. 2 case ``case`` (1: p2, 2: xp, 3: p1, as in the
+    thesis), its display scale and unit."""
+    ch, scale, _label, unit = _CASE_CHANNEL.get(case, ("xp", 1e3, "xp (mm)", "mm"))
+    return ch, scale, unit
+
+
+def fig2(cases, bands=None, errors=None) -> Figure:
+    """Fig. 2: verification of the identified model, laid out as in the thesis — one column
+    per case; the valve-input row (command ``u`` and spool signal ``us``, measured vs model)
+    above the output row (case 1 ``p2``, case 2 ``xp``, case 3 ``p1``, measured vs model).
 
     Parameters
     ----------
     cases : sequence of (ExperimentLog, SimResult)
-        The three validation experiments (SPEC §2.5) and their replays; case 1 shows p2,
-        case 2 xp, case 3 p1, as in the thesis.
+        The three validation experiments (docs/model.md §2.5) and their replays.
     bands : sequence of (lower, upper) arrays, optional
-        Posterior-predictive bands per case on the plotted channel (SI units).
+        Posterior-predictive bands per case on the output channel (SI units).
+    errors : sequence of (rms, max_abs) dicts, optional
+        Per case, the replay errors per channel (SI; :class:`~hydrolab.plant.replay.
+        ReplayResult`'s ``rms`` and ``max_abs``), printed in each output panel.
     """
-    fig = Figure(figsize=(7.5, 7.5), layout="constrained")
-    axes = fig.subplots(len(cases), 1)
-    axes = np.atleast_1d(axes)
-    for i, (ax, (log, sim)) in enumerate(zip(axes, cases, strict=True), start=1):
-        ch, scale, label = _CASE_CHANNEL.get(i, ("xp", 1e3, "xp (mm)"))
-        ax.plot(log.t, log[ch] * scale, color="0.55", lw=1.0, label="measured (synthetic log)")
-        ax.plot(sim.t, getattr(sim, ch) * scale, color="C0", lw=1.2, label="simulated")
+    n = len(cases)
+    fig = Figure(figsize=(4.0 * n, 6.2), layout="constrained")
+    axes = np.asarray(fig.subplots(2, n, squeeze=False))
+    for i, (log, sim) in enumerate(cases, start=1):
+        top, bot = axes[0, i - 1], axes[1, i - 1]
+        top.plot(log.t, log.u, color="k", lw=0.8, ls="--", label="command u")
+        top.plot(log.t, log.us, color="0.55", lw=1.0, label="spool us, measured")
+        top.plot(sim.t, sim.us, color="C1", lw=1.0, label="spool us, model")
+        top.set(title=f"Case {i}: m = {log.mass:g} kg, ps = {log.supply_pressure / 1e6:g} MPa",
+                ylabel="valve input (V)" if i == 1 else None)
+        ch, scale, label, unit = _CASE_CHANNEL.get(i, ("xp", 1e3, "xp (mm)", "mm"))
+        bot.plot(log.t, log[ch] * scale, color="0.55", lw=1.0, label="measured (synthetic log)")
+        bot.plot(sim.t, getattr(sim, ch) * scale, color="C0", lw=1.2, label="model")
         if bands is not None and bands[i - 1] is not None:
             lo, hi = bands[i - 1]
-            ax.fill_between(sim.t, lo * scale, hi * scale, color="C0", alpha=0.25, lw=0,
-                            label="posterior predictive 94 %")
-        ax.set(ylabel=label, title=f"Case {i}: m = {log.mass:g} kg, "
-                                   f"ps = {log.supply_pressure / 1e6:g} MPa")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle("Fig. 2 — Verification of the identified model")
+            bot.fill_between(sim.t, lo * scale, hi * scale, color="C0", alpha=0.25, lw=0,
+                             label="posterior predictive 94 %")
+        if errors is not None and errors[i - 1] is not None:
+            rms, mx = errors[i - 1]
+            bot.text(0.02, 0.03, f"RMS {rms[ch] * scale:.3g} {unit}, max {mx[ch] * scale:.3g} "
+                     f"{unit}", transform=bot.transAxes, fontsize=8,
+                     bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+        bot.set(ylabel=label, xlabel="time (s)")
+        for ax in (top, bot):
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    axes[1, 0].legend(loc="upper right", fontsize=7)
+    fig.suptitle("Fig. 2 — Verification of the identified model (valve input above, output "
+                 "below)")
     return fig

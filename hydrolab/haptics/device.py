@@ -343,7 +343,7 @@ def device_tick_py(f_cmd, xh, vh, kh, bh, dp, ds, h):
 
 
 # ------------------------------------------------------------------------------------------
-OPERATOR_KINDS = ("contact", "sweep", "step", "hold")
+OPERATOR_KINDS = ("contact", "sweep", "step", "hold", "contact-sweep")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -363,9 +363,15 @@ class ScriptedOperator:
         ramp back, rest; ``sweep``: ``amplitude·sin(2π φ(t))`` with the frequency rising
         linearly from ``f0`` to ``f1`` Hz between ``t_start`` and the end (high-frequency
         test, §7.8), faded in over one period of ``f0``; ``step``: a step of ``amplitude`` at
-        ``t_start`` with a 10 ms cosine edge (a hand cannot jump), held; ``hold``: no motion.
+        ``t_start`` with a 10 ms cosine edge (a hand cannot jump), held; ``hold``: no motion;
+        ``contact-sweep``: the high-frequency test in contact (§7.8, Fig. 45) — the
+        ``contact`` ramp to ``amplitude`` (pressing into the environment), then, from
+        ``t_start + ramp + 0.5`` s to the end, a sweep of ``sweep_amplitude`` around the held
+        position with the frequency rising from ``f0`` to ``f1`` (no backward movement).
     amplitude : float
         Profile amplitude (m, device coordinates).
+    sweep_amplitude : float
+        Amplitude of the sweep of ``contact-sweep`` (m).
     t_start, ramp, hold : float
         Seconds.
     f0, f1 : float
@@ -382,6 +388,7 @@ class ScriptedOperator:
     f0: float = 0.2
     f1: float = 4.0
     hand_stiffness: float = 300.0
+    sweep_amplitude: float = 0.0
     hand_damping: float = 3.0
 
     def __post_init__(self):
@@ -399,6 +406,9 @@ class ScriptedOperator:
         _pos("operator hand_damping", self.hand_damping, allow_zero=True)
         if self.f1 < self.f0:
             raise ParameterError(f"operator sweep needs f1 >= f0, got {self.f0}, {self.f1}")
+        sa = self.sweep_amplitude
+        if not (isinstance(sa, (int, float)) and math.isfinite(sa) and 0 <= sa <= 0.1):
+            raise ParameterError(f"operator sweep_amplitude must be in [0, 0.1] m, got {sa!r}")
 
     def profile(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Hand positions and velocities along the profile at times ``t``: two (n, 3) arrays."""
@@ -417,6 +427,15 @@ class ScriptedOperator:
             s2, d2 = ramp((t - t0 - r - self.hold) / r)
             x[..., 0] = a * (s1 - s2)
             v[..., 0] = a * (d1 - d2) / r
+        elif self.kind == "contact-sweep":
+            r = self.ramp
+            s = np.clip((t - t0) / r, 0.0, 1.0)
+            x[..., 0] = a * 0.5 * (1 - np.cos(np.pi * s))
+            v[..., 0] = a * 0.5 * np.pi * np.sin(np.pi * s) / r
+            xs, vs = dataclasses.replace(self, kind="sweep", amplitude=self.sweep_amplitude,
+                                         t_start=t0 + r + 0.5).profile(t)
+            x[..., 0] += xs[..., 0]
+            v[..., 0] += vs[..., 0]
         elif self.kind == "sweep":
             T = max(float(t.max()) - t0, 1e-9) if t.size else 1.0
             tau = np.clip(t - t0, 0.0, None)

@@ -9,6 +9,10 @@ CLI and the notebooks.
 * ``free`` — the same movement in free space: the reflected force must stay ≈ 0.
 * ``sweep`` — §7.8 high-frequency test: the operator moves with rising frequency (0.2 → 4 Hz);
   tracking error, reflected-force error, valve saturation, stability.
+* ``contact-sweep`` — §7.8 high-frequency test in contact (Fig. 45): the operator presses the
+  slider into the test ball as in ``ball-contact``, then sweeps ±2 mm around the held stylus
+  position with the frequency rising from 0.5 to 4 Hz, staying in contact (the commanded
+  slider stays ≥ 10 mm past the ball's surface).
 * ``step`` — a 10 mm stylus step in free space (the slave's step response through the loop).
 
 Every scenario value is INFERRED (the thesis's inputs were not available).
@@ -82,6 +86,10 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("sweep", "§7.8 high-frequency test: 10 mm stylus sweep 0.2 -> 4 Hz in free space",
              FreeSpace(), ScriptedOperator(kind="sweep", amplitude=0.01, t_start=0.2, f0=0.2,
                                            f1=4.0), 10.0, None),
+    Scenario("contact-sweep", "§7.8 high-frequency test in contact: press into the test ball, "
+             "then a ±2 mm stylus sweep 0.5 -> 4 Hz (Fig. 45)", TestBall(),
+             ScriptedOperator(kind="contact-sweep", amplitude=0.014, t_start=0.2, ramp=1.0,
+                              f0=0.5, f1=4.0, sweep_amplitude=0.002), 8.0, None),
     Scenario("step", "10 mm stylus step in free space", FreeSpace(),
              ScriptedOperator(kind="step", amplitude=0.01, t_start=0.2), 3.0, None),
 )}

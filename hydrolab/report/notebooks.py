@@ -30,7 +30,7 @@ def read_notebook(path):
                         path=path) from None
 
 
-def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
+def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None, env=None):
     """Execute a notebook and return the executed :class:`nbformat.NotebookNode`.
 
     Parameters
@@ -44,6 +44,8 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
         Seconds allowed per cell.
     cwd : path, optional
         Working directory of the kernel; defaults to the notebook's folder.
+    env : dict, optional
+        Further environment variables for the kernel (``{"HYDROLAB_FULL": "1"}``).
 
     Returns
     -------
@@ -59,8 +61,9 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
     """
     path = Path(path)
     nb = read_notebook(path)
-    env_before = os.environ.get("HYDROLAB_FAST")
-    os.environ["HYDROLAB_FAST"] = "1" if fast else "0"
+    env = {**(env or {}), "HYDROLAB_FAST": "1" if fast else "0"}
+    before = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
         client = NotebookClient(
@@ -69,8 +72,9 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None):
         )
         client.execute()
     finally:
-        if env_before is None:
-            os.environ.pop("HYDROLAB_FAST", None)
-        else:
-            os.environ["HYDROLAB_FAST"] = env_before
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return nb
