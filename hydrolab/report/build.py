@@ -218,7 +218,7 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
         else:
             progress(f"running {nb_path.name} ...")
             nb = execute_notebook(nb_path, fast=fast, timeout=timeout,
-                                  env={"HYDROLAB_FULL": "1" if full else "0"})
+                                  env={"HYDROLAB_FULL": "1"} if full else None)
             for old in cache_dir.glob(f"{nb_path.stem}.*.ipynb"):
                 old.unlink()
             write_text_atomic(cached, nbformat.writes(nb))
@@ -247,7 +247,7 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                 "versions": versions, "notebooks": entries, "data": data,
                 "steps": {k: {kk: v for kk, v in s.items() if kk != "inputs"}
                           | {"inputs": len(s.get("inputs", {}))} for k, s in steps.items()},
-                "seeds": sorted({(r["id"], r["seed"]) for r in recs
+                "seeds": sorted([i, s] for i, s in {(r["id"], r["seed"]) for r in recs
                                  if r.get("seed") is not None}),
                 "items": {i: [{"notebook": r["notebook"], "page": r["page"],
                                "anchor": r["anchor"]} for r in rs] for i, rs in items.items()},
@@ -310,7 +310,7 @@ def _card(item_id, title, owner, rs) -> str:
     r0 = next((r for r in rs if r.get("thumb")), rs[0])
     if r0.get("thumb"):
         thumb = f"<a href='{_e(r0['page'])}#{_e(r0['anchor'])}'><img src='{_e(r0['thumb'])}' " \
-                f"alt='{_e(item_id)} thumbnail' loading='lazy'></a>"
+                f"alt='{_e(item_id)} thumbnail'></a>"
     else:
         head = "".join(f"<th>{_e(h)}</th>" for h in r0.get("header", []))
         body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import os
 from pathlib import Path
 
@@ -28,6 +30,17 @@ def read_notebook(path):
         msg = str(exc).replace("\n", " ")[:200]
         raise DataError(f"not a readable Jupyter notebook ({type(exc).__name__}: {msg})",
                         path=path) from None
+
+
+_MEMO: dict | None = None
+
+
+def memoize(on: bool = True) -> None:
+    """Keep executed notebooks in this process, keyed by the notebook's bytes, the mode, the
+    extra environment and the working directory, so that a test session that executes a
+    notebook in several tests (its own test, the report build) runs it once. Off by default."""
+    global _MEMO
+    _MEMO = {} if on else None
 
 
 def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None, env=None):
@@ -61,6 +74,12 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None, e
     """
     path = Path(path)
     nb = read_notebook(path)
+    key = None
+    if _MEMO is not None:
+        key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), bool(fast),
+               tuple(sorted((env or {}).items())), str(cwd or path.parent))
+        if key in _MEMO:
+            return copy.deepcopy(_MEMO[key])
     env = {**(env or {}), "HYDROLAB_FAST": "1" if fast else "0"}
     before = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
@@ -77,4 +96,6 @@ def execute_notebook(path, *, fast: bool = True, timeout: int = 600, cwd=None, e
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+    if key is not None:
+        _MEMO[key] = copy.deepcopy(nb)
     return nb

@@ -82,7 +82,7 @@ def _publish(data, rec):
 
 
 def figure(item_id, fig, *, caption, data, synthetic, thesis=None, ours=None, seed=None,
-           dpi=96) -> dict:
+           dpi=96) -> None:
     """Show a thesis figure with its caption and declare it to the report.
 
     Parameters
@@ -104,10 +104,10 @@ def figure(item_id, fig, *, caption, data, synthetic, thesis=None, ours=None, se
     dpi : int
         Resolution of the embedded PNG.
 
-    Returns
-    -------
-    dict
-        The record (as attached to the output's metadata under ``"hydrolab"``).
+    Notes
+    -----
+    Returns None (so a call ending a cell shows nothing more); the record is attached to the
+    output's metadata under ``"hydrolab"``.
     """
     rec = {"kind": "figure", **_common(item_id, caption, data, synthetic, thesis, ours, seed)}
     png = _png(fig, dpi)
@@ -115,11 +115,10 @@ def figure(item_id, fig, *, caption, data, synthetic, thesis=None, ours=None, se
             f"<img alt='{html.escape(rec['id'])}' src='data:image/png;base64,{png}'>"
             f"<figcaption>{_caption_html(rec)}</figcaption></figure>")
     _publish({"text/html": body, "image/png": png}, rec)
-    return rec
 
 
 def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=None,
-          seed=None, fig=None, dpi=96) -> dict:
+          seed=None, fig=None, dpi=96) -> None:
     """Show a thesis table with its caption and declare it to the report.
 
     Parameters
@@ -136,10 +135,9 @@ def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=
         A figure that goes with the table (for example the posterior densities of Table 2):
         shown under it and used as its thumbnail.
 
-    Returns
-    -------
-    dict
-        The record.
+    Notes
+    -----
+    Returns None; the record is in the output's metadata.
     """
     header = [str(h) for h in header]
     rows = [list(r) for r in rows]
@@ -161,11 +159,10 @@ def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=
         out["image/png"] = png
     out["text/html"] = body + "</figure>"
     _publish(out, rec)
-    return rec
 
 
 def claim(claim_id, statement, *, measured, verdict, reason=None, thesis=None,
-          where=None) -> dict:
+          where=None) -> None:
     """State one of the thesis's claims, what we measured and the verdict.
 
     Parameters
@@ -185,10 +182,9 @@ def claim(claim_id, statement, *, measured, verdict, reason=None, thesis=None,
     where : str, optional
         The figure or table the evidence is in (``"Fig. 45"``).
 
-    Returns
-    -------
-    dict
-        The record.
+    Notes
+    -----
+    Returns None; the record is in the output's metadata.
     """
     if verdict not in VERDICTS:
         raise ParameterError(f"verdict must be one of {', '.join(VERDICTS)}, got {verdict!r}")
@@ -209,4 +205,3 @@ def claim(claim_id, statement, *, measured, verdict, reason=None, thesis=None,
             + (f" — {html.escape(rec['reason'])}" if rec["reason"] else "") + "</div>")
     _publish({"text/html": body,
               "text/plain": f"claim {key}: {verdict} ({rec['measured']})"}, rec)
-    return rec
