@@ -1,0 +1,35 @@
+"""docs/cli.md is the argument parser's own text: regenerate it with `make docs`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hydrolab.cli import build_parser
+from hydrolab.commands._clidoc import cli_markdown
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "cli.md"
+
+
+def test_docs_cli_matches_the_parser():
+    assert DOC.read_text() == cli_markdown(), "docs/cli.md is stale: run `make docs`"
+
+
+def test_every_command_and_option_is_on_the_page():
+    text = DOC.read_text()
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        assert f"## hydrolab {name}\n" in text
+        for a in p._actions:
+            for opt in a.option_strings:
+                if opt not in ("-h", "--help"):
+                    assert f"`{opt}`" in text, (name, opt)
+
+
+def test_generated_page_changes_with_the_parser():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub.choices["report"].add_argument("--brand-new", help="a new option, in m/s")
+    assert "`--brand-new`" in cli_markdown(parser) and "a new option, in m/s" in cli_markdown(
+        parser)
