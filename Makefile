@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.hydrolab-installed
 export HYDROLAB_FAST ?= 0
 export MPLBACKEND := Agg
 
-.PHONY: test reproduce install lint bench clean clean-cache
+.PHONY: test reproduce install lint bench clean clean-cache docs browser-test
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,19 +27,54 @@ test: $(STAMP)
 	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
 
 # Regenerate the synthetic data, run the studies, then every notebook, and build the report
-# in reports/. `make reproduce HYDROLAB_FAST=1` runs the notebooks in their fast mode.
+# in reports/ (open reports/index.html). `make reproduce HYDROLAB_FAST=1` runs the notebooks in
+# their fast mode; `make reproduce FULL=1` uses thesis-scale settings and shows progress.
+# Each step is keyed by the hash of its inputs (command line, input files, hydrolab's source) in
+# reports/steps.json: a step whose inputs did not change is not recomputed (nor is a notebook).
+# The README's images (docs/img) are rewritten from the report.
+FULL ?= 0
+STEP := $(BIN)/python -m hydrolab.report.steps reports/steps.json
+ifeq ($(FULL),1)
+IDENT_RUN := --chains 4 --draws 20000 --tune 20000
+TUNE_RUN  := --max-evals 3000
+REPORT_RUN := --full
+else
+IDENT_RUN := --chains 2 --draws 1500 --tune 1500 --no-progress
+TUNE_RUN  := --max-evals 300
+REPORT_RUN := $(if $(filter 1,$(HYDROLAB_FAST)),--fast)
+endif
+FIG2 := data/fig2_case1.csv data/fig2_case2.csv data/fig2_case3.csv
+
 reproduce: $(STAMP)
-	HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
 	mkdir -p reports
-	$(BIN)/hydrolab identify data/fig2_case1.csv data/fig2_case2.csv data/fig2_case3.csv \
+	$(STEP) data --in data/regenerate.sh --out $(FIG2) -- \
+	    env HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
+	$(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
+	    $(BIN)/hydrolab identify $(FIG2) \
 	    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
-	    --chains 2 --draws 1500 --tune 1500 --seed 1 --no-progress --out reports/posterior_fig2.nc
-	$(BIN)/hydrolab tune --controller pid --method bfpso --max-evals 300 --seed 1 \
-	    --out reports/tune_pid.json
+	    $(IDENT_RUN) --seed 1 --out reports/posterior_fig2.nc
+	$(STEP) tune --out reports/tune_pid.json -- $(BIN)/hydrolab tune --controller pid \
+	    --method bfpso $(TUNE_RUN) --seed 1 --out reports/tune_pid.json
 	for s in pressure-disturbance mass-disturbance adversarial wrong-model; do \
+	    $(STEP) cosim-$$s --out reports/cosim_$$s.csv -- \
 	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
-	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports \
-	    $(if $(filter 1,$(HYDROLAB_FAST)),--fast)
+	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports $(REPORT_RUN) \
+	    --readme-img docs/img
+
+# docs/cli.md is generated from the argument parser (a test checks it is current).
+docs: $(STAMP)
+	$(BIN)/python -m hydrolab.commands._clidoc > docs/cli.md.tmp && mv docs/cli.md.tmp docs/cli.md
+
+# Open the report in a real headless browser (Debian's chromium + chromedriver, installed here
+# when missing): no console error, every image decoded, every contents link resolves; writes
+# reports/index.png. Builds the fast report first when there is none.
+browser-test: $(STAMP)
+	command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      chromium chromium-driver; }
+	test -f reports/index.html || $(BIN)/hydrolab report --notebooks notebooks --data data \
+	    --out reports --fast
+	$(BIN)/python -m hydrolab.report.browser reports/index.html
 
 # The side-by-side benchmarks need the peers of benchmarks/requirements.txt.
 bench: $(STAMP)

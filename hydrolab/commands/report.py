@@ -15,6 +15,12 @@ def register(sub):
     p.add_argument("--data", default="data", help="data folder (hashed into the manifest)")
     p.add_argument("--out", default="reports", help="output folder")
     p.add_argument("--fast", action="store_true", help="fast mode (HYDROLAB_FAST=1)")
+    p.add_argument("--full", action="store_true",
+                   help="thesis-scale settings where a notebook offers them (HYDROLAB_FULL=1)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="re-execute every notebook even if its inputs are unchanged")
+    p.add_argument("--readme-img", metavar="DIR",
+                   help="also copy the key figures' thumbnails into DIR (docs/img)")
     p.set_defaults(func=run)
 
 
@@ -25,6 +31,13 @@ def run(args) -> int:
     nbdir = Path(args.notebooks)
     if not nbdir.is_dir() or not list(nbdir.glob("*.ipynb")):
         raise ParameterError(f"--notebooks {args.notebooks!r}: no notebooks found")
-    manifest = build_report(nbdir, args.out, fast=args.fast, data_dir=args.data)
-    print(f"wrote {args.out}/index.html ({len(manifest['notebooks'])} notebooks)")
+    if args.fast and args.full:
+        raise ParameterError("--fast and --full exclude each other")
+    manifest = build_report(nbdir, args.out, fast=args.fast, data_dir=args.data,
+                            full=args.full, cache=not args.no_cache,
+                            readme_images=args.readme_img)
+    missing = manifest["missing"]
+    print(f"wrote {args.out}/index.html ({len(manifest['notebooks'])} notebooks; "
+          f"{len(manifest['items'])} thesis figures/tables"
+          + (f", missing {', '.join(missing)}" if missing else "") + ")")
     return 0

@@ -24,6 +24,15 @@ def test_executes_in_fast_mode_and_draws_figures():
     outs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     images = sum("image/png" in o.get("data", {}) for o in outs)
     text = "".join(o.get("text", "") for o in outs)
-    assert images >= 9    # Figs. 41, 42, 43, 44, 45, wall 43, passivity, sweep, calibration
-    for needle in ("Table 4", "Ball table", "Table 11", "hand force"):
+    # Figs. 41-45, wall 43, passivity, sweep, ball-contact 45, switch, calibration in the loop
+    assert images >= 11
+    for needle in ("Table 11", "hand force", "switch             "):
         assert needle in text
+    recs = [o["metadata"]["hydrolab"] for o in outs if "hydrolab" in o.get("metadata", {})]
+    ids = {r["id"] for r in recs if r["kind"] != "claim"}
+    assert ids == {"Fig. 41", "Fig. 42", "Fig. 43", "Fig. 44", "Fig. 45", "Table 4", "Table 10"}
+    fig45 = next(r for r in recs if r["id"] == "Fig. 45")
+    assert "contact-sweep" in fig45["data"]             # drawn from the high-frequency test
+    claims = {r["id"]: r["verdict"] for r in recs if r["kind"] == "claim"}
+    assert set(claims) == {"exact-position-tracking", "exact-force-tracking",
+                           "teleop-switch-better-stable"}
