@@ -28,11 +28,13 @@ test: $(STAMP)
 
 # Regenerate the synthetic data, run the studies, then every notebook, and build the report
 # in reports/ (open reports/index.html). `make reproduce HYDROLAB_FAST=1` runs the notebooks in
-# their fast mode; `make reproduce FULL=1` uses thesis-scale settings and shows progress.
+# their fast mode; `make reproduce FULL=1` uses thesis-scale settings and shows progress;
+# `make reproduce REGENERATE=0` keeps data/ as it is (your own rig's logs and sessions).
 # Each step is keyed by the hash of its inputs (command line, input files, hydrolab's source) in
 # reports/steps.json: a step whose inputs did not change is not recomputed (nor is a notebook).
 # The README's images (docs/img) are rewritten from the report.
 FULL ?= 0
+REGENERATE ?= 1
 STEP := $(BIN)/python -m hydrolab.report.steps reports/steps.json
 ifeq ($(FULL),1)
 IDENT_RUN := --chains 4 --draws 20000 --tune 20000
@@ -47,8 +49,8 @@ FIG2 := data/fig2_case1.csv data/fig2_case2.csv data/fig2_case3.csv
 
 reproduce: $(STAMP)
 	mkdir -p reports
-	$(STEP) data --in data/regenerate.sh --out $(FIG2) -- \
-	    env HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh
+	$(if $(filter 1,$(REGENERATE)),$(STEP) data --in data/regenerate.sh --out $(FIG2) -- \
+	    env HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh)
 	$(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
 	    $(BIN)/hydrolab identify $(FIG2) \
 	    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
@@ -59,7 +61,7 @@ reproduce: $(STAMP)
 	    $(STEP) cosim-$$s --out reports/cosim_$$s.csv -- \
 	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports $(REPORT_RUN) \
-	    --readme-img docs/img
+	    --readme-img docs/img --readme README.md
 
 # docs/cli.md is generated from the argument parser (a test checks it is current).
 docs: $(STAMP)

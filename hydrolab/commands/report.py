@@ -21,6 +21,8 @@ def register(sub):
                    help="re-execute every notebook even if its inputs are unchanged")
     p.add_argument("--readme-img", metavar="DIR",
                    help="also copy the key figures' thumbnails into DIR (docs/img)")
+    p.add_argument("--readme", metavar="FILE",
+                   help="with --readme-img: rewrite FILE's key-results block to show them")
     p.set_defaults(func=run)
 
 
@@ -35,7 +37,7 @@ def run(args) -> int:
         raise ParameterError("--fast and --full exclude each other")
     manifest = build_report(nbdir, args.out, fast=args.fast, data_dir=args.data,
                             full=args.full, cache=not args.no_cache,
-                            readme_images=args.readme_img)
+                            readme_images=args.readme_img, readme=args.readme)
     missing = manifest["missing"]
     print(f"wrote {args.out}/index.html ({len(manifest['notebooks'])} notebooks; "
           f"{len(manifest['items'])} thesis figures/tables"

@@ -7,8 +7,8 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from hydrolab.plant import model
 from hydrolab.figures.units import typeset_unit
+from hydrolab.plant import model
 from hydrolab.plant.params import PARAM_INFO, THESIS_VALUES, ServoParams
 
 TABLE1 = ("A1", "A2", "L", "m", "ps", "pt", "v01", "v02")

@@ -50,7 +50,8 @@ h1{margin-bottom:.2em} table{border-collapse:collapse;margin:.6em 0;font-size:.9
 td,th{border:1px solid #ccc;padding:.25em .5em;vertical-align:top;text-align:left}
 th{background:#f3f3f3} .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(270px,1fr));
 gap:14px} .card{border:1px solid #ddd;border-radius:6px;padding:.6em;background:#fff}
-.card img{width:100%;height:auto;border:1px solid #eee} .card h3{margin:.1em 0 .3em;font-size:1.05em}
+.card img{width:100%;height:auto;border:1px solid #eee}
+.card h3{margin:.1em 0 .3em;font-size:1.05em}
 .card .t{font-size:.85em;color:#555} .mini{font-size:.72em} .mini td,.mini th{padding:.1em .3em}
 .missing{background:#fff6f0;border-color:#e9b48f} .badge{font-size:.75em;padding:.05em .4em;
 border-radius:3px;background:#eef;color:#335} .syn{background:#fdf0d5;color:#7a5200}
@@ -168,7 +169,7 @@ def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool) -> st
 
 def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                  timeout: int = 1800, progress=print, cache: bool = True,
-                 full: bool = False, readme_images=None) -> dict:
+                 full: bool = False, readme_images=None, readme=None) -> dict:
     """Execute ``notebooks_dir/*.ipynb`` in name order and write ``out_dir``.
 
     Parameters
@@ -190,6 +191,8 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
         them (longer runs).
     readme_images : path, optional
         Folder (``docs/img``) where the thumbnails of :data:`README_IMAGES` are copied.
+    readme : path, optional
+        A README whose key-results block (:func:`update_readme`) is rewritten to show them.
 
     Returns
     -------
@@ -250,7 +253,9 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                 "seeds": sorted([i, s] for i, s in {(r["id"], r["seed"]) for r in recs
                                  if r.get("seed") is not None}),
                 "items": {i: [{"notebook": r["notebook"], "page": r["page"],
-                               "anchor": r["anchor"]} for r in rs] for i, rs in items.items()},
+                               "anchor": r["anchor"], "title": r.get("title"),
+                               "ours": r.get("ours"), "thumb": r.get("thumb")}
+                              for r in rs] for i, rs in items.items()},
                 "missing": [i for i, _t, _nb in ITEMS if i not in items],
                 "claims": [{k: r[k] for k in ("id", "statement", "thesis", "measured",
                                               "verdict", "reason", "where", "notebook")}
@@ -259,6 +264,8 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
     write_text_atomic(out_dir / "index.html", _index(manifest, items, recs))
     if readme_images is not None:
         copy_readme_images(out_dir, readme_images, items)
+        if readme is not None:
+            update_readme(readme, readme_images, manifest)
     return manifest
 
 
@@ -286,8 +293,7 @@ def copy_readme_images(out_dir, dest, items=None) -> list[str]:
     out_dir, dest = Path(out_dir), Path(dest)
     if items is None:
         man = json.loads((out_dir / "manifest.json").read_text())
-        items = {i: [{"thumb": f"img/{v[0]['anchor']}-thumb.png"}] for i, v in
-                 man["items"].items()}
+        items = man["items"]
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     for item_id, name in README_IMAGES:
@@ -296,6 +302,34 @@ def copy_readme_images(out_dir, dest, items=None) -> list[str]:
             shutil.copyfile(out_dir / thumb, dest / name)
             written.append(str(dest / name))
     return written
+
+
+README_START = "<!-- key-results:start (rewritten by make reproduce) -->"
+README_END = "<!-- key-results:end -->"
+
+
+def update_readme(readme, img_dir, manifest) -> bool:
+    """Rewrite the block between :data:`README_START` and :data:`README_END` of ``readme``:
+    one small image per key result present in ``img_dir``, with its caption's comparison.
+    Returns False (and changes nothing) when the file has no such block."""
+    readme, img_dir = Path(readme), Path(img_dir)
+    text = readme.read_text(encoding="utf-8")
+    if README_START not in text or README_END not in text:
+        return False
+    rel = img_dir.resolve().relative_to(readme.resolve().parent)
+    rows = []
+    for item_id, name in README_IMAGES:
+        if not (img_dir / name).exists() or item_id not in manifest["items"]:
+            continue
+        rec = manifest["items"][item_id][0]
+        rows.append(f"| **{item_id}** — {rec.get('title') or ''} | "
+                    f"![{item_id}]({(rel / name).as_posix()}) | {rec.get('ours') or ''} |")
+    block = ("\n| result | image | ours |\n|---|---|---|\n" + "\n".join(rows) + "\n"
+             if rows else "\n_No key result yet: run `make reproduce`._\n")
+    a = text.index(README_START) + len(README_START)
+    b = text.index(README_END)
+    write_text_atomic(readme, text[:a] + block + text[b:])
+    return True
 
 
 def _e(x) -> str:
@@ -332,6 +366,12 @@ def _card(item_id, title, owner, rs) -> str:
             f"{cmp_}<div class='t'>{links}</div></div>")
 
 
+def _reuse(entry) -> str:
+    if entry["cached"]:
+        return f"reused (unchanged; executed in {entry['executed_seconds']} s)"
+    return "executed"
+
+
 def _index(man, items, recs) -> str:
     catalogue_ids = {i for i, _t, _nb in ITEMS}
     cards = [_card(i, t, nb, items.get(i, [])) for i, t, nb in ITEMS]
@@ -358,7 +398,7 @@ def _index(man, items, recs) -> str:
     nbrows = "".join(
         f"<tr><td><a href='{_e(e['html'])}'>{_e(e['notebook'])}</a> (<a href='"
         f"{_e(e['html_code'])}'>with code</a>)</td><td>{e['seconds']}</td><td>"
-        f"{'reused (unchanged, ran in ' + str(e['executed_seconds']) + ' s)' if e['cached'] else 'executed'}"
+        f"{_reuse(e)}"
         f"</td><td><code>{_e(e['key'][:12])}</code></td></tr>" for e in man["notebooks"])
     steps = "".join(
         f"<tr><td>{_e(k)}</td><td>{_e(s.get('seconds'))}</td><td>"
@@ -371,7 +411,8 @@ def _index(man, items, recs) -> str:
     dat = "".join(f"<tr><td><code>{_e(d['file'])}</code></td><td><code>{_e(d['sha256'][:16])}"
                   "</code></td></tr>" for d in man["data"])
     git = man["git"]
-    commit = (f"<code>{_e(git['commit'])}</code>{' (with uncommitted changes)' if git['dirty'] else ''}"
+    dirty = " (with uncommitted changes)" if git["dirty"] else ""
+    commit = (f"<code>{_e(git['commit'])}</code>{dirty}"
               if git.get("commit") else "not a git checkout")
     missing = man["missing"]
     n_cat = len(ITEMS)
