@@ -61,7 +61,7 @@ reproduce: $(STAMP)
 	    $(STEP) cosim-$$s --out reports/cosim_$$s.csv -- \
 	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports $(REPORT_RUN) \
-	    --readme-img docs/img --readme README.md
+	    --jobs 2 --readme-img docs/img --readme README.md
 
 # docs/cli.md is generated from the argument parser (a test checks it is current).
 docs: $(STAMP)

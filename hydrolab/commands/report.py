@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hydrolab.commands._common import positive_int
+
 ORDER = 90
 
 
@@ -21,6 +23,8 @@ def register(sub):
                    help="re-execute every notebook even if its inputs are unchanged")
     p.add_argument("--readme-img", metavar="DIR",
                    help="also copy the key figures' thumbnails into DIR (docs/img)")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help="notebooks executed at the same time (default 1)")
     p.add_argument("--readme", metavar="FILE",
                    help="with --readme-img: rewrite FILE's key-results block to show them")
     p.set_defaults(func=run)
@@ -37,7 +41,8 @@ def run(args) -> int:
         raise ParameterError("--fast and --full exclude each other")
     manifest = build_report(nbdir, args.out, fast=args.fast, data_dir=args.data,
                             full=args.full, cache=not args.no_cache,
-                            readme_images=args.readme_img, readme=args.readme)
+                            readme_images=args.readme_img, readme=args.readme,
+                            jobs=args.jobs)
     missing = manifest["missing"]
     print(f"wrote {args.out}/index.html ({len(manifest['notebooks'])} notebooks; "
           f"{len(manifest['items'])} thesis figures/tables"

@@ -162,6 +162,12 @@ def _thumb(png_b64: str) -> bytes:
     return buf.getvalue()
 
 
+def _timed_execute(path, fast, timeout, env):
+    t0 = time.perf_counter()
+    nb = execute_notebook(path, fast=fast, timeout=timeout, env=env)
+    return nb, round(time.perf_counter() - t0, 2)
+
+
 def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool) -> str:
     return _sha256_bytes(json.dumps([nb_path.name, file_hash(nb_path), fast, full, data,
                                      source_hash()]).encode())
@@ -169,7 +175,7 @@ def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool) -> st
 
 def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                  timeout: int = 1800, progress=print, cache: bool = True,
-                 full: bool = False, readme_images=None, readme=None) -> dict:
+                 full: bool = False, readme_images=None, readme=None, jobs: int = 1) -> dict:
     """Execute ``notebooks_dir/*.ipynb`` in name order and write ``out_dir``.
 
     Parameters
@@ -193,6 +199,8 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
         Folder (``docs/img``) where the thumbnails of :data:`README_IMAGES` are copied.
     readme : path, optional
         A README whose key-results block (:func:`update_readme`) is rewritten to show them.
+    jobs : int
+        Notebooks executed at the same time (separate kernels in separate processes).
 
     Returns
     -------
@@ -210,33 +218,44 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
     cache_dir.mkdir(exist_ok=True)
     data = data_hashes(data_dir)
     entries, recs = [], []
-    for nb_path in sorted(notebooks_dir.glob("*.ipynb")):
-        t0 = time.perf_counter()
-        key = _notebook_key(nb_path, fast, data, full)
-        cached = cache_dir / f"{nb_path.stem}.{key[:16]}.ipynb"
-        reused = cache and cached.exists()
+    paths = sorted(notebooks_dir.glob("*.ipynb"))
+    keys = {p: _notebook_key(p, fast, data, full) for p in paths}
+    cached = {p: cache_dir / f"{p.stem}.{keys[p][:16]}.ipynb" for p in paths}
+    todo = [p for p in paths if not (cache and cached[p].exists())]
+    env = {"HYDROLAB_FULL": "1"} if full else None
+    executed, seconds = {}, {}
+    if jobs > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        progress(f"running {', '.join(p.name for p in todo)} ({jobs} at a time) ...")
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futs = {p: pool.submit(_timed_execute, p, fast, timeout, env) for p in todo}
+            for p, fut in futs.items():
+                executed[p], seconds[p] = fut.result()
+    for nb_path in paths:
+        key = keys[nb_path]
+        reused = nb_path not in todo
         if reused:
             progress(f"{nb_path.name}: unchanged (key {key[:12]}), reusing the executed copy")
-            nb = nbformat.read(cached, as_version=4)
+            nb = nbformat.read(cached[nb_path], as_version=4)
+            run_s = nb.metadata.get("hydrolab_run_seconds")
         else:
-            progress(f"running {nb_path.name} ...")
-            nb = execute_notebook(nb_path, fast=fast, timeout=timeout,
-                                  env={"HYDROLAB_FULL": "1"} if full else None)
+            if nb_path not in executed:
+                progress(f"running {nb_path.name} ...")
+                executed[nb_path], seconds[nb_path] = _timed_execute(nb_path, fast, timeout,
+                                                                     env)
+            nb, run_s = executed.pop(nb_path), seconds[nb_path]
+            nb.metadata["hydrolab_run_seconds"] = run_s
             for old in cache_dir.glob(f"{nb_path.stem}.*.ipynb"):
                 old.unlink()
-            write_text_atomic(cached, nbformat.writes(nb))
+            write_text_atomic(cached[nb_path], nbformat.writes(nb))
         page, code_page = export_pages(nb, nb_path.stem, out_dir)
-        seconds = round(time.perf_counter() - t0, 2)
-        prev = nb.metadata.get("hydrolab_run_seconds")
-        if not reused:
-            nb.metadata["hydrolab_run_seconds"] = seconds
-            write_text_atomic(cached, nbformat.writes(nb))
         for rec in records(nb):
             rec.update(notebook=nb_path.stem, page=page, code_page=code_page)
             recs.append(rec)
         entries.append({"notebook": nb_path.name, "html": page, "html_code": code_page,
-                        "seconds": seconds, "cached": reused, "key": key,
-                        "executed_seconds": prev if reused else seconds})
+                        "seconds": 0.0 if reused else run_s, "cached": reused, "key": key,
+                        "executed_seconds": run_s})
     items = _write_images(recs, out_dir)
     versions = {}
     for pkg in ("hydrolab", *PACKAGES):

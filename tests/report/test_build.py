@@ -104,3 +104,16 @@ def test_fast_report_contains(fast_report, item_id):
     page = (out / rec["page"]).read_text()
     assert re.search(f"id=[\"']{rec['anchor']}[\"']", page)
     assert f"href='{rec['page']}#{rec['anchor']}'" in (out / "index.html").read_text()
+
+
+def test_notebooks_run_in_parallel_kernels(tmp_path):
+    _mini_notebooks(tmp_path / "nb")
+    nb = nbformat.read(tmp_path / "nb" / "01_mini.ipynb", as_version=4)
+    nb.cells[1].source = nb.cells[1].source.replace('"Fig. 2"', '"Fig. 41"')
+    nbformat.write(nb, tmp_path / "nb" / "02_mini.ipynb")
+    man = build_report(tmp_path / "nb", tmp_path / "rep", fast=True, jobs=2,
+                       progress=lambda s: None)
+    assert [e["cached"] for e in man["notebooks"]] == [False, False]
+    assert man["items"]["Fig. 2"][0]["notebook"] == "01_mini"
+    assert man["items"]["Fig. 41"][0]["notebook"] == "02_mini"
+    assert all(e["executed_seconds"] > 0 for e in man["notebooks"])
