@@ -375,7 +375,7 @@ def _card(item_id, title, owner, rs) -> str:
         f"<a href='{_e(r['page'])}#{_e(r['anchor'])}'>{_e(r['notebook'])}</a> "
         f"(<a href='{_e(r['code_page'])}#{_e(r['anchor'])}'>with code</a>)" for r in rs)
     syn = ("<span class='badge syn'>synthetic</span>" if r0["synthetic"]
-           else "<span class='badge'>measured</span>")
+           else "<span class='badge'>not synthetic</span>")
     cmp_ = ""
     if r0.get("thesis") or r0.get("ours"):
         cmp_ = (f"<div class='t'>thesis: {_e(r0.get('thesis') or '—')}<br>"

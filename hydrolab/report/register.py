@@ -59,7 +59,7 @@ def _caption_html(rec) -> str:
     if rec["title"]:
         head += f" — <i>{html.escape(rec['title'])}</i>"
     parts = [f"{head}. {html.escape(rec['caption'])}"]
-    src = "synthetic" if rec["synthetic"] else "measured"
+    src = "synthetic" if rec["synthetic"] else "not synthetic"
     parts.append(f"<br><span class='hl-src'>Data: {html.escape(rec['data'])} ({src})"
                  + (f"; seed {rec['seed']}" if rec["seed"] is not None else "") + ".</span>")
     if rec["thesis"] or rec["ours"]:

@@ -13,7 +13,13 @@ import pytest
 from PIL import Image
 
 from hydrolab.report import catalogue
-from hydrolab.report.build import build_report, copy_readme_images
+from hydrolab.report.build import (
+    README_END,
+    README_START,
+    build_report,
+    copy_readme_images,
+    update_readme,
+)
 from hydrolab.report.offline import remote_references
 
 #: notebooks whose declarations the lead adds after the helpers editing them land (issue 15);
@@ -72,6 +78,12 @@ def test_mini_report_contents_and_cache(tmp_path):
     # README images: Fig. 2's thumbnail is copied, absent items are skipped
     written = copy_readme_images(out, tmp_path / "img")
     assert [Path(w).name for w in written] == ["fig2.png"]
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_START}\nold\n{README_END}\nrest\n")
+    assert update_readme(readme, tmp_path / "img", man3)
+    text = readme.read_text()
+    assert "![Fig. 2](img/fig2.png)" in text and "old" not in text and text.endswith("rest\n")
+    assert "Table 2" not in text                # no image, no row
 
 
 def test_fast_report_has_every_notebook_and_decodable_images(fast_report):

@@ -58,7 +58,7 @@ def test_table_record(published):
                    caption="specs", data="ServoParams()", synthetic=False)
     rec = published[0][1]
     assert rec["n_rows"] == 6 and len(rec["rows"]) == 4   # the thumbnail keeps 4 rows
-    assert "(measured)" in published[0][0]["text/html"]
+    assert "(not synthetic)" in published[0][0]["text/html"]
     with pytest.raises(ParameterError, match="every row must have 2 cells"):
         register.table("Table 1", [["A1"]], header=["a", "b"], caption="c", data="d",
                        synthetic=False)
