@@ -36,6 +36,7 @@ from hydrolab.control.closedloop import param_matrix, rest_state, valve_cache
 from hydrolab.control.controllers import Controller, ControllerSpec
 from hydrolab.control.costs import CostSettings, windowed_ise
 from hydrolab.control.estimator import StateEstimator
+from hydrolab.control.learning import LearnerSettings, PlantLearner
 from hydrolab.control.realtime import LockStepRunner, ProcessRunner, TickClock
 from hydrolab.control.reference import Reference
 from hydrolab.control.search import SearchRequest, SearchSettings
@@ -44,7 +45,7 @@ from hydrolab.errors import ParameterError
 from hydrolab.io.logs import ExperimentLog, write_log
 from hydrolab.plant import kernels as pk
 from hydrolab.plant.options import ModelOptions
-from hydrolab.plant.params import ServoParams
+from hydrolab.plant.params import PARAM_NAMES, ServoParams
 from hydrolab.plant.testbed import Disturbance, SensorModel, VirtualTestBed
 
 
@@ -88,6 +89,17 @@ class Scenario:
         adversarial_candidate`.
     seed : int
         Default seed.
+    learner : LearnerSettings
+        The simulator that learns the plant as it runs (:mod:`hydrolab.control.learning`).
+    friction_ramp : tuple (t0, t1, factor), optional
+        The real plant's Coulomb friction Fc grows linearly by ``factor`` from ``t0`` to
+        ``t1`` (a seal warming up) and stays there.
+    sensor_bias : tuple (t0, bias), optional
+        From ``t0`` the position sensor reads ``bias`` (m) too much (a sensor fault: the
+        controller, the estimator and the learner all see the biased reading).
+    t_disturbance : float, optional
+        When the disturbance acts (s), for the recovery metrics; default the first
+        disturbance's start.
     """
 
     name: str
@@ -100,18 +112,33 @@ class Scenario:
     draws: tuple = ()
     disturbances: tuple = ()
     spec: ControllerSpec = field(default_factory=ControllerSpec)
-    baseline: tuple = (60.0, 0.0, 0.0)
+    baseline: tuple | str = "tuned"
     switch: SwitchSettings = field(default_factory=SwitchSettings)
     search: SearchSettings = field(default_factory=SearchSettings)
     cost: CostSettings = field(default_factory=CostSettings)
     adversary: bool = False
     seed: int = 0
+    learner: LearnerSettings = field(default_factory=LearnerSettings)
+    friction_ramp: tuple | None = None
+    sensor_bias: tuple | None = None
+    t_disturbance: float | None = None
 
     def __post_init__(self):
         if not (isinstance(self.duration, (int, float)) and 0.1 <= self.duration <= 3600):
             raise ParameterError(f"scenario duration must be in [0.1, 3600] s, got "
                                  f"{self.duration!r}")
-        self.spec.gains(*self.baseline)  # validates the length
+        if isinstance(self.baseline, str):
+            if self.baseline != "tuned":
+                raise ParameterError(f"scenario baseline must be gains or 'tuned', got "
+                                     f"{self.baseline!r}")
+        else:
+            self.spec.gains(*self.baseline)  # validates the length
+        if self.friction_ramp is not None and not (
+                len(self.friction_ramp) == 3 and self.friction_ramp[1] > self.friction_ramp[0]
+                and self.friction_ramp[2] > 0):
+            raise ParameterError("friction_ramp must be (t0, t1 > t0, factor > 0)")
+        if self.sensor_bias is not None and len(self.sensor_bias) != 2:
+            raise ParameterError("sensor_bias must be (t0, bias)")
         for d in self.disturbances:
             if not isinstance(d, Disturbance):
                 raise ParameterError("disturbances must be Disturbance objects")
@@ -121,6 +148,72 @@ class Scenario:
     def with_(self, **changes) -> Scenario:
         """A variant (``dataclasses.replace``)."""
         return replace(self, **changes)
+
+    @property
+    def gains0(self) -> tuple:
+        """The baseline gains in force: the given ones, or the offline-tuned controller."""
+        if isinstance(self.baseline, str):
+            return offline_tuned(self).gains.values
+        return tuple(float(v) for v in self.baseline)
+
+    @property
+    def disturbance_time(self) -> float | None:
+        """When the disturbance acts (s), or None."""
+        if self.t_disturbance is not None:
+            return float(self.t_disturbance)
+        ts = [d.t_start for d in self.disturbances]
+        if self.friction_ramp is not None:
+            ts.append(self.friction_ramp[0])
+        if self.sensor_bias is not None:
+            ts.append(self.sensor_bias[0])
+        return min(ts) if ts else None
+
+    def fixed(self, gains=None) -> Scenario:
+        """The scenario with hand-overs disabled (no search rounds), under ``gains`` (default
+        the baseline): the fixed-gain comparison."""
+        return replace(self, baseline=self.baseline if gains is None else tuple(gains),
+                       search=replace(self.search, round_gap=1e9), adversary=False)
+
+
+def tuning_problem(sc: Scenario):
+    """The offline tuning problem of a scenario: its controller on its *simulator* (not the
+    hidden truth), its reference over 2 s, the box from the linearised plant."""
+    from hydrolab.control.tuning import TuningProblem
+
+    return TuningProblem(spec=sc.spec, reference=sc.reference, duration=2.0, params=sc.sim,
+                         cost=sc.cost)
+
+
+_TUNED: dict[str, object] = {}
+
+
+def offline_tuned(sc: Scenario, *, max_evals: int = 600, seed: int = 0):
+    """The controller tuned offline on the scenario's simulator by BF-PSO, as ``hydrolab
+    tune`` finds it (:func:`hydrolab.control.tuning.tune`, box widened on an edge), cached in
+    this process per problem (key: its JSON). Deterministic: fixed seed and budget."""
+    from hydrolab.control.tuning import tune
+
+    prob = tuning_problem(sc)
+    key = json.dumps([prob.to_dict(), max_evals, seed], sort_keys=True)
+    if key not in _TUNED:
+        _TUNED[key] = tune(prob, "bfpso", max_evals=max_evals, seed=seed)
+    return _TUNED[key]
+
+
+def _sine_ramp_steps() -> Reference:
+    """Sine (0.1 m, 0.5 Hz) for 4 s, a −0.05 m/s ramp for 4 s (0.5 → 0.3 m), then 2 cm
+    steps up and down every second."""
+    t1 = np.arange(0.0, 4.0, 0.01)
+    x1 = 0.5 + 0.1 * np.sin(2 * np.pi * 0.5 * t1)
+    t2 = np.arange(4.0, 8.0, 0.01)
+    x2 = 0.5 - 0.05 * (t2 - 4.0)
+    t3, x3 = [8.0], [0.3]
+    for i in range(7):
+        level = 0.32 if i % 2 == 0 else 0.3
+        t3 += [8.0 + i + 0.001, 9.0 + i]
+        x3 += [level, level]
+    return Reference("samples", t_samples=tuple(np.r_[t1, t2, t3[1:]]),
+                     x_samples=tuple(np.r_[x1, x2, x3[1:]]))
 
 
 def _wrong_model_sim() -> ServoParams:
@@ -143,7 +236,16 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("wrong-model",
              "sine; the simulator's valve flow coefficient cs is 30 % high: the real valve is "
              "weaker than the model believes", duration=12.0,
-             sim=_wrong_model_sim(), truth=ServoParams(), seed=5),
+             sim=_wrong_model_sim(), truth=ServoParams(), seed=5, t_disturbance=0.0),
+    Scenario("friction-increase",
+             "sine; the real Coulomb friction Fc doubles from 4 to 9 s (a seal warming up)",
+             duration=14.0, friction_ramp=(4.0, 9.0, 2.0), seed=6),
+    Scenario("sensor-bias",
+             "sine; the position sensor reads 2 mm high from 6 s", duration=12.0,
+             sensor_bias=(6.0, 0.002), seed=7),
+    Scenario("reference-change",
+             "sine 0.1 m 0.5 Hz to 4 s, a 0.1 m/s ramp to 8 s, then 2 cm steps every second",
+             reference=_sine_ramp_steps(), duration=14.0, seed=8, t_disturbance=4.0),
 )}
 
 
@@ -198,6 +300,28 @@ class CosimResult:
     realtime: dict | None
     rounds: int
     convergence: tuple = ()
+    estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 11)))
+    gains0: tuple = ()
+
+    def estimate(self, name: str):
+        """``(t, value, std)`` of the learned simulator's estimate of ``name`` (every 0.1 s;
+        :data:`hydrolab.control.learning.LEARNED`)."""
+        i = PlantLearner.names.index(name)
+        e = self.estimates
+        return e[:, 0], e[:, 1 + i], e[:, 1 + len(PlantLearner.names) + i]
+
+    def true_value(self, name: str, t):
+        """The hidden truth of ``name`` at times ``t`` (with the scheduled changes)."""
+        t = np.asarray(t, dtype=float)
+        sc = self.scenario
+        if name in ("ps", "m"):
+            tb = VirtualTestBed(sc.truth, disturbances=sc.disturbances)
+            ps, m, _ = tb.schedule(t)
+            return ps if name == "ps" else m
+        v = np.full(t.shape, float(getattr(sc.truth, name)))
+        if name == "Fc" and sc.friction_ramp is not None:
+            v = v * _ramp_factor(sc.friction_ramp, t)
+        return v
 
     @property
     def t(self) -> np.ndarray:
@@ -255,7 +379,8 @@ class CosimResult:
                 "scenario": s.name, "description": s.description, "seed": self.seed,
                 "reference": s.reference.describe(),
                 "controller": json.dumps(s.spec.to_dict()),
-                "baseline": json.dumps(list(s.baseline)),
+                "baseline": json.dumps(s.baseline if isinstance(s.baseline, str)
+                                       else list(s.baseline)),
                 "search": json.dumps(_jsonable(asdict(s.search))),
                 "disturbances": json.dumps([asdict(d) for d in s.disturbances]),
                 "truth": json.dumps(s.truth.to_dict()), "simulator": json.dumps(s.sim.to_dict()),
@@ -265,6 +390,7 @@ class CosimResult:
                 "mode": "realtime" if self.realtime else "lockstep"}
         if self.realtime:
             meta["realtime"] = json.dumps(self.realtime)
+        meta["baseline_gains"] = json.dumps(list(self.gains0))
         names = ["t", "u", "us", "xp", "p1", "p2", "ps", "pt", "xref", "xs", "xp_true", "v"]
         names += [f"g_{n}" for n in s.spec.gain_names] + ["event"]
         return ExperimentLog.from_arrays(meta=meta, **{n: c[n] for n in names})
@@ -336,21 +462,24 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     horizon = n + n_lead + W + n_rec + 2
     t_all = dt * np.arange(horizon)
     ref_all = sc.reference.sample(t_all)
-    PP = param_matrix([sc.sim, *sc.draws])
+    gains0 = sc.gains0
     options = ModelOptions()
     ss = np.random.SeedSequence(seed)
     tb_seed = int(ss.generate_state(1)[0])
-    tb = VirtualTestBed(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
-                        seed=tb_seed)
+    tb = _RealPlant(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
+                    seed=tb_seed, friction_ramp=sc.friction_ramp)
+    bias_t0, bias = sc.sensor_bias if sc.sensor_bias is not None else (np.inf, 0.0)
     meas = tb.reset(rest_state(sc.truth, float(ref_all[0])))
     est = StateEstimator(sc.sim, dt)
     est.reset(meas)
-    ctrl = Controller(spec, sc.baseline)
-    switch = IntelligentSwitch(sc.baseline, sw, dt=dt, n_window=W, ps_nominal=sc.sim.ps,
+    learner = PlantLearner(sc.sim, dt, sc.learner)
+    learner.update(meas)
+    ctrl = Controller(spec, gains0)
+    switch = IntelligentSwitch(gains0, sw, dt=dt, n_window=W, ps_nominal=sc.sim.ps,
                                L=sc.sim.L)
     # shadow simulator under the intelligent controller's best gains
     shadow_x = rest_state(sc.sim, float(ref_all[0]))
-    shadow_ctrl = Controller(spec, sc.baseline)
+    shadow_ctrl = Controller(spec, gains0)
     P_sim = sc.sim.to_vector()
     O_sim = pk.pack_options(options, None, 0.5)
     cache_sim = valve_cache(P_sim, dt, O_sim)
@@ -396,13 +525,16 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
             if (not runner.busy() and switch.idle(k) and k >= k_next_round
                     and k + n_lead + W + n_rec < horizon):
                 sl = slice(k, k + n_lead + W + n_rec)
+                learned = learner.params()
+                PP = param_matrix([learned, *learner.draws(), *sc.draws])
+                switch.model_version = learner.version
                 req = SearchRequest(
                     round=rounds, k_snapshot=k, n_lead=n_lead, n_window=W, n_blend=n_blend,
                     n_recovery=n_rec, spec=spec, search=se, gate=sw.gate, cost=sc.cost, PP=PP,
                     options=options, x=est.state(), c=ctrl.state.copy(), theta=g.copy(),
                     theta_best=theta_best, ref=ref_all[sl].copy(),
-                    ps=np.full(sl.stop - sl.start, est.ps), mass=np.full(sl.stop - sl.start,
-                                                                         sc.sim.m),
+                    ps=np.full(sl.stop - sl.start, learned.ps),
+                    mass=np.full(sl.stop - sl.start, learned.m),
                     seed=(seed, 7, rounds), adversary=sc.adversary, version=switch.version)
                 runner.submit(req)
                 rounds += 1
@@ -431,7 +563,12 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
                 shadow_x = est.state()
                 shadow_ctrl.reset()
             meas = tb.step(u)
+            if (k + 1) * dt >= bias_t0:
+                meas = replace(meas, xp=meas.xp + bias)
             est.update(meas)
+            learner.update(meas)
+            if k % 100 == 99:
+                learner.record((k + 1) * dt)
             if clock is not None:
                 clock.done(k)
             if progress is not None and (k % 100 == 99 or k == n - 1):
@@ -445,7 +582,31 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
                          controller_state=h[4], source=h[5], reverted=h[6]) for h in handovers)
     return CosimResult(scenario=sc, seed=seed, columns=cols, events=tuple(switch.events),
                        handovers=hos, realtime=None if clock is None else clock.stats(),
-                       rounds=rounds, convergence=tuple(convergence))
+                       rounds=rounds, convergence=tuple(convergence),
+                       estimates=np.array(learner.history).reshape(-1, 1 + 2 * len(
+                           PlantLearner.names)), gains0=tuple(gains0))
+
+
+def _ramp_factor(ramp, t):
+    """Multiplier of Fc at times ``t`` for a ``(t0, t1, factor)`` ramp."""
+    t0, t1, f = ramp
+    return 1.0 + (f - 1.0) * np.clip((np.asarray(t, dtype=float) - t0) / (t1 - t0), 0.0, 1.0)
+
+
+class _RealPlant(VirtualTestBed):
+    """The test bed with, optionally, a Coulomb friction that drifts over time
+    (``friction_ramp``): before each sample the true parameter vector's Fc is set from the
+    ramp. Everything else is :class:`~hydrolab.plant.testbed.VirtualTestBed`'s."""
+
+    def __init__(self, truth, *, friction_ramp=None, **kw):
+        super().__init__(truth, **kw)
+        self._ramp = friction_ramp
+        self._i_fc = PARAM_NAMES.index("Fc")
+
+    def step(self, u):
+        if self._ramp is not None:
+            self._P[self._i_fc] = self.truth.Fc * float(_ramp_factor(self._ramp, self.t))
+        return super().step(u)
 
 
 def counterfactual(result: CosimResult, ho: Handover, *, window: float | None = None):
@@ -476,4 +637,4 @@ def counterfactual(result: CosimResult, ho: Handover, *, window: float | None = 
 
 
 __all__ = ["SCENARIOS", "CosimResult", "Handover", "Scenario", "cosimulate", "counterfactual",
-           "get_scenario", "perturbed", "law"]
+           "get_scenario", "offline_tuned", "perturbed", "law", "tuning_problem"]

@@ -22,14 +22,24 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrolab.control import law, loop
+from hydrolab.control.boxes import (
+    GAIN_MARGIN,
+    MARGINAL,
+    operating_point,
+    sampled_plant,
+    spectral_radius,
+)
 from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator, valve_cache
 from hydrolab.control.controllers import ControllerSpec
 from hydrolab.control.costs import CostSettings
 from hydrolab.control.limits import SafetyLimits
+from hydrolab.control.reference import Reference
+from hydrolab.control.tuning import StabilityPenalty
 from hydrolab.errors import ParameterError
 from hydrolab.optim import minimize
 from hydrolab.plant import kernels as pk
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.params import ServoParams
 
 ADVERSARY_KINDS = ("destabilising", "saturating", "random")
 
@@ -100,7 +110,17 @@ class SearchSettings:
     warm_start : bool
         Put the gains in use and the last best candidate into the initial population.
     bounds : tuple of (low, high), optional
-        Search box; default the controller's default box.
+        Search box; default a box around the gains in use (``refine``), else the
+        controller's default box.
+    refine : float
+        When > 1 and no ``bounds`` are given, search in ``[θ/refine, θ·refine]`` around the
+        gains in use (a zero gain: ``[0, its default upper edge / refine]``): the rounds
+        refine the offline-tuned controller rather than search the whole space. Default 2.
+    stable : bool
+        Penalise in the search, and refuse in the gate, candidates whose sampled loop on the
+        linearised *simulator* (the learned one) is unstable
+        (:class:`hydrolab.control.tuning.StabilityPenalty`): a 1 s window hides a slowly
+        growing oscillation. P/PI/PD/PID only; default ``True``.
     options : tuple of (name, value)
         Method options for :func:`hydrolab.optim.minimize` (default: the library's; the
         on-line rounds keep BF-PSO's default population S = 24, unlike :func:`tune`).
@@ -114,6 +134,8 @@ class SearchSettings:
     warm_start: bool = True
     bounds: tuple | None = None
     options: tuple = ()
+    refine: float = 2.0
+    stable: bool = True
 
     def __post_init__(self):
         if self.method not in ("bfpso", "pso", "bfo"):
@@ -126,6 +148,11 @@ class SearchSettings:
                 raise ParameterError(f"SearchSettings.{name} must be >= 0, got {v!r}")
         if self.window <= 0.01:
             raise ParameterError("SearchSettings.window must exceed 10 ms")
+        if not (isinstance(self.refine, (int, float)) and math.isfinite(self.refine)
+                and self.refine > 0):
+            raise ParameterError(f"SearchSettings.refine must be > 0, got {self.refine!r}")
+        if not isinstance(self.stable, bool):
+            raise ParameterError("SearchSettings.stable must be True or False")
 
 
 @dataclass
@@ -327,6 +354,31 @@ def _gate_checks(req, cand, theta, P, xh, ch, ref, ps, mass, W, R, contact, tag)
     return reasons, mc[loop.M_ISE], mb[loop.M_ISE], mc[loop.M_MAXE]
 
 
+def _round_box(search, spec, theta):
+    """The search box of a round (see :class:`SearchSettings`)."""
+    if search.bounds is not None:
+        return search.bounds
+    if search.refine <= 1.0:
+        return spec.default_bounds
+    out = []
+    for v, (_, hi) in zip(theta, spec.default_bounds, strict=True):
+        if v > 0:
+            out.append((v / search.refine, v * search.refine))
+        else:
+            out.append((0.0, hi / search.refine))
+    return tuple(out)
+
+
+def _linearised(req, spec, ref):
+    """ZOH linearisation of the request's nominal simulator at the window's operating point
+    (mean reference speed and position, :func:`hydrolab.control.boxes.operating_point`)."""
+    P = ServoParams.from_vector(req.PP[0]).replace(ps=float(req.ps[0]), m=float(req.mass[0]))
+    v0 = float(np.mean(np.abs(np.diff(ref)))) / spec.dt if ref.size > 1 else 0.0
+    x0, u0 = operating_point(P, Reference("step", size=0.0, offset=float(np.clip(
+        np.mean(ref), 0.03, 0.97))), v0=v0)
+    return sampled_plant(P, spec.dt, x0, u0)
+
+
 def search_round(req: SearchRequest) -> Proposal:
     """Run one round: lead prediction, search (or adversary), gate. Deterministic in
     ``req.seed``.
@@ -355,7 +407,10 @@ def search_round(req: SearchRequest) -> Proposal:
     ref = req.ref[L:]
     ps = req.ps[L:]
     mass = req.mass[L:]
-    bounds = req.search.bounds or spec.default_bounds
+    bounds = _round_box(req.search, spec, theta)
+    lin = None
+    if req.search.stable and spec.kind in ("p", "pi", "pd", "pid") and req.contact is None:
+        lin = _linearised(req, spec, ref)
     # 2. search on the simulator (nominal draw) — or the adversary
     best_fun = np.zeros(0)
     nfev = 0
@@ -368,6 +423,8 @@ def search_round(req: SearchRequest) -> Proposal:
                             theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
                             options=req.options, cost=req.cost, limits=req.gate.limits,
                             contact=req.contact)
+        if lin is not None:
+            ev = StabilityPenalty.from_linearisation(ev, *lin)
         x0 = None
         if req.search.warm_start:
             pts = [np.clip(theta, [b[0] for b in bounds], [b[1] for b in bounds])]
@@ -387,6 +444,11 @@ def search_round(req: SearchRequest) -> Proposal:
         hi = np.array([b[1] for b in gate.admissible])
         if np.any(cand < lo) or np.any(cand > hi):
             reasons.append("gains outside the admissible box")
+    if lin is not None:
+        rho = spectral_radius(lin[0], lin[1], spec, cand, GAIN_MARGIN)
+        if rho >= 1.0 + MARGINAL:
+            reasons.append(f"unstable on the linearised simulator with gain margin "
+                           f"{GAIN_MARGIN:g} (spectral radius {rho:.5f})")
     J_c = np.full(nd, np.inf)
     J_b = np.full(nd, np.inf)
     max_e_c = 0.0

@@ -20,6 +20,12 @@ Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sampl
    default: the model's bias cancels), or, literally as in the thesis,
    ``J_c < (1 − η)·J_real`` with ``J_real`` the realised ISE of the last window
    (``criterion="realised"``);
+   — *after the model-gap correction* (``correct=True``, default): the candidate's
+   prediction is multiplied by the realised/predicted ISE ratio of earlier hand-overs of the
+   same kind of gains (:meth:`IntelligentSwitch.region_ratio`), the baseline's by the
+   running ratio of the gains in use (:attr:`IntelligentSwitch.bias`); gains of the kind of
+   a reverted hand-over are refused until the learned simulator has changed
+   (:attr:`IntelligentSwitch.model_version`): a revert is evidence against that region;
 5. then the gains blend from the old to the new over ``blend`` seconds (cosine ramp); the
    integral and derivative states hold their terms, so the transfer is bumpless.
 
@@ -94,6 +100,15 @@ class SwitchSettings:
         Window of the saturation-share rule.
     bias_memory : int
         Number of baseline windows in the running bias estimate.
+    region_radius : float
+        Two gain vectors are "the same kind of gains" when their distance in log-gain space,
+        ``max_i |ln((θ_i + s_i)/(θ'_i + s_i))|`` (``s_i`` 1 % of the larger of the two), is
+        below this (default 0.25, i.e. within ~28 %).
+    correct : bool
+        Correct the candidate's predicted ISE for the simulator–plant gap (default ``True``):
+        by the realised/predicted ratio of earlier hand-overs of the same kind of gains, else
+        by the running ratio of the gains in use; and refuse gains of the kind of a reverted
+        hand-over until the learned model has changed (:attr:`IntelligentSwitch.model_version`).
     """
 
     gate: GateSettings = field(default_factory=GateSettings)
@@ -113,6 +128,8 @@ class SwitchSettings:
     monitor_p_min: float = -0.05e6
     sat_window: float = 0.1
     bias_memory: int = 4
+    region_radius: float = 0.25
+    correct: bool = True
 
     def __post_init__(self):
         if self.criterion not in ("predicted", "realised"):
@@ -127,6 +144,10 @@ class SwitchSettings:
                 raise ParameterError(f"SwitchSettings.{name} must be a number >= 0, got {v!r}")
         if not 0 <= self.hysteresis < 1:
             raise ParameterError("SwitchSettings.hysteresis must lie in [0, 1)")
+        if not (isinstance(self.region_radius, (int, float)) and self.region_radius > 0):
+            raise ParameterError("SwitchSettings.region_radius must be > 0")
+        if not isinstance(self.correct, bool):
+            raise ParameterError("SwitchSettings.correct must be True or False")
         if not (isinstance(self.bias_memory, int) and self.bias_memory >= 1):
             raise ParameterError("SwitchSettings.bias_memory must be an int >= 1")
 
@@ -223,6 +244,11 @@ class IntelligentSwitch:
         self._e2 = deque(maxlen=self.W)
         self._sat = deque(maxlen=max(1, int(round(settings.sat_window / dt))))
         self.handovers = []  #: (k, proposal) of every hand-over
+        #: version of the learned simulator (the caller sets it); penalties of reverted gains
+        #: last until it changes
+        self.model_version = 0
+        #: realised/predicted ISE ratio of every ended hand-over: (theta, ratio, kind, version)
+        self.regions: list[tuple] = []
 
     # -- gains -----------------------------------------------------------------------------
     def gains_at(self, k: int) -> np.ndarray:
@@ -295,10 +321,23 @@ class IntelligentSwitch:
             self._track_baseline(k, prop)
             return False
         ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
-        if not pj < (1.0 - s.hysteresis) * ref_j:
+        corr_c = corr_b = 1.0
+        if s.correct:
+            failed = self._failed_region(prop.theta)
+            if failed is not None:
+                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
+                          f"gains of the kind reverted at t={failed:.3g} s; the model has not "
+                          "changed since", prop.source)
+                self._track_baseline(k, prop)
+                return False
+            corr_b = self.bias
+            corr_c = self.region_ratio(prop.theta)
+            if s.criterion == "realised":
+                corr_b = 1.0
+        if not pj * corr_c < (1.0 - s.hysteresis) * ref_j * corr_b:
             self._log(k, "reject", cur, prop.theta, pj, bj, rj,
-                      f"not better by {100 * s.hysteresis:g} % ({pj:.3g} vs {ref_j:.3g})",
-                      prop.source)
+                      f"not better by {100 * s.hysteresis:g} % after the model-gap correction "
+                      f"({pj:.3g} x {corr_c:.3g} vs {ref_j:.3g} x {corr_b:.3g})", prop.source)
             self._track_baseline(k, prop)
             return False
         old = cur.copy()
@@ -309,6 +348,31 @@ class IntelligentSwitch:
                   f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}", prop.source)
         self.handovers.append((k, prop))
         return True
+
+    def _distance(self, a, b) -> float:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        sc = 0.01 * np.maximum(np.abs(a), np.abs(b)) + 1e-12
+        return float(np.max(np.abs(np.log((np.abs(a) + sc) / (np.abs(b) + sc)))
+                            + (np.sign(a) != np.sign(b)) * 10.0))
+
+    def _failed_region(self, theta):
+        """Time of a revert of the same kind of gains under the current model, or None."""
+        for th, _, kind, ver, t in self.regions:
+            if kind == "revert" and ver == self.model_version and \
+                    self._distance(th, theta) < self.s.region_radius:
+                return t
+        return None
+
+    def region_ratio(self, theta) -> float:
+        """Realised/predicted ISE ratio expected for ``theta``: the geometric mean over the
+        ended hand-overs of the same kind under the current model, else the running ratio of
+        the gains in use (:attr:`bias`). Ratios are floored at 1/2: a lucky window is weaker
+        evidence than an unlucky one."""
+        r = [rat for th, rat, _, ver, _ in self.regions
+             if ver == self.model_version and self._distance(th, theta) < self.s.region_radius]
+        if not r:
+            return self.bias
+        return float(math.exp(np.mean(np.log(np.maximum(r, 0.5)))))
 
     def _track_baseline(self, k, prop):
         """Remember the baseline's predicted window to learn the model bias."""
@@ -368,6 +432,9 @@ class IntelligentSwitch:
                 reason = (f"realised ISE {realised:.3g} worse than the baseline's estimate "
                           f"{b * prop.cum_b[jj]:.3g}")
         if reason is not None:
+            pred = max(float(prop.cum_c[jj]), s.ise_floor)
+            self.regions.append((prop.theta.copy(), max(realised / pred, 2.0), "revert",
+                                 self.model_version, k * self.dt))
             cur = self.gains_at(k)
             self._change(k + 1, pr["trusted"], round(s.revert_blend / self.dt))
             self.probation = None
@@ -375,6 +442,8 @@ class IntelligentSwitch:
                       float(np.mean(prop.J_b)), realised, reason, prop.source)
             return reason
         if j >= self.W - 1:
+            self.regions.append((prop.theta.copy(), max(realised, 1e-12) / max(
+                float(prop.cum_c[-1]), s.ise_floor), "commit", self.model_version, k * self.dt))
             self.trusted = prop.theta.copy()
             self.probation = None
             self.bias_log.clear()  # the bias belongs to the old baseline

@@ -9,9 +9,17 @@ import numpy as np
 import pytest
 
 from hydrolab.control.closedloop import closed_loop
-from hydrolab.control.cosim import CosimResult, cosimulate, counterfactual, get_scenario
+from hydrolab.control.cosim import (
+    CosimResult,
+    cosimulate,
+    counterfactual,
+    get_scenario,
+    offline_tuned,
+)
 from hydrolab.control.limits import SafetyLimits
 from hydrolab.control.loop import METRIC_NAMES
+from hydrolab.control.search import Proposal
+from hydrolab.control.switch import IntelligentSwitch, SwitchSettings
 from hydrolab.errors import ParameterError
 from hydrolab.io.logs import read_log
 
@@ -43,18 +51,23 @@ def test_adversary_gets_no_unsafe_handover(adversarial):
     assert not [e for e in r.events if e.kind == "switch"
                 and e.source in ("adversary:destabilising", "adversary:saturating")]
     # the real tracking error stays bounded: within 10 % of the baseline's own on the truth
-    # (the P-only baseline lags the sine by ~5 cm at start-up; 10 % covers sensor noise)
-    base = closed_loop(sc.spec, sc.baseline, sc.reference, duration=6.0, params=sc.truth)
+    # (the offline-tuned baseline's start-up transient sets max |e|; 10 % covers sensor noise)
+    base = closed_loop(sc.spec, r.gains0, sc.reference, duration=6.0, params=sc.truth)
     assert np.abs(r.error).max() <= 1.1 * np.abs(base.e).max()
 
 
-def test_nominal_switch_improves_tracking_and_logs_events(nominal, tmp_path):
+def test_nominal_switch_starts_from_the_offline_tuned_controller_and_logs_events(nominal,
+                                                                                   tmp_path):
     r = nominal
-    assert r.count("switch") >= 2
-    # the ISE over the last 2 s is far below the baseline's over the first second
-    first = r.ise_between(0.0, 1.0)
-    last = r.ise_between(3.0, 5.0) / 2.0
-    assert last < first / 5
+    tuned = offline_tuned(r.scenario)
+    assert r.gains0 == tuned.gains.values
+    assert r.columns["g_Kp"][0] == tuned.gains.values[0]
+    # against the same controller kept fixed (same seed, same noise): the switch may not do
+    # worse than 1.0x over 2-5 s (the issue's "never above 1.0x"); it hands over at least once
+    fixed = cosimulate(r.scenario.fixed(), duration=5.0)
+    assert fixed.rounds <= 1 and fixed.count("switch") == 0
+    assert r.count("switch") >= 1
+    assert r.ise_between(2.0, 5.0) <= fixed.ise_between(2.0, 5.0)
     path = tmp_path / "run.csv"
     r.save_csv(path)
     log = read_log(path)
@@ -63,6 +76,69 @@ def test_nominal_switch_improves_tracking_and_logs_events(nominal, tmp_path):
     ev = CosimResult.events_from_log(log)
     assert [e.kind for e in ev] == [e.kind for e in r.events]
     assert np.count_nonzero(log["event"]) == len({round(e.t * 1000) for e in r.events})
+    # the learned simulator's estimates are logged every 0.1 s
+    t, v, sd = r.estimate("cs")
+    assert t.size == 50 and np.all(np.isfinite(v)) and np.all(sd >= 0)
+
+
+ISSUE_PID = (120.0, 5000.0, 0.3)  # fixed gains for the scenario checks (no tuning needed)
+
+
+def _proposal(theta, version=0):
+    W = 100
+    return Proposal(round=0, k_snapshot=0, k_handover=0, version=version,
+                    theta=np.array(theta, dtype=float), theta_base=np.zeros(3), source="test",
+                    claimed_cost=0.0, J_c=np.array([1e-6]), J_b=np.array([2e-6]), reasons=(),
+                    x_handover=np.array([0.5, 0, 0, 0, 0, 0, 0]),
+                    cum_c=np.linspace(0, 1e-6, W), cum_b=np.linspace(0, 2e-6, W),
+                    xs_c=np.full(W, 0.5), max_e_c=0.001, nfev=0)
+
+
+def test_a_revert_bars_the_same_kind_of_gains_until_the_model_changes():
+    sw = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
+                           ps_nominal=14e6)
+    k = 5000
+    # a reverted hand-over of (150, 6000, 1.5) under model version 0
+    sw.regions.append((np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
+    assert not sw.consider(k, _proposal([160.0, 6200.0, 1.6]), 0.5)
+    assert "reverted" in sw.events[-1].reason
+    # different gains are judged on their merits: predicted 2x better -> hand-over
+    assert sw.consider(k, _proposal([60.0, 3000.0, 0.5]), 0.5)
+    sw2 = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
+                            ps_nominal=14e6)
+    sw2.regions.append((np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
+    sw2.model_version = 1  # the learned simulator changed since the revert
+    assert sw2.consider(k, _proposal([160.0, 6200.0, 1.6]), 0.5)
+
+
+def test_the_model_gap_correction_can_veto_a_predicted_gain():
+    # earlier hand-overs of this kind realised 3x their prediction: a candidate predicted
+    # 2x better is then predicted 1.5x worse after the correction, and refused
+    sw = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
+                           ps_nominal=14e6)
+    sw.regions.append((np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
+    assert sw.region_ratio([155.0, 6100.0, 1.5]) == pytest.approx(3.0)
+    assert not sw.consider(5000, _proposal([155.0, 6100.0, 1.5]), 0.5)
+    assert "correction" in sw.events[-1].reason
+    off = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(correct=False), dt=1e-3,
+                            n_window=100, ps_nominal=14e6)
+    off.regions.append((np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
+    assert off.consider(5000, _proposal([155.0, 6100.0, 1.5]), 0.5)
+
+
+def test_new_scenarios_and_fixed_variants():
+    for name in ("friction-increase", "sensor-bias", "reference-change"):
+        sc = get_scenario(name)
+        assert sc.disturbance_time is not None
+    r = cosimulate(get_scenario("friction-increase").fixed(ISSUE_PID), duration=6.0)
+    t = np.array([3.0, 6.5, 10.0])
+    assert np.allclose(r.true_value("Fc", t) / r.scenario.truth.Fc, [1.0, 1.5, 2.0])
+    b = cosimulate(get_scenario("sensor-bias").fixed(ISSUE_PID), duration=7.0)
+    # after 6 s the measured position reads 2 mm high (noise 5 um): the controller holds the
+    # biased reading on the reference, so the true position sits ~2 mm low
+    late = b.t > 6.5
+    assert np.mean(b.columns["xp"][late] - b.columns["xp_true"][late]) == pytest.approx(
+        0.002, abs=2e-4)
 
 
 def test_lockstep_same_seed_same_bytes(tmp_path):

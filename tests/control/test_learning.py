@@ -1,0 +1,63 @@
+"""The simulator that learns the plant: streaming estimates against the test bed's hidden truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydrolab.control import Controller, ControllerSpec, Reference, rest_state
+from hydrolab.control.cosim import perturbed
+from hydrolab.control.learning import LearnerSettings, PlantLearner
+from hydrolab.errors import ParameterError
+from hydrolab.plant.params import ServoParams
+from hydrolab.plant.testbed import Disturbance, SensorModel, VirtualTestBed
+
+
+def _run(sim, truth, disturbances=(), T=4.0, seed=1, settings=None):
+    ref = Reference()
+    tb = VirtualTestBed(truth, sensors=SensorModel(), disturbances=disturbances, seed=seed)
+    meas = tb.reset(rest_state(truth, 0.5))
+    ctrl = Controller(ControllerSpec(), (120.0, 5000.0, 0.3))
+    learner = PlantLearner(sim, 1e-3, settings)
+    for k in range(int(T * 1000)):
+        meas = tb.step(ctrl.step(float(ref.sample(k * 1e-3)), meas.xp))
+        learner.update(meas)
+        if k % 100 == 99:
+            learner.record((k + 1) * 1e-3)
+    return np.array(learner.history), learner
+
+
+def test_valve_coefficient_converges_to_the_truth_within_2_s():
+    # the simulator's cs is 30 % high (the wrong-model scenario); the truth is Table 2. The
+    # RLS on the chamber flow balances must be within 5 % of the truth 2 s into the run and
+    # stay there (measured: 0.1-0.5 % from 1 s on; 5 % is the issue's target)
+    truth = ServoParams()
+    h, learner = _run(perturbed(truth, cs=1.3), truth)
+    t, cs = h[:, 0], h[:, 5]
+    late = t >= 2.0
+    assert np.all(np.abs(cs[late] / truth.cs - 1.0) < 0.05)
+    sd = learner.std()[4]
+    assert 0.0 < sd < 0.05 * truth.cs
+    assert learner.version >= 1  # a 30 % move makes a new model version
+
+
+def test_supply_pressure_step_is_tracked_within_2_s():
+    truth = ServoParams()
+    h, _ = _run(truth, truth, (Disturbance("supply_pressure", 2.0, 11e6),), T=4.5)
+    t, ps = h[:, 0], h[:, 1]
+    after = t >= 2.5
+    assert np.all(np.abs(ps[after] / 11e6 - 1.0) < 0.05)
+    assert np.all(np.abs(ps[(t > 0.5) & (t < 2.0)] / 14e6 - 1.0) < 0.05)
+    # the valve coefficient is not disturbed by the supply drop (the flow law takes ps in)
+    assert np.all(np.abs(h[after, 5] / truth.cs - 1.0) < 0.05)
+
+
+def test_disabled_learner_keeps_the_simulator_and_settings_are_checked():
+    sim = perturbed(ServoParams(), cs=1.3)
+    h, learner = _run(sim, ServoParams(), T=1.0, settings=LearnerSettings(enabled=False))
+    assert learner.params() == sim
+    assert learner.draws() == []
+    with pytest.raises(ParameterError, match="memory"):
+        LearnerSettings(memory=0.0)
+    with pytest.raises(ParameterError, match="used"):
+        LearnerSettings(used=("bogus",))
