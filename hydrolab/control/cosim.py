@@ -244,7 +244,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              "sine; the position sensor reads 2 mm high from 6 s", duration=12.0,
              sensor_bias=(6.0, 0.002), seed=7),
     Scenario("reference-change",
-             "sine 0.1 m 0.5 Hz to 4 s, a 0.1 m/s ramp to 8 s, then 2 cm steps every second",
+             "sine 0.1 m 0.5 Hz to 4 s, a -0.05 m/s ramp to 8 s, then 2 cm steps every second",
              reference=_sine_ramp_steps(), duration=14.0, seed=8, t_disturbance=4.0),
 )}
 

@@ -40,9 +40,10 @@ def valve_saturation(*, step_size: float = 0.1, sine_amplitude: float = 0.1,
 
 def convergence_study(problem: TuningProblem | None = None, methods=("bfpso", "pso", "bfo"), *,
                       max_evals: int = 600, seed: int = 0) -> dict[str, TuningResult]:
-    """Tune ``problem`` with each method (same budget, same seed); histories included."""
+    """Tune ``problem`` with each method (same budget, same seed, the box not widened, so
+    that one history per method compares); histories included."""
     problem = TuningProblem() if problem is None else problem
-    return {m: tune(problem, m, max_evals=max_evals, seed=seed) for m in methods}
+    return {m: tune(problem, m, max_evals=max_evals, seed=seed, widen=0) for m in methods}
 
 
 def table3(results: dict[str, TuningResult]) -> list[dict]:

@@ -34,7 +34,6 @@ from hydrolab.control.controllers import ControllerSpec
 from hydrolab.control.costs import CostSettings
 from hydrolab.control.limits import SafetyLimits
 from hydrolab.control.reference import Reference
-from hydrolab.control.tuning import StabilityPenalty
 from hydrolab.errors import ParameterError
 from hydrolab.optim import minimize
 from hydrolab.plant import kernels as pk
@@ -42,6 +41,10 @@ from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import ServoParams
 
 ADVERSARY_KINDS = ("destabilising", "saturating", "random")
+#: The gate's stability check also linearises the simulator with this much more mass
+#: [INFERRED: the mass scenario adds 13 %; a candidate must keep its margins under a load it
+#: has not seen yet]
+MASS_MARGIN = 1.15
 
 
 @dataclass(frozen=True)
@@ -118,9 +121,11 @@ class SearchSettings:
         refine the offline-tuned controller rather than search the whole space. Default 2.
     stable : bool
         Penalise in the search, and refuse in the gate, candidates whose sampled loop on the
-        linearised *simulator* (the learned one) is unstable
-        (:class:`hydrolab.control.tuning.StabilityPenalty`): a 1 s window hides a slowly
-        growing oscillation. P/PI/PD/PID only; default ``True``.
+        linearised *simulator* (the learned one; also with ``MASS_MARGIN`` times its mass,
+        and with the valve gain scaled by the gain margin both ways) has a larger spectral
+        radius than ``max(1, that of the gains in use)`` (:func:`robust_radius`): a 1 s
+        window hides a slowly growing oscillation, and a candidate must not be less robustly
+        stable than the gains it replaces (Simplex). P/PI/PD/PID only; default ``True``.
     options : tuple of (name, value)
         Method options for :func:`hydrolab.optim.minimize` (default: the library's; the
         on-line rounds keep BF-PSO's default population S = 24, unlike :func:`tune`).
@@ -370,13 +375,42 @@ def _round_box(search, spec, theta):
 
 
 def _linearised(req, spec, ref):
-    """ZOH linearisation of the request's nominal simulator at the window's operating point
-    (mean reference speed and position, :func:`hydrolab.control.boxes.operating_point`)."""
+    """ZOH linearisations of the request's nominal simulator at the window's operating point
+    (mean reference speed and position, :func:`hydrolab.control.boxes.operating_point`):
+    with its mass and with the mass ``MASS_MARGIN`` times higher (a load the window has not
+    seen)."""
     P = ServoParams.from_vector(req.PP[0]).replace(ps=float(req.ps[0]), m=float(req.mass[0]))
     v0 = float(np.mean(np.abs(np.diff(ref)))) / spec.dt if ref.size > 1 else 0.0
-    x0, u0 = operating_point(P, Reference("step", size=0.0, offset=float(np.clip(
-        np.mean(ref), 0.03, 0.97))), v0=v0)
-    return sampled_plant(P, spec.dt, x0, u0)
+    r = Reference("step", size=0.0, offset=float(np.clip(np.mean(ref), 0.03, 0.97)))
+    out = []
+    for p in (P, P.replace(m=P.m * MASS_MARGIN)):
+        x0, u0 = operating_point(p, r, v0=v0)
+        out.append(sampled_plant(p, spec.dt, x0, u0))
+    return out
+
+
+def robust_radius(lin, spec, theta) -> float:
+    """Largest spectral radius of the sampled loop of ``theta`` over the linearisations
+    ``lin`` and the gain margin :data:`hydrolab.control.boxes.GAIN_MARGIN` both ways."""
+    return max(spectral_radius(Ad, Bd, spec, theta, GAIN_MARGIN) for Ad, Bd in lin)
+
+
+class _RobustPenalty:
+    """Candidates less robustly stable than ``max(1, the gains in use)`` (see
+    :func:`robust_radius`) cost ``1 + 100 (ρ − ρ_max) + J`` in the search."""
+
+    def __init__(self, ev, lin, spec, rho_max):
+        self.ev, self.lin, self.spec, self.rho_max = ev, lin, spec, rho_max
+
+    def metrics(self, X):
+        return self.ev.metrics(X)
+
+    def __call__(self, X):
+        J = self.ev(X)
+        r = np.array([robust_radius(self.lin, self.spec, x) for x in np.atleast_2d(X)])
+        bad = r > self.rho_max
+        return np.where(bad, 1.0 + 100.0 * (r - self.rho_max)
+                        + np.where(np.isfinite(J), J, 0.0), J)
 
 
 def search_round(req: SearchRequest) -> Proposal:
@@ -411,6 +445,7 @@ def search_round(req: SearchRequest) -> Proposal:
     lin = None
     if req.search.stable and spec.kind in ("p", "pi", "pd", "pid") and req.contact is None:
         lin = _linearised(req, spec, ref)
+        rho_max = max(1.0 + MARGINAL, robust_radius(lin, spec, theta))
     # 2. search on the simulator (nominal draw) — or the adversary
     best_fun = np.zeros(0)
     nfev = 0
@@ -424,7 +459,7 @@ def search_round(req: SearchRequest) -> Proposal:
                             options=req.options, cost=req.cost, limits=req.gate.limits,
                             contact=req.contact)
         if lin is not None:
-            ev = StabilityPenalty.from_linearisation(ev, *lin)
+            ev = _RobustPenalty(ev, lin, spec, rho_max)
         x0 = None
         if req.search.warm_start:
             pts = [np.clip(theta, [b[0] for b in bounds], [b[1] for b in bounds])]
@@ -445,10 +480,11 @@ def search_round(req: SearchRequest) -> Proposal:
         if np.any(cand < lo) or np.any(cand > hi):
             reasons.append("gains outside the admissible box")
     if lin is not None:
-        rho = spectral_radius(lin[0], lin[1], spec, cand, GAIN_MARGIN)
-        if rho >= 1.0 + MARGINAL:
-            reasons.append(f"unstable on the linearised simulator with gain margin "
-                           f"{GAIN_MARGIN:g} (spectral radius {rho:.5f})")
+        rho = robust_radius(lin, spec, cand)
+        if rho > rho_max:
+            reasons.append(f"less robustly stable than the gains in use on the linearised "
+                           f"simulator (gain margin {GAIN_MARGIN:g}, mass x{MASS_MARGIN:g}): "
+                           f"spectral radius {rho:.5f} > {rho_max:.5f}")
     J_c = np.full(nd, np.inf)
     J_b = np.full(nd, np.inf)
     max_e_c = 0.0

@@ -46,7 +46,10 @@ follows a hand-over): the candidate is reverted to the baseline at once (over
   baseline's predicted ISE over the same samples plus ``ise_floor``: the candidate is doing
   worse on the real system than the baseline is estimated to have done.
 
-A candidate that survives its probation window is *committed*: it becomes the baseline.
+A candidate that survives its probation window is *committed*: it becomes the baseline. If
+committed gains later fail (realised ISE far beyond their prediction, or a model that no longer
+predicts the loop under them), the switch falls back to the initial baseline, the Simplex
+safety controller.
 Every hand-over, revert, commit and refusal is logged as a :class:`SwitchEvent`.
 
 References
@@ -68,6 +71,8 @@ from hydrolab.control.law import blend_weight_py
 from hydrolab.control.search import GateSettings
 from hydrolab.errors import ParameterError
 
+#: stale proposals in a row (position off the prediction) that make committed gains fall back
+FALLBACK_STALE = 4
 EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6}
 
 
@@ -104,6 +109,14 @@ class SwitchSettings:
         Two gain vectors are "the same kind of gains" when their distance in log-gain space,
         ``max_i |ln((θ_i + s_i)/(θ'_i + s_i))|`` (``s_i`` 1 % of the larger of the two), is
         below this (default 0.25, i.e. within ~28 %).
+    fallback_factor : float
+        Fall back to the *initial* baseline (the offline-tuned controller, the Simplex safety
+        controller) when committed gains that differ from it realise more than this factor
+        times their predicted ISE (the running :attr:`IntelligentSwitch.bias`, two windows
+        at least), or when ``FALLBACK_STALE`` proposals in a row find the real position off
+        the model's prediction under them: committed gains can fail later, under a
+        disturbance their probation never saw. Logged as a revert; 0 disables. Default 10
+        [INFERRED].
     correct : bool
         Correct the candidate's predicted ISE for the simulator–plant gap (default ``True``):
         by the realised/predicted ratio of earlier hand-overs of the same kind of gains, else
@@ -130,6 +143,7 @@ class SwitchSettings:
     bias_memory: int = 4
     region_radius: float = 0.25
     correct: bool = True
+    fallback_factor: float = 10.0
 
     def __post_init__(self):
         if self.criterion not in ("predicted", "realised"):
@@ -137,6 +151,7 @@ class SwitchSettings:
                                  f"got {self.criterion!r}")
         for name in ("hysteresis", "dwell", "blend", "revert_blend", "state_tol", "evidence",
                      "ratio", "worse_margin", "ise_floor", "error_factor", "error_tol",
+                     "fallback_factor",
                      "monitor_stroke_margin", "sat_window"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -230,6 +245,8 @@ class IntelligentSwitch:
         self.ps = float(ps_nominal)
         self.L = float(L)
         self.trusted = np.array(baseline, dtype=float)
+        self.safe = self.trusted.copy()  #: the initial baseline, the fallback
+        self._stale_run = 0
         self._from = self.trusted.copy()
         self._to = self.trusted.copy()
         self._k_blend = -(10**9)
@@ -307,6 +324,7 @@ class IntelligentSwitch:
                       "the gains changed since the snapshot", prop.source)
             return False
         dx = abs(xp_measured - prop.x_handover[0])
+        self._stale_run = self._stale_run + 1 if dx > s.state_tol else 0
         if dx > s.state_tol:
             self._log(k, "stale", cur, prop.theta, pj, bj, rj,
                       f"measured position {dx * 1e3:.2f} mm from the predicted one", prop.source)
@@ -378,6 +396,35 @@ class IntelligentSwitch:
         """Remember the baseline's predicted window to learn the model bias."""
         self._tracks.append({"k0": k, "cum": prop.cum_b, "e2": 0.0})
 
+    def _fallback(self, k):
+        """Fall back to :attr:`safe` when committed gains (not the initial baseline) do far
+        worse than the model predicts for them, or the model can no longer predict the loop
+        under them (see ``fallback_factor``)."""
+        s = self.s
+        if (s.fallback_factor <= 0 or np.array_equal(self.trusted, self.safe)
+                or (k - self.k_last_change) * self.dt < s.dwell):
+            return None
+        b = self.bias
+        if len(self.bias_log) >= 2 and b > s.fallback_factor:
+            why = (f"committed gains realise {b:.3g} x their predicted ISE "
+                   f"(limit {s.fallback_factor:g})")
+        elif self._stale_run >= FALLBACK_STALE:
+            why = (f"{self._stale_run} proposals in a row found the real position off the "
+                   "model's prediction under the committed gains")
+        else:
+            return None
+        rj = self.realised_window_ise
+        cur = self.gains_at(k)
+        self.regions.append((self.trusted.copy(), max(b, 2.0), "revert", self.model_version,
+                             k * self.dt))
+        self._change(k + 1, self.safe, round(s.revert_blend / self.dt))
+        self._log(k, "revert", cur, self.safe, np.nan, np.nan, rj,
+                  why + "; back to the initial baseline", "fallback")
+        self.trusted = self.safe.copy()
+        self.bias_log.clear()
+        self._stale_run = 0
+        return why
+
     # -- monitor -----------------------------------------------------------------------------
     def monitor(self, k: int, e: float, xp: float, p1: float, p2: float, saturated: bool,
                 ps: float | None = None) -> str | None:
@@ -403,7 +450,7 @@ class IntelligentSwitch:
                 self._tracks.remove(tr)
         pr = self.probation
         if pr is None:
-            return None
+            return self._fallback(k)
         j = k - pr["k0"]
         pr["e2"] += e2
         prop = pr["prop"]

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 __all__ = ["fig9_search_behaviour", "fig10_answer_space", "fig11_convergence",
            "fig12_valve_step", "fig13_sine_response", "fig14_valve_sine",
            "fig37_pressure_disturbance", "fig38_minimum_error", "fig39_mass_disturbance",
-           "fig_switch_log"]
+           "fig_learned_parameters", "fig_switch_log"]
 
 _EVENT_STYLE = {"switch": ("C2", "-"), "revert": ("C3", "--"), "commit": ("C0", ":")}
 
@@ -134,41 +134,76 @@ def _events(ax, result, kinds=("switch", "revert")):
             seen.add(e.kind)
 
 
-def _cosim_panels(result, title, third):
+_BASE_STYLE = ("C7", "C5", "C8", "C9")
+
+
+def _cosim_panels(result, title, third, baselines=None):
     c = result.columns
-    fig = Figure(figsize=(10, 8.5))
+    baselines = dict(baselines or {})
+    fig = Figure(figsize=(10, 9.5))
     a0, a1, a2, a3 = fig.subplots(4, 1, sharex=True,
-                                  gridspec_kw={"height_ratios": (2.2, 1, 1, 1)})
+                                  gridspec_kw={"height_ratios": (2.2, 1.3, 1, 1)})
     a0.plot(c["t"], c["xref"], "k--", lw=1, label="reference")
-    a0.plot(c["t"], c["xp"], "C0", lw=1, label="real xp (measured)")
+    a0.plot(c["t"], c["xp"], "C0", lw=1, label="real xp (measured), switch")
     a0.plot(c["t"], c["xs"], "C1", lw=0.8, alpha=0.8, label="simulator xs")
     _events(a0, result)
     a0.set_ylabel("position (m)")
     a0.legend(loc="upper right", fontsize=8, ncol=2)
-    a1.semilogy(c["t"], np.maximum(result.windowed_ise(), 1e-12), "C3")
+    a1.semilogy(c["t"], np.maximum(result.windowed_ise(), 1e-12), "C3", label="switch")
+    gname = result.scenario.spec.gain_names[0]
+    a2.plot(c["t"], c["g_" + gname], "C2", label="switch")
+    for (label, b), col in zip(baselines.items(), _BASE_STYLE, strict=False):
+        a1.semilogy(b.t, np.maximum(b.windowed_ise(), 1e-12), color=col, lw=0.9,
+                    label=f"fixed {label}")
+        a2.plot(b.t, b.columns["g_" + gname], color=col, lw=0.9, ls="--",
+                label=f"fixed {label}")
     _events(a1, result)
     a1.set_ylabel("1 s ISE (m² s)")
-    a2.plot(c["t"], c["g_" + result.scenario.spec.gain_names[0]], "C2")
-    a2.set_ylabel(f"{result.scenario.spec.gain_names[0]} in use")
+    a1.legend(loc="upper right", fontsize=7, ncol=2)
+    a2.set_ylabel(f"{gname} in use")
+    if baselines:
+        a2.legend(loc="upper right", fontsize=7, ncol=2)
     key, label, scale = third[:3]
-    a3.plot(c["t"], c[key] * scale if key in c else third[3](result), "C4")
+    if key in c:
+        a3.plot(c["t"], c[key] * scale, "C4", label="measured")
+        if len(third) > 4 and third[4] is not None:
+            t, v = third[4](result)
+            a3.plot(t, v * scale, "k:", lw=1.2, label="learned simulator")
+            a3.legend(loc="upper right", fontsize=7)
+    else:
+        a3.plot(c["t"], third[3](result), "C4", label="switch")
+        for (lbl, b), col in zip(baselines.items(), _BASE_STYLE, strict=False):
+            a3.plot(b.t, third[3](b), color=col, lw=0.8, label=f"fixed {lbl}")
+        if baselines:
+            a3.legend(loc="upper right", fontsize=7, ncol=2)
     a3.set_ylabel(label)
     a3.set_xlabel("t (s)")
     fig.suptitle(title)
     return fig
 
 
-def fig37_pressure_disturbance(result, *, title=None) -> Figure:
+def _learned_ps(result):
+    if getattr(result, "estimates", None) is None or not len(result.estimates):
+        return np.zeros(0), np.zeros(0)
+    t, v, _ = result.estimate("ps")
+    return t, v
+
+
+def fig37_pressure_disturbance(result, baselines=None, *, title=None) -> Figure:
     """Fig. 37: real response to the sine with the supply-pressure disturbance (reference,
-    real and simulated position, windowed ISE, gains in use, measured supply pressure)."""
+    real and simulated position, windowed ISE, gains in use, measured and learned supply
+    pressure). ``baselines``: ``{label: CosimResult}`` of fixed-gain runs (e.g.
+    ``scenario.fixed(...)``) drawn into the ISE and gain panels."""
     return _cosim_panels(result, title or "Fig. 37 - sine response with a supply-pressure "
-                         "disturbance", ("ps", "ps (MPa)", 1e-6))
+                         "disturbance", ("ps", "ps (MPa)", 1e-6, None, _learned_ps),
+                         baselines)
 
 
-def fig38_minimum_error(result, t0: float | None = None, span: float = 2.0, *,
+def fig38_minimum_error(result, t0: float | None = None, span: float = 2.0, baselines=None, *,
                         title=None) -> Figure:
     """Fig. 38: inputs and outputs over ``span`` seconds where the windowed ISE is smallest
-    (after ``t0``, default after the first quarter of the run)."""
+    (after ``t0``, default after the first quarter of the run); the real position of the
+    fixed-gain ``baselines`` (``{label: CosimResult}``) over the same span too."""
     c = result.columns
     t = c["t"]
     w = result.windowed_ise()
@@ -181,6 +216,8 @@ def fig38_minimum_error(result, t0: float | None = None, span: float = 2.0, *,
     a0.plot(t[m], c["xref"][m], "k--", label="reference")
     a0.plot(t[m], c["xp"][m], "C0", label="real xp")
     a0.plot(t[m], c["xs"][m], "C1", label="simulator xs")
+    for (label, b), col in zip((baselines or {}).items(), _BASE_STYLE, strict=False):
+        a0.plot(t[m], b.columns["xp"][m], color=col, lw=0.8, label=f"real xp, fixed {label}")
     a0.set_ylabel("position (m)")
     a0.legend(fontsize=8)
     a1.plot(t[m], c["u"][m], "C0", label="u")
@@ -193,10 +230,36 @@ def fig38_minimum_error(result, t0: float | None = None, span: float = 2.0, *,
     return fig
 
 
-def fig39_mass_disturbance(result, *, title=None) -> Figure:
-    """Fig. 39: real ramp response with the mass disturbance (with the real error)."""
+def fig39_mass_disturbance(result, baselines=None, *, title=None) -> Figure:
+    """Fig. 39: real ramp response with the mass disturbance (with the real error of the
+    switch and of the fixed-gain ``baselines``, ``{label: CosimResult}``)."""
     return _cosim_panels(result, title or "Fig. 39 - ramp response with a mass disturbance",
-                         ("err", "error (mm)", 1e3, lambda r: 1e3 * r.error))
+                         ("err", "error (mm)", 1e3, lambda r: 1e3 * r.error), baselines)
+
+
+def fig_learned_parameters(results: dict, names=("ps", "cs", "m"), *, title=None) -> Figure:
+    """The learned simulator's estimates (± 2 standard errors) against the hidden truth, one
+    row per scenario run of ``results`` (``{label: CosimResult}``), one column per parameter,
+    as ratios to the truth in force."""
+    fig = Figure(figsize=(3.6 * len(names), 2.4 * len(results)))
+    axes = fig.subplots(len(results), len(names), squeeze=False, sharex=True)
+    for row, (label, r) in zip(axes, results.items(), strict=True):
+        for ax, name in zip(row, names, strict=True):
+            t, v, sd = r.estimate(name)
+            tv = r.true_value(name, t)
+            ax.fill_between(t, (v - 2 * sd) / tv, (v + 2 * sd) / tv, color="C0", alpha=0.25)
+            ax.plot(t, v / tv, "C0")
+            ax.axhspan(0.95, 1.05, color="C2", alpha=0.15, lw=0)
+            ax.axhline(1.0, color="k", lw=0.8)
+            used = name in r.scenario.learner.used
+            ax.set_title(f"{label}: {name}{'' if used else ' (not used)'}", fontsize=9)
+            ax.set_ylim(0.7, 1.4)
+        row[0].set_ylabel("estimate / truth")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(title or "learned simulator: online estimates against the hidden truth "
+                 "(band: ±5 %)")
+    return fig
 
 
 def fig_switch_log(result, *, title=None) -> Figure:
