@@ -149,17 +149,27 @@ def test_lockstep_same_seed_same_bytes(tmp_path):
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
-def _without_probe(name):
-    """The scenario with the gate's excitation probe off: the probe rejects most of the
-    mismatched candidates before hand-over, and this test exercises the *monitor*, the second
-    line of defence, on the hand-overs the first line lets through."""
-    sc = get_scenario(name)
+def _first_line_off(name):
+    """The scenario with the switch's first lines of defence off — the gate's excitation
+    probe, its linear-stability check, the search box around the gains in use, the learned
+    simulator and the model-gap correction — so that the mismatched simulator lets worse
+    candidates through: this test exercises the *monitor*, the last line of defence, on the
+    hand-overs the first lines would have stopped. It starts from the untuned P baseline
+    (Kp = 60 V/m), as the monitor's test always has: from the offline-tuned controller the
+    candidates differ from it by a few per cent, where the monitor's model-based estimate of
+    the baseline's counterfactual ISE is no finer than the model error (measured: one
+    hand-over 1.8x worse on the truth was committed, its realised ISE matching the
+    prediction while the model over-estimated the baseline's by 3.4x)."""
+    sc = get_scenario(name).with_(baseline=(60.0, 0.0, 0.0))
     gate = dataclasses.replace(sc.switch.gate, probe_step=0.0)
-    return dataclasses.replace(sc, switch=dataclasses.replace(sc.switch, gate=gate))
+    return dataclasses.replace(
+        sc, switch=dataclasses.replace(sc.switch, gate=gate, correct=False),
+        search=dataclasses.replace(sc.search, stable=False, refine=1.0),
+        learner=dataclasses.replace(sc.learner, enabled=False))
 
 
 def test_wrong_model_monitor_reverts_every_handover_worse_on_the_truth():
-    r = cosimulate(_without_probe("wrong-model"))
+    r = cosimulate(_first_line_off("wrong-model"))
     margin = r.scenario.switch.worse_margin  # the monitor's stated tolerance (25 %)
     worse = []
     for ho in r.handovers:
