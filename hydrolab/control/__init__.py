@@ -8,7 +8,10 @@ Layers: imports errors, _rng, io, optim and plant only (DESIGN.md).
   closed-loop kernels (controller + plant sample step, a swarm per call);
 * :mod:`~hydrolab.control.costs` — ISE (Eq. 12), IAE, ITAE, overshoot, saturation penalty;
 * :mod:`~hydrolab.control.closedloop` — :func:`closed_loop`, :class:`SwarmEvaluator`;
-* :mod:`~hydrolab.control.tuning` — :func:`tune` on the simulator;
+* :mod:`~hydrolab.control.boxes` — gain boxes and stability checks from the linearised plant;
+* :mod:`~hydrolab.control.tuning` — :func:`tune` on the simulator (box widened on an edge);
+* :mod:`~hydrolab.control.learning` — the simulator that learns the plant as it runs
+  (streaming estimates of supply pressure and valve coefficient, RLS);
 * :mod:`~hydrolab.control.switch`, :mod:`~hydrolab.control.cosim` — the intelligent switch
   (a Simplex run-time-assurance monitor) and the co-simulation of Figs. 3-4.
 

@@ -73,12 +73,15 @@ def test_widen_edges():
 
 
 def test_tune_reports_a_widened_edge_and_ends_inside():
-    # the integral edge from the linear stability limit is binding on the sine (measured: the
-    # optimum sits on it); tune widens it and says so; the final optimum is off the edge
+    # the integral edge from the linear stability limit (along Ki at Kp = Ku/4) is binding on
+    # the sine: the optimum sits on it (measured with this seed and budget), so tune widens it,
+    # says so, and the final optimum lies inside the widened box
     res = tune(TuningProblem(), "bfpso", max_evals=240, seed=3)
     assert res.feasible
-    if res.widened:
-        assert set(res.widened) <= {"Kp", "Ki", "Kd"}
-        assert "widened" in res.summary()
-    for v, (lo, hi) in zip(res.gains.values, res.problem.bounds, strict=True):
-        assert v < hi - 0.01 * (hi - lo) or not res.widened
+    assert "Ki" in res.widened
+    assert "widened     = Ki" in res.summary()
+    base = gain_box().bounds
+    i = 1
+    assert res.problem.bounds[i][1] >= 2 * base[i][1] - 1e-9
+    lo, hi = res.problem.bounds[i]
+    assert res.gains.values[i] < hi - 0.01 * (hi - lo)
