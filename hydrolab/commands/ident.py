@@ -44,9 +44,9 @@ def _add_sampling(p):
     p.add_argument("--draws", type=positive_int, default=5000, help="kept draws per chain")
     p.add_argument("--tune", type=nonneg_int, default=5000, help="warm-up rows per chain")
     p.add_argument("--seed", type=nonneg_int, default=None)
-    p.add_argument("--initial-state", default="first-row", choices=("first-row", "estimate"),
-                   help="first-row (SPEC decision) or estimate: also sample xp, p1, p2, us at "
-                   "t0 of each log (removes the bias of a noisy first row)")
+    p.add_argument("--initial-state", default="estimate", choices=("estimate", "first-row"),
+                   help="estimate (default): also sample xp, p1, p2, us at t0 of each log "
+                   "(a noisy first row biases the posterior), or first-row")
     p.add_argument("--supply", default="nominal", choices=("nominal", "measured"),
                    help="constant supply/tank pressure from the metadata, or the logged "
                    "ps/pt columns")

@@ -13,7 +13,8 @@ Modules: :mod:`~hydrolab.ident.priors` (free parameters, bounds, Gaussian terms,
 :mod:`~hydrolab.ident.likelihood` (sums of squares per channel, divergences as ``inf``),
 :mod:`~hydrolab.ident.fit` (least squares with batched Jacobians, Laplace covariance),
 :mod:`~hydrolab.ident.identify` (the pipeline, InferenceData, netCDF),
-:mod:`~hydrolab.ident.summary` (tables, correlations), :mod:`~hydrolab.ident.study`
+:mod:`~hydrolab.ident.summary` (tables, correlations), :mod:`~hydrolab.ident.checks`
+(posterior-predictive residual check), :mod:`~hydrolab.ident.study`
 (N datasets x M chains on any executor, Dask included), :mod:`~hydrolab.ident.executors`.
 
 References
@@ -22,9 +23,17 @@ H. Haario, E. Saksman, J. Tamminen (2001), Bernoulli 7(2). H. Haario, M. Laine, 
 E. Saksman (2006), Statistics and Computing 16. M. Laine, mcmcstat toolbox.
 """
 
+from hydrolab.ident.checks import predictive_check, residual_check
 from hydrolab.ident.experiment import CHANNELS, ObservedExperiment
 from hydrolab.ident.fit import chain_starts, least_squares_fit
-from hydrolab.ident.identify import IdentConfig, build_space, identify, load, save
+from hydrolab.ident.identify import (
+    IdentConfig,
+    ModelMisfitWarning,
+    build_space,
+    identify,
+    load,
+    save,
+)
 from hydrolab.ident.likelihood import HydraulicLikelihood, x0_names
 from hydrolab.ident.priors import TABLE2_PRINTED, PriorSet, load_priors, make_priors
 from hydrolab.ident.summary import (
@@ -39,9 +48,11 @@ from hydrolab.ident.summary import (
 )
 
 __all__ = [
-    "CHANNELS", "HydraulicLikelihood", "IdentConfig", "ObservedExperiment", "PriorSet",
+    "CHANNELS", "HydraulicLikelihood", "IdentConfig", "ModelMisfitWarning",
+    "ObservedExperiment", "PriorSet",
     "TABLE2_PRINTED", "build_space", "chain_starts", "correlations", "free_names", "identify",
     "interval_contains", "least_squares_fit", "load", "load_priors", "make_priors",
-    "markdown_table", "provenance", "save", "summary", "summary_rows", "weakly_determined",
+    "markdown_table", "predictive_check", "provenance", "residual_check", "save", "summary",
+    "summary_rows", "weakly_determined",
     "x0_names",
 ]

@@ -25,6 +25,7 @@ import numpy as np
 from hydrolab._files import read_with
 from hydrolab._version import __version__
 from hydrolab.errors import CheckpointWarning, DataError, ParameterError
+from hydrolab.ident.checks import predictive_check
 from hydrolab.ident.executors import (
     CountingExecutor,
     InlineExecutor,
@@ -80,9 +81,12 @@ class IdentConfig:
         leakage model. Ignored when a :class:`PriorSet` is given to :func:`identify`.
     channels : tuple of str
         Observed channels, subset of ``xp, p1, p2, us``; default ``xp, p1, p2``.
-    initial_state : {"first-row", "estimate"}
-        ``"first-row"`` (SPEC decision) or ``"estimate"`` (also sample each experiment's
-        ``xp, p1, p2, us`` at ``t0``; see :mod:`hydrolab.ident.likelihood`).
+    initial_state : {"estimate", "first-row"}
+        ``"estimate"`` (default: also sample each experiment's ``xp, p1, p2, us`` at ``t0``;
+        see :mod:`hydrolab.ident.likelihood`) or ``"first-row"`` (start each replay from the
+        log's first row). The default was ``"first-row"`` until measured on the bundled
+        ``data/fig2_case1.csv``: one noisy first row moved Fc 28 posterior sd away from the
+        truth (110.5 ± 1.25 N against 74.81 N) with nothing warning; estimated, 75.5 ± 1.2.
     supply : {"nominal", "measured"}
         Constant supply/tank pressures from the metadata, or the logged columns.
     sampler : {"dram", "am", "emcee"}
@@ -106,7 +110,7 @@ class IdentConfig:
 
     free: tuple = TABLE2_PRINTED
     channels: tuple = ("xp", "p1", "p2")
-    initial_state: str = "first-row"
+    initial_state: str = "estimate"
     supply: str = "nominal"
     sampler: str = "dram"
     n_chains: int = 4
@@ -506,12 +510,29 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
         "truth": [e.truth for e in exps],
         "true_x0": [e.true_x0 for e in exps],
     }
+    prov["predictive_check"] = _check(result, lik)
+    if not prov["predictive_check"]["ok"]:
+        warnings.warn(prov["predictive_check"]["message"], ModelMisfitWarning, stacklevel=2)
     idata = to_inference_data(result, lik, prov, pred_seed=ss_pred,
                               n_predictive=cfg.n_predictive,
                               max_points=cfg.max_predictive_points)
     if out is not None:
         save(idata, out)
     return idata
+
+
+class ModelMisfitWarning(UserWarning):
+    """The posterior-predictive check found systematic residuals (see
+    :mod:`hydrolab.ident.checks`)."""
+
+
+def _check(result, lik: HydraulicLikelihood) -> dict:
+    """Posterior-predictive check at the posterior median (parameters) and the posterior mean
+    (error variances); one likelihood evaluation, not counted in the sampler's totals."""
+    post = result.posterior
+    theta = np.median(post.reshape(-1, post.shape[-1]), axis=0)
+    s2 = result.sigma2[:, result.n_tune:].reshape(-1, result.sigma2.shape[-1]).mean(axis=0)
+    return predictive_check(lik, theta, s2)
 
 
 def to_inference_data(result, lik: HydraulicLikelihood, provenance: dict, *, pred_seed=None,

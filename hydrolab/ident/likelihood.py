@@ -278,6 +278,12 @@ class HydraulicLikelihood:
 
     def residuals(self, theta):
         """Residuals ``y - yhat`` per channel (all experiments concatenated), or None."""
+        parts = self.residual_segments(theta)
+        return None if parts is None else [np.concatenate(p) for p in parts]
+
+    def residual_segments(self, theta):
+        """Residuals ``y - yhat`` per channel, one array per experiment (``[c][e]``), or None
+        when the simulation fails; counted."""
         theta = np.asarray(theta, dtype=float)
         parts = [[] for _ in self.channels]
         for e in range(len(self.experiments)):
@@ -289,7 +295,7 @@ class HydraulicLikelihood:
             for c, (ci, y) in enumerate(zip(self._cidx, self._obs[e], strict=True)):
                 parts[c].append(y - out[r0:, ci])
         self._count(1, 0)
-        return [np.concatenate(p) for p in parts]
+        return parts
 
     # ------------------------------------------------------------------- batch
     def simulate_batch(self, thetas) -> tuple:

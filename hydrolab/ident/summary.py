@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 
 from hydrolab.errors import DataError
+from hydrolab.ident.checks import format_check
 from hydrolab.plant.params import PARAM_INFO, THESIS_VALUES
 
 
@@ -133,6 +134,7 @@ def summary(idata, hdi_prob: float = 0.94, *, include_x0: bool = False) -> str:
             f"{np.mean(st == k + 1):.3f}" for k in range(n_try)))
     if not int(attrs.get("chains_independent", 1)):
         lines.append("note: emcee walkers are not independent chains; R-hat/ESS are indicative")
+    lines += format_check(prov.get("predictive_check"))
     lo_name = f"hdi_{(1 - hdi_prob) / 2 * 100:g}%"
     hi_name = f"hdi_{(1 + hdi_prob) / 2 * 100:g}%"
     has_truth = any(r["truth"] is not None for r in rows)
