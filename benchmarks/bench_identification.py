@@ -24,6 +24,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -33,7 +34,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydrolab.ident import identify, interval_contains, make_priors, summary, summary_rows  # noqa: E402
+from hydrolab.ident import (  # noqa: E402
+    identify,
+    interval_contains,
+    make_priors,
+    provenance,
+    summary_rows,
+)
+from hydrolab.ident.summary import total_evals  # noqa: E402
 from hydrolab.plant.params import ServoParams  # noqa: E402
 from hydrolab.plant.testbed import get_experiment  # noqa: E402
 
@@ -48,34 +56,109 @@ def truth():
     return th.replace(**{n: getattr(th, n) * f for n, f in zip(FREE, FACTORS, strict=True)})
 
 
-def end_to_end(args):
+def _problem():
     tr = truth()
     logs = [get_experiment(c).run(tr, seed=100 + i) for i, c in enumerate(CASES)]
     # start at the thesis values (the fit has to move 0-15 %), default bounds around them
     pri = make_priors(FREE, base=tr, start={n: getattr(ServoParams(), n) for n in FREE})
+    return tr, logs, pri
+
+
+def run_one(sampler, seed, args, draws=None, tune=None):
+    """One end-to-end identification; returns its figures and the InferenceData."""
+    tr, logs, pri = _problem()
     t0 = time.perf_counter()
     idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                     sampler=args.sampler, n_chains=4, n_draws=args.draws, n_tune=args.tune,
-                     seed=args.seed, workers=args.workers, progress=False,
-                     out=args.out)
+                     sampler=sampler, n_chains=4, n_draws=draws, n_tune=tune, seed=seed,
+                     workers=args.workers, progress=False)
     wall = time.perf_counter() - t0
-    print(summary(idata))
     rows = {r["name"]: r for r in summary_rows(idata, include_x0=True)}
     par = [r for n, r in rows.items() if not n.startswith("sigma2")]
-    max_rhat = max(r["r_hat"] for r in par)
-    min_ess = min(r["ess_bulk"] for r in par)
-    cover = {n: interval_contains(idata, n, getattr(tr, n), 0.99) for n in FREE}
+    worst = min(par, key=lambda r: r["ess_bulk"])
+    prov = provenance(idata)
+    return {"sampler": sampler, "seed": seed, "wall": wall,
+            "max_rhat": max(r["r_hat"] for r in par), "min_ess": worst["ess_bulk"],
+            "worst": worst["name"], "evals": total_evals(idata),
+            "ess_per_1k": 1000.0 * worst["ess_bulk"] / total_evals(idata),
+            "draws": int(idata.posterior.sizes["draw"]),
+            "converged": prov["convergence"]["converged"],
+            "cover": {n: interval_contains(idata, n, getattr(tr, n), 0.99) for n in FREE}}, idata
+
+
+def _line(r):
+    return (f"{r['sampler']:>5} seed {r['seed']:>5}: {r['draws']:>6} draws/chain  wall "
+            f"{r['wall']:7.1f} s  max R-hat {r['max_rhat']:.4f}  min bulk ESS "
+            f"{r['min_ess']:6.0f} ({r['worst']})  {r['evals']:>7} evaluations  min ESS/1k ev "
+            f"{r['ess_per_1k']:7.2f}  truth in 99 % interval {sum(r['cover'].values())}/"
+            f"{len(r['cover'])}")
+
+
+def compare(new, ref):
+    """Physical posterior of ``new`` against the reference run: median difference and 5 %/95 %
+    quantile differences in units of their Monte-Carlo standard errors (arviz mcse)."""
+    import arviz as az
+
+    worst = 0.0
+    lines = []
+    for n in FREE:
+        z = []
+        for q in (0.05, 0.5, 0.95):
+            a = np.quantile(new.posterior[n].values, q)
+            b = np.quantile(ref.posterior[n].values, q)
+            se = math.hypot(float(az.mcse(new.posterior[n], method="quantile", prob=q)[n]),
+                            float(az.mcse(ref.posterior[n], method="quantile", prob=q)[n]))
+            z.append((a - b) / se)
+        worst = max(worst, max(abs(v) for v in z))
+        lines.append(f"  {n:>7}: q05 {z[0]:+5.2f}  median {z[1]:+5.2f}  q95 {z[2]:+5.2f} "
+                     "(differences / combined MC standard error)")
+    return worst, lines
+
+
+def end_to_end(args):
+    results = []
+    new_runs = []
+    if args.only in ("all", "new"):
+        for seed in args.seeds:
+            r, idata = run_one("imh", seed, args, draws=args.imh_cap)
+            print(_line(r), flush=True)
+            results.append(r)
+            new_runs.append((r, idata))
+    ref = None
+    if args.only in ("all", "reference"):
+        for sampler in args.reference:
+            r, idata = run_one(sampler, args.seed, args, draws=args.draws, tune=args.tune)
+            print(_line(r), flush=True)
+            results.append(r)
+            if sampler == "am":
+                ref = (r, idata)
     print()
-    print(f"machine: {os.cpu_count()} cores; 3 experiments x 5 s, {len(FREE)} free + "
-          f"{len(par) - len(FREE)} initial-state parameters, 4 chains x {args.draws} draws "
-          f"(+{args.tune} tuning), sampler {args.sampler}, seed {args.seed}")
-    print(f"wall time {wall:.1f} s (target <= 600 s)   max R-hat {max_rhat:.4f} "
-          f"(target <= 1.01)   min bulk ESS {min_ess:.0f} (target >= 400)")
-    print(f"min ESS per 1000 evaluations {min(r['ess_per_1k_evals'] for r in par):.3f}; "
-          f"truth inside the 99 % interval for {sum(cover.values())}/{len(cover)} parameters"
-          + ("" if all(cover.values()) else f" (outside: "
-             f"{', '.join(n for n, c in cover.items() if not c)})"))
-    ok = wall <= 600 and max_rhat <= 1.01 and min_ess >= 400
+    print(f"machine: {os.cpu_count()} cores (shared: wall times inflated); 3 experiments x "
+          f"5 s, {len(FREE)} free + 12 initial-state parameters, 4 chains")
+    ok = True
+    if new_runs:
+        walls = sorted(r["wall"] for r, _ in new_runs)
+        med = walls[len(walls) // 2]
+        worst_r = max(r["max_rhat"] for r, _ in new_runs)
+        worst_e = min(r["min_ess"] for r, _ in new_runs)
+        per = min(r["ess_per_1k"] for r, _ in new_runs)
+        print(f"imh, {len(new_runs)} seeds: median wall {med:.1f} s (target <= 90 s); worst "
+              f"max R-hat {worst_r:.4f} (<= 1.01); worst min ESS {worst_e:.0f} (>= 400); "
+              f"worst min ESS per 1000 evaluations {per:.2f}")
+        ok &= med <= 90 and worst_r <= 1.01 and worst_e >= 400
+        if ref is not None:
+            ratio = per / ref[0]["ess_per_1k"]
+            print(f"ESS per 1000 evaluations on the worst parameter: imh {per:.2f} vs am "
+                  f"{ref[0]['ess_per_1k']:.2f} = {ratio:.1f}x (target >= 3x)")
+            ok &= ratio >= 3
+            for r, idata in new_runs:
+                w, lines = compare(idata, ref[1])
+                print(f"imh seed {r['seed']} vs am reference: largest |difference| "
+                      f"{w:.2f} MC standard errors")
+                print("\n".join(lines))
+                ok &= w <= 4.0
+        elif args.am_figure:
+            ratio = per / args.am_figure
+            print(f"vs the AM figure given ({args.am_figure:.2f} per 1000): {ratio:.1f}x")
     print("TARGETS MET" if ok else "TARGETS NOT MET")
     return ok
 
@@ -115,12 +198,20 @@ def sbc(n_datasets, args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--draws", type=int, default=60000)
-    ap.add_argument("--tune", type=int, default=10000)
-    ap.add_argument("--sampler", default="am", choices=("dram", "am"))
-    ap.add_argument("--seed", type=int, default=2026, help="sampler seed (the data are fixed)")
+    ap.add_argument("--only", default="all", choices=("all", "new", "reference"),
+                    help="imh runs only, AM/DRAM reference runs only, or both (default)")
+    ap.add_argument("--seeds", type=lambda s: [int(v) for v in s.split(",")],
+                    default=[1, 2, 3], help="imh seeds (median wall time over them)")
+    ap.add_argument("--imh-cap", type=int, default=5000, help="imh draw cap per chain")
+    ap.add_argument("--reference", type=lambda s: [v for v in s.split(",") if v],
+                    default=["am", "dram"], help="reference samplers (am,dram)")
+    ap.add_argument("--draws", type=int, default=60000, help="reference draws per chain")
+    ap.add_argument("--tune", type=int, default=10000, help="reference warm-up rows")
+    ap.add_argument("--seed", type=int, default=2026, help="reference sampler seed")
+    ap.add_argument("--am-figure", type=float, default=6.6,
+                    help="AM's worst ESS per 1000 evaluations when the reference is not run "
+                    "(issue 13: 6.6 from the 60000-draw run)")
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--out", default=None, help="save the posterior netCDF here")
     ap.add_argument("--sbc", type=int, default=0, metavar="N",
                     help="run simulation-based calibration over N datasets instead")
     args = ap.parse_args()

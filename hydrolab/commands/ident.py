@@ -39,10 +39,17 @@ def _add_sampling(p):
                    help="observed channels, from xp,p1,p2,us (default xp,p1,p2)")
     p.add_argument("--priors", metavar="PRIORS.toml", help="prior file (bounds, Gaussian "
                    "terms, fixed values; see hydrolab.ident.priors)")
-    p.add_argument("--sampler", default="dram", choices=("dram", "am", "emcee"))
+    p.add_argument("--sampler", default="imh", choices=("imh", "am", "dram", "emcee"),
+                   help="imh (default): batched independence sampler in the simulator's "
+                   "vector lanes, stops on convergence; am/dram: mcmcstat chains of fixed "
+                   "length; emcee: comparison")
     p.add_argument("--chains", type=positive_int, default=4)
-    p.add_argument("--draws", type=positive_int, default=5000, help="kept draws per chain")
-    p.add_argument("--tune", type=nonneg_int, default=5000, help="warm-up rows per chain")
+    p.add_argument("--draws", type=positive_int, default=5000,
+                   help="kept draws per chain (imh: the cap; it stops when converged)")
+    p.add_argument("--tune", type=nonneg_int, default=None,
+                   help="warm-up rows per chain (default: imh 129, am/dram 5000)")
+    p.add_argument("--allow-unconverged", action="store_true",
+                   help="exit 0 even when R-hat/ESS targets are not met (default: exit 3)")
     p.add_argument("--seed", type=nonneg_int, default=None)
     p.add_argument("--initial-state", default="estimate", choices=("estimate", "first-row"),
                    help="estimate (default): also sample xp, p1, p2, us at t0 of each log "
@@ -99,6 +106,19 @@ def cmd_identify(args) -> int:
                      progress=not args.no_progress, out=args.out)
     print(summary(idata))
     print(f"wrote {args.out}")
+    return _verdict(idata, args)
+
+
+def _verdict(idata, args) -> int:
+    """3 (and one loud line on stderr) when the run did not converge, unless allowed."""
+    from hydrolab.ident.summary import provenance
+
+    conv = provenance(idata).get("convergence") or {}
+    if conv and not conv.get("converged", True):
+        print(f"hydrolab: {conv['message']}"
+              + ("" if args.allow_unconverged else " (exit 3; --allow-unconverged to accept)"),
+              file=sys.stderr)
+        return 0 if args.allow_unconverged else 3
     return 0
 
 

@@ -41,6 +41,7 @@ from hydrolab.io.atomic import atomic_path
 from hydrolab.mcmc import (
     DRAMSettings,
     EmceeSettings,
+    IMHSettings,
     LaplaceInit,
     ParameterSpace,
     SumOfSquaresModel,
@@ -51,7 +52,10 @@ from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import THESIS_VALUES
 
-SAMPLERS = ("dram", "am", "emcee")
+SAMPLERS = ("imh", "dram", "am", "emcee")
+#: Warm-up rows per chain when ``n_tune`` is not given: AM/DRAM (mcmcstat-style long
+#: adaptation) and the independence sampler (only the adaptation of its proposal).
+DEFAULT_TUNE = {"dram": 5000, "am": 5000, "emcee": 5000, "imh": 129}
 INIT_FILE = "ident_init.npz"
 INIT_FORMAT = 1
 
@@ -89,10 +93,15 @@ class IdentConfig:
         truth (110.5 ± 1.25 N against 74.81 N) with nothing warning; estimated, 75.5 ± 1.2.
     supply : {"nominal", "measured"}
         Constant supply/tank pressures from the metadata, or the logged columns.
-    sampler : {"dram", "am", "emcee"}
+    sampler : {"imh", "dram", "am", "emcee"}
+        ``"imh"`` (default): the batched adaptive independence sampler
+        (:mod:`hydrolab.mcmc.imh`), which evaluates all chains' proposals in the batch
+        simulator's vector lanes and stops on convergence; ``"am"``/``"dram"``: mcmcstat
+        adaptive Metropolis / DRAM chains of fixed length; ``"emcee"``: comparison backend.
     n_chains, n_draws, n_tune : int
-        Independent chains (emcee: ignored, the ensemble has its own walkers), kept draws and
-        warm-up rows per chain.
+        Independent chains (emcee: ignored, the ensemble has its own walkers), kept draws
+        (``imh``: the cap; the run stops earlier when converged) and warm-up rows per chain
+        (default :data:`DEFAULT_TUNE` of the sampler).
     adapt_interval : int
         mcmcstat ``adaptint`` of AM/DRAM.
     start_spread : float
@@ -112,10 +121,10 @@ class IdentConfig:
     channels: tuple = ("xp", "p1", "p2")
     initial_state: str = "estimate"
     supply: str = "nominal"
-    sampler: str = "dram"
+    sampler: str = "imh"
     n_chains: int = 4
     n_draws: int = 5000
-    n_tune: int = 5000
+    n_tune: int | None = None
     adapt_interval: int = 100
     start_spread: float = 2.0
     n_predictive: int = 0
@@ -138,7 +147,8 @@ class IdentConfig:
             raise ParameterError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
         _int("n_chains", self.n_chains, 1)
         _int("n_draws", self.n_draws, 1)
-        _int("n_tune", self.n_tune, 0)
+        if self.n_tune is not None:
+            _int("n_tune", self.n_tune, 0)
         _int("adapt_interval", self.adapt_interval, 1)
         _int("n_predictive", self.n_predictive, 0)
         _int("max_predictive_points", self.max_predictive_points, 2)
@@ -148,6 +158,11 @@ class IdentConfig:
             raise ParameterError(f"start_spread must be >= 0, got {self.start_spread!r}")
         if not isinstance(self.options, ModelOptions):
             raise ParameterError("options must be a ModelOptions")
+
+    @property
+    def tune_rows(self) -> int:
+        """``n_tune``, or the sampler's default when it is None."""
+        return DEFAULT_TUNE[self.sampler] if self.n_tune is None else int(self.n_tune)
 
     def to_dict(self) -> dict:
         """JSON-ready dict."""
@@ -315,7 +330,8 @@ def _stored_entropy(directory):
 def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=None,
              n_chains=None, n_draws=None, n_tune=None, seed=None, config: IdentConfig | None
              = None, settings: DRAMSettings | None = None,
-             emcee_settings: EmceeSettings | None = None, checkpoint_dir=None,
+             emcee_settings: EmceeSettings | None = None,
+             imh_settings: IMHSettings | None = None, checkpoint_dir=None,
              resume: bool = False, checkpoint_interval: float = 30.0, workers=None,
              executor=None, scheduler=None, progress: bool = True, out=None, **overrides):
     """Identify the servo parameters from experiment logs; return the posterior.
@@ -346,6 +362,8 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     settings : DRAMSettings, optional
         AM/DRAM settings (default mcmcstat's with ``config.adapt_interval``).
     emcee_settings : EmceeSettings, optional
+    imh_settings : IMHSettings, optional
+        Settings of the ``imh`` sampler (convergence targets, lanes, proposal tails).
     checkpoint_dir : path, optional
         Checkpoints of the whole sampler state and of the initialisation (LS fit, starts).
     resume : bool
@@ -452,7 +470,8 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
             _save_init(checkpoint_dir, desc, lap, starts, start_evals)
     space = build_space(lik, start=lap.theta)
     model = SumOfSquaresModel(ss=lik, n_obs=lik.n_obs, sigma2=tuple(lap.sigma2),
-                              update_sigma=True, channel_names=cfg.channels)
+                              update_sigma=True, channel_names=cfg.channels,
+                              ss_batch=lik.ss_batch if cfg.sampler == "imh" else None)
     # -- run
     client = None
     own_pool = None
@@ -460,8 +479,22 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     try:
         if cfg.sampler == "emcee":
             result = sample(model, space, sampler="emcee", n_draws=cfg.n_draws,
-                            n_tune=cfg.n_tune, seed=ss_sampler, init_cov=lap,
+                            n_tune=cfg.tune_rows, seed=ss_sampler, init_cov=lap,
                             emcee_settings=emcee_settings, progress=progress)
+        elif cfg.sampler == "imh":
+            # one task: every chain's proposals run in the batch simulator's lanes and
+            # threads of one process (or of one Dask worker)
+            if scheduler is not None and executor is None:
+                executor, client = dask_executor(scheduler)
+            counting = CountingExecutor(executor if executor is not None else
+                                        InlineExecutor())
+            result = sample(model, space, sampler="imh", n_draws=cfg.n_draws,
+                            n_tune=cfg.tune_rows, n_chains=cfg.n_chains, seed=ss_sampler,
+                            init_cov=lap, initial_points=starts, executor=counting,
+                            checkpoint_dir=checkpoint_dir,
+                            checkpoint_interval=checkpoint_interval, resume=resume,
+                            progress=progress, imh_settings=imh_settings)
+            chain_stats = counting.chain_stats()
         else:
             if settings is None:
                 settings = DRAMSettings(method=cfg.sampler, adapt_interval=cfg.adapt_interval)
@@ -476,7 +509,7 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
                     executor = own_pool = process_executor(nw)
             counting = CountingExecutor(executor)
             result = sample(model, space, sampler=cfg.sampler, n_draws=cfg.n_draws,
-                            n_tune=cfg.n_tune, n_chains=cfg.n_chains, seed=ss_sampler,
+                            n_tune=cfg.tune_rows, n_chains=cfg.n_chains, seed=ss_sampler,
                             settings=settings, init_cov=lap, initial_points=starts,
                             executor=counting, checkpoint_dir=checkpoint_dir,
                             checkpoint_interval=checkpoint_interval, resume=resume,
@@ -497,7 +530,8 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
         "seed_entropy": str(entropy),
         "versions": versions(),
         "sampler_settings": (settings.to_dict() if settings is not None else
-                             (emcee_settings or EmceeSettings()).to_dict()),
+                             (imh_settings or IMHSettings()).to_dict() if cfg.sampler == "imh"
+                             else (emcee_settings or EmceeSettings()).to_dict()),
         "fit": {"theta": [float(v) for v in lap.theta], "sigma2": [float(v) for v in
                                                                    lap.sigma2],
                 "n_evals": int(lap.n_evals), "success": bool(lap.success),
@@ -510,6 +544,7 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
         "truth": [e.truth for e in exps],
         "true_x0": [e.true_x0 for e in exps],
     }
+    prov["convergence"] = convergence(result, imh_settings or IMHSettings())
     prov["predictive_check"] = _check(result, lik)
     if not prov["predictive_check"]["ok"]:
         warnings.warn(prov["predictive_check"]["message"], ModelMisfitWarning, stacklevel=2)
@@ -519,6 +554,26 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     if out is not None:
         save(idata, out)
     return idata
+
+
+def convergence(result, targets: IMHSettings) -> dict:
+    """Convergence verdict of a run over every sampled parameter (free and initial-state):
+    max rank-normalised R-hat and min bulk ESS against ``targets.rhat_target`` /
+    ``ess_target``. For ``imh`` the sampler's own stopping verdict and message."""
+    from hydrolab.mcmc.diagnostics import diagnostics
+
+    mr, me, _, _ = diagnostics(result.posterior)
+    ok = bool(mr <= targets.rhat_target and me >= targets.ess_target)
+    if result.sampler == "imh":
+        ok = bool(result.success and ok)
+        msg = result.message
+    else:
+        msg = (f"{'converged' if ok else 'NOT CONVERGED'}: {result.n_draws} draws per chain "
+               f"(fixed length), max R-hat {mr:.4f} (target <= {targets.rhat_target}), "
+               f"min bulk ESS {me:.0f} (target >= {targets.ess_target:g})")
+    return {"converged": ok, "max_rhat": mr, "min_ess_bulk": me,
+            "rhat_target": targets.rhat_target, "ess_target": targets.ess_target,
+            "message": msg}
 
 
 class ModelMisfitWarning(UserWarning):

@@ -130,10 +130,14 @@ def summary(idata, hdi_prob: float = 0.94, *, include_x0: bool = False) -> str:
     if "dr_stage" in ss:
         st = np.asarray(ss["dr_stage"].values)
         n_try = int(max(st.max(), 1))
-        lines.append("acceptance per DR stage: " + ", ".join(
+        lines.append(("acceptance: " if attrs.get("sampler") == "imh" else
+                      "acceptance per DR stage: ") + ", ".join(
             f"{np.mean(st == k + 1):.3f}" for k in range(n_try)))
     if not int(attrs.get("chains_independent", 1)):
         lines.append("note: emcee walkers are not independent chains; R-hat/ESS are indicative")
+    conv = prov.get("convergence")
+    if conv:
+        lines.append(("" if conv["converged"] else "WARNING: ") + conv["message"])
     lines += format_check(prov.get("predictive_check"))
     lo_name = f"hdi_{(1 - hdi_prob) / 2 * 100:g}%"
     hi_name = f"hdi_{(1 + hdi_prob) / 2 * 100:g}%"

@@ -1,4 +1,5 @@
-"""Generic MCMC engine: adaptive Metropolis and DRAM (mcmcstat semantics), emcee backend.
+"""Generic MCMC engine: adaptive Metropolis and DRAM (mcmcstat semantics), the batched
+independence sampler ``imh`` (:mod:`hydrolab.mcmc.imh`), emcee backend.
 
 The engine sees only a log-density or a sum-of-squares function of a parameter vector; it knows
 nothing of the plant (DESIGN.md layer 2). Typical use::
@@ -58,13 +59,13 @@ from hydrolab.mcmc.models import LogDensityModel, SumOfSquaresModel
 from hydrolab.mcmc.posterior import Posterior
 from hydrolab.mcmc.result import MCMCResult
 from hydrolab.mcmc.run import sample, seed_sequence
-from hydrolab.mcmc.settings import DRAMSettings, EmceeSettings
+from hydrolab.mcmc.settings import DRAMSettings, EmceeSettings, IMHSettings
 from hydrolab.mcmc.space import ParameterSpace
 
 load_result = MCMCResult.load
 
 __all__ = [
-    "DRAMSettings", "EmceeSettings", "LaplaceInit", "LogDensityModel", "MCMCResult",
+    "DRAMSettings", "EmceeSettings", "IMHSettings", "LaplaceInit", "LogDensityModel", "MCMCResult",
     "ParameterSpace", "Posterior", "SumOfSquaresModel", "alpha1", "alpha2", "alpha_recursive",
     "diagonal_cov", "laplace_from_log_density", "laplace_from_residuals", "load_result",
     "sample", "seed_sequence",

@@ -69,6 +69,11 @@ class SumOfSquaresModel:
         Prior scale ``S0_c^2``; default ``sigma2``.
     channel_names : sequence of str, optional
         Names of the channels (e.g. ``("xp", "p1", "p2")``); default ``ch0, ch1, ...``.
+    ss_batch : callable, optional
+        ``ss_batch(thetas (n, d)) -> (n, n_channels)``: the sums of squares of many parameter
+        vectors in one call (e.g. a vectorised batch simulator); each row must equal
+        ``ss(theta)``. Used by the batched independence sampler (``sampler="imh"``); without
+        it that sampler calls ``ss`` row by row.
 
     Raises
     ------
@@ -89,11 +94,15 @@ class SumOfSquaresModel:
     n0: object = 1.0
     s20: tuple | None = None
     channel_names: tuple | None = None
+    ss_batch: Callable | None = None
     _arrays: dict = field(init=False, repr=False)
 
     def __post_init__(self):
         if not callable(self.ss):
             raise ParameterError(f"ss must be callable, got {type(self.ss).__name__}")
+        if self.ss_batch is not None and not callable(self.ss_batch):
+            raise ParameterError(f"ss_batch must be callable, got "
+                                 f"{type(self.ss_batch).__name__}")
         n_obs = np.atleast_1d(np.asarray(self.n_obs, dtype=float))
         ny = n_obs.size
         if n_obs.ndim != 1 or ny == 0 or np.any(n_obs <= 0) or np.any(n_obs != np.round(n_obs)):

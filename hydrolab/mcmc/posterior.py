@@ -117,7 +117,53 @@ class Posterior:
             self.n_calls += 1
             return evaluate(u)
 
+        self._extra = extra
         return counted
+
+    def evaluate_batch(self, U):
+        """:meth:`evaluate` of many internal points at once (sum-of-squares models).
+
+        Rows outside the bounds are not evaluated (``rest = -inf``, ``ss = inf``, not
+        counted); the others go through the model's ``ss_batch`` in one call (or ``ss`` row by
+        row when it has none) and are counted.
+
+        Parameters
+        ----------
+        U : ndarray (n, d)
+
+        Returns
+        -------
+        rest : ndarray (n,)
+        ss : ndarray (n, n_channels)
+        evaluated : ndarray of bool (n,)
+        """
+        if not self.is_ss:
+            raise ParameterError("evaluate_batch needs a SumOfSquaresModel")
+        U = np.atleast_2d(np.asarray(U, dtype=float))
+        n = U.shape[0]
+        sp = self.space
+        ok = np.all((U >= sp.u_lower) & (U <= sp.u_upper), axis=1)
+        rest = np.full(n, NEG_INF)
+        ss = np.full((n, self.n_channels), math.inf)
+        idx = np.flatnonzero(ok)
+        if idx.size:
+            thetas = np.array([self.natural(u) for u in U[idx]])
+            fn = self.model.ss_batch
+            if fn is None:
+                out = np.array([np.asarray(self._fn(t), dtype=float) for t in thetas])
+            else:
+                out = np.asarray(fn(thetas), dtype=float)
+            if out.shape != (idx.size, self.n_channels):
+                raise ParameterError(f"ss_batch must return shape ({idx.size}, "
+                                     f"{self.n_channels}), got {out.shape}")
+            self.n_calls += int(idx.size)
+            for k, i in enumerate(idx):
+                row = out[k]
+                ss[i] = row
+                if row.sum() < math.inf:
+                    rest[i] = (self._extra(U[i], thetas[k])
+                               if (self._priors or not self._linear_only) else 0.0)
+        return rest, ss, ok
 
     def check_start(self, u0):
         """Evaluate at the start; raise ParameterError if it is unusable.

@@ -21,10 +21,10 @@ from hydrolab.mcmc.initial_cov import resolve_initial_cov
 from hydrolab.mcmc.models import SumOfSquaresModel
 from hydrolab.mcmc.posterior import Posterior
 from hydrolab.mcmc.result import MCMCResult
-from hydrolab.mcmc.settings import METHODS, DRAMSettings, EmceeSettings
+from hydrolab.mcmc.settings import METHODS, DRAMSettings, EmceeSettings, IMHSettings
 from hydrolab.mcmc.space import ParameterSpace
 
-SAMPLERS = (*METHODS, "emcee")
+SAMPLERS = (*METHODS, "emcee", "imh")
 
 
 def seed_sequence(seed) -> np.random.SeedSequence:
@@ -148,7 +148,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
            init_cov=None, residuals=None, initial_points=None, workers: int | None = None,
            executor: cf.Executor | None = None, checkpoint_dir=None,
            checkpoint_interval: float = 30.0, resume: bool = False, progress: bool = True,
-           emcee_settings: EmceeSettings | None = None) -> MCMCResult:
+           emcee_settings: EmceeSettings | None = None,
+           imh_settings: IMHSettings | None = None) -> MCMCResult:
     """Sample a posterior with independent AM/DRAM chains (or the emcee comparison backend).
 
     Parameters
@@ -159,8 +160,10 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         module-level class instance).
     space : ParameterSpace
         Names, start, bounds, Gaussian priors and transforms.
-    sampler : {"dram", "am", "dr", "mh", "emcee"}
-        Algorithm; overrides ``settings.method``.
+    sampler : {"dram", "am", "dr", "mh", "emcee", "imh"}
+        Algorithm; overrides ``settings.method``. ``"imh"``: the batched adaptive
+        independence sampler (:mod:`hydrolab.mcmc.imh`; sum-of-squares models with a
+        Laplace ``init_cov``), which stops on convergence with ``n_draws`` as the cap.
     n_draws, n_tune : int
         Kept rows and warm-up rows per chain (the start is warm-up row 0). AM/DRAM adapt over
         the whole run unless ``settings.adapt_end`` says otherwise (mcmcstat default).
@@ -204,6 +207,8 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         One tqdm bar per chain.
     emcee_settings : EmceeSettings, optional
         For ``sampler="emcee"``.
+    imh_settings : IMHSettings, optional
+        For ``sampler="imh"``.
 
     Returns
     -------
@@ -249,6 +254,13 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         return sample_emcee(post, n_draws=n_draws, n_tune=n_tune, seed=seed_sequence(seed),
                             settings=emcee_settings or EmceeSettings(), init_cov=init_cov,
                             residuals=residuals, progress=progress)
+    if sampler == "imh":
+        return _sample_imh(model, space, post, n_draws=int(n_draws), n_tune=int(n_tune),
+                           n_chains=int(n_chains), seed=seed, settings=imh_settings,
+                           init_cov=init_cov, residuals=residuals, starts=starts,
+                           executor=executor, checkpoint_dir=checkpoint_dir,
+                           checkpoint_interval=checkpoint_interval, resume=resume,
+                           progress=progress)
     if settings is None:
         settings = DRAMSettings(method=sampler)
     elif not isinstance(settings, DRAMSettings):
@@ -359,3 +371,79 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
     )
 
 
+
+
+def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings, init_cov,
+                residuals, starts, executor, checkpoint_dir, checkpoint_interval, resume,
+                progress):
+    """The ``sampler="imh"`` branch of :func:`sample` (one task: all chains in lanes)."""
+    from hydrolab.mcmc.imh import IMHTask, run_imh
+    from hydrolab.mcmc.initial_cov import LaplaceInit
+
+    if not isinstance(model, SumOfSquaresModel):
+        raise ParameterError("sampler 'imh' needs a SumOfSquaresModel")
+    if settings is None:
+        settings = IMHSettings()
+    elif not isinstance(settings, IMHSettings):
+        raise ParameterError(f"imh_settings must be an IMHSettings, got "
+                             f"{type(settings).__name__}")
+    d = space.dim
+    if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
+            checkpoint_dir):
+        seed = np.random.SeedSequence(int(ckpt.stored_fingerprint(checkpoint_dir)
+                                          ["seed_entropy"]))
+    ss = seed_sequence(seed)
+    if checkpoint_dir is not None and ckpt.has_checkpoint(checkpoint_dir) and not resume:
+        raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
+                             "run; pass resume=True to continue it or use another directory")
+    post.check_start(space.u0)
+    cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
+    if residuals is None or not init_desc.startswith("laplace"):
+        init_evals = 0
+    init_evals += post.n_calls
+    mu = space.to_internal(init_cov.theta) if isinstance(init_cov, LaplaceInit) else \
+        np.array(space.u0, dtype=float)
+    _cholesky(cov, d)
+    u_starts = (np.tile(space.u0, (n_chains, 1)) if starts is None
+                else space.to_internal(starts))
+    fingerprint = _jsonable({
+        "format": ckpt.FORMAT_VERSION, "sampler": "imh", "settings": settings.to_dict(),
+        "space": space.to_dict(), "model": _model_description(model),
+        "n_tune": n_tune, "n_draws": n_draws, "n_chains": n_chains,
+        "seed_entropy": str(ss.entropy), "spawn_key": list(ss.spawn_key),
+        "initial_points": None if starts is None else starts.tolist(),
+        "init_cov": init_desc if not init_desc.startswith("laplace:") else "laplace",
+    })
+    task = IMHTask(model, space, settings, u_starts, mu, cov, n_tune, n_draws, ss,
+                   fingerprint, None if checkpoint_dir is None else str(checkpoint_dir),
+                   float(checkpoint_interval), bool(resume), bool(progress))
+    if executor is not None:
+        _check_picklable(model)
+        out = executor.submit(run_imh, task).result()
+    else:
+        out = run_imh(task)
+    K = n_chains
+    conv = out["converged"]
+    last = out["checks"][-1] if out["checks"] else [0, float("nan"), float("nan")]
+    kept = out["draws"].shape[1] - out["tune_rows"]
+    msg = (f"converged after {kept} draws per chain: max R-hat {last[1]:.4f} <= "
+           f"{settings.rhat_target}, min bulk ESS {last[2]:.0f} >= {settings.ess_target:g}"
+           if conv else
+           f"NOT CONVERGED: budget of {kept} draws per chain used up with max R-hat "
+           f"{last[1]:.4f} (target <= {settings.rhat_target}) and min bulk ESS {last[2]:.0f} "
+           f"(target >= {settings.ess_target:g})")
+    if not settings.stop_on_convergence:
+        msg = f"fixed length {kept} draws per chain: max R-hat {last[1]:.4f}, min bulk ESS " \
+              f"{last[2]:.0f} ({'targets met' if conv else 'TARGETS NOT MET'})"
+    info = {"settings": settings.to_dict(), "space": space.to_dict(),
+            "model": _model_description(model), "seed_entropy": str(ss.entropy),
+            "init_cov": init_desc, "checks": out["checks"], "converged": bool(conv),
+            "per_generation": out["per_generation"], "proposal_mean": out["mu"].tolist()}
+    return MCMCResult(
+        names=space.names, draws=out["draws"], n_tune=int(out["tune_rows"]), lp=out["lp"],
+        dr_stage=out["acc"], evals=out["evals"].astype(np.int16), sigma2=out["sigma2"],
+        ss=out["ss"], n_accept=out["n_accept"][:, None], n_evals=out["n_evals"],
+        init_evals=int(init_evals), proposal_cov=np.repeat(out["cov"][None], K, axis=0),
+        elapsed=np.full(K, out["elapsed"]), sampler="imh", chains_independent=True,
+        info=_jsonable(info), channel_names=model.channel_names, success=bool(conv),
+        message=msg)

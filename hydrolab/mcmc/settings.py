@@ -172,3 +172,87 @@ class EmceeSettings:
 def _int(name, value, minimum):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class IMHSettings:
+    """Settings of the batched independence sampler (``sampler="imh"``,
+    :mod:`hydrolab.mcmc.imh`).
+
+    Parameters
+    ----------
+    lanes : int, default 32
+        Proposals evaluated per model batch call, split evenly over the chains (each chain
+        gets ``lanes // n_chains`` per generation). 32 = two 16-set vector blocks of the
+        batch simulator, one per core of a 2-core machine.
+    tail_weight, tail_df, tail_scale : float, default 0.1, 4, 1.5
+        The proposal is ``(1 - w) N(mu, C) + w t_df(mu, tail_scale^2 C)``: a Gaussian fitted
+        to the posterior plus a heavy-tailed defensive component, so that the importance
+        ratio target/proposal stays bounded in the tails (Hesterberg 1995).
+    adapt_weight : int, optional
+        Weight, in draws, of the initial (Laplace) mean and covariance when they are merged
+        with the pooled warm-up draws at the end of the warm-up; default ``20 d``.
+    rw_steps : int, default 0
+        Of each chain's proposals per generation, the first ``rw_steps`` are random-walk
+        Metropolis steps ``x + rw_scale (2.4/sqrt(d)) L z`` from the chain's state at the
+        start of the generation (``L L^T = C``), the rest independence proposals: a
+        deterministic-scan composition of two valid kernels. The local steps let a chain
+        leave a point where target/proposal is large (curved or truncated posteriors).
+    rw_scale : float, default 1
+    rhat_target, ess_target : float, default 1.01, 400
+        Convergence: max rank-normalised split R-hat and min bulk ESS over all parameters.
+    check_every : int, default 64
+        Kept rows per chain between convergence checks (rounded up to whole generations).
+    min_draws : int, default 128
+        Kept rows per chain before the first check.
+    stop_on_convergence : bool, default True
+        Stop at the first check that meets both targets; else run ``n_draws`` rows.
+
+    References
+    ----------
+    L. Tierney, "Markov chains for exploring posterior distributions", Ann. Statist. 22,
+    1994 (independence Metropolis-Hastings).
+    T. Hesterberg, "Weighted average importance sampling and defensive mixture
+    distributions", Technometrics 37, 1995.
+    A. Vehtari et al., "Rank-normalization, folding, and localization: an improved R-hat",
+    Bayesian Analysis 16, 2021.
+    """
+
+    lanes: int = 32
+    tail_weight: float = 0.1
+    tail_df: float = 4.0
+    tail_scale: float = 1.5
+    adapt_weight: int | None = None
+    rw_steps: int = 0
+    rw_scale: float = 1.0
+    rhat_target: float = 1.01
+    ess_target: float = 400.0
+    check_every: int = 64
+    min_draws: int = 128
+    stop_on_convergence: bool = True
+
+    def __post_init__(self):
+        _int("lanes", self.lanes, 1)
+        for name, lo in (("tail_weight", 0.0), ("tail_df", 0.0), ("tail_scale", 0.0),
+                         ("ess_target", 0.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= lo):
+                raise ParameterError(f"{name} must be a finite number >= {lo}, got {v!r}")
+        if not self.tail_weight < 1:
+            raise ParameterError(f"tail_weight must be < 1, got {self.tail_weight!r}")
+        if self.tail_df <= 0 or self.tail_scale <= 0:
+            raise ParameterError("tail_df and tail_scale must be > 0")
+        if not (math.isfinite(self.rhat_target) and self.rhat_target > 1):
+            raise ParameterError(f"rhat_target must be > 1, got {self.rhat_target!r}")
+        if self.adapt_weight is not None:
+            _int("adapt_weight", self.adapt_weight, 0)
+        _int("check_every", self.check_every, 1)
+        _int("min_draws", self.min_draws, 1)
+        _int("rw_steps", self.rw_steps, 0)
+        if not (math.isfinite(self.rw_scale) and self.rw_scale > 0):
+            raise ParameterError(f"rw_scale must be > 0, got {self.rw_scale!r}")
+        object.__setattr__(self, "stop_on_convergence", bool(self.stop_on_convergence))
+
+    def to_dict(self) -> dict:
+        """Plain dict (JSON-ready)."""
+        return dataclasses.asdict(self)

@@ -5,7 +5,14 @@ import time
 
 import numpy as np
 
-from hydrolab.mcmc import DRAMSettings, ParameterSpace, SumOfSquaresModel, sample
+from hydrolab.mcmc import (
+    DRAMSettings,
+    IMHSettings,
+    LaplaceInit,
+    ParameterSpace,
+    SumOfSquaresModel,
+    sample,
+)
 from hydrolab.mcmc.toy import LinearRegressionSS
 
 
@@ -39,5 +46,35 @@ def run(directory, slow, resume):
                   progress=False)
 
 
+class SlowBatch:
+    """A batch function (row by row), slowed down so that a kill lands mid-run."""
+
+    def __init__(self, inner, slow):
+        self.inner, self.slow = inner, slow
+
+    def __call__(self, thetas):
+        if self.slow:
+            time.sleep(5e-3)
+        return np.array([self.inner(t) for t in thetas])
+
+
+def run_imh(directory, slow, resume):
+    model, space = problem(False)
+    model = SumOfSquaresModel(model.ss, n_obs=model.n_obs, sigma2=model.sigma2,
+                              channel_names=model.channel_names,
+                              ss_batch=SlowBatch(model.ss, slow))
+    cov = np.diag([0.03, 0.1]) ** 2
+    lap = LaplaceInit(theta=np.array([2.0, 0.5]), cov=cov, cov_natural=cov, sigma2=None,
+                      n_evals=0, success=True, message="t")
+    return sample(model, space, sampler="imh", n_draws=1500, n_tune=33, n_chains=2, seed=7,
+                  init_cov=lap, checkpoint_dir=directory, checkpoint_interval=0.0,
+                  resume=resume, progress=False,
+                  imh_settings=IMHSettings(lanes=16, check_every=16,
+                                           stop_on_convergence=False))
+
+
 if __name__ == "__main__":
-    run(sys.argv[1], slow=True, resume=False)
+    if len(sys.argv) > 2 and sys.argv[2] == "imh":
+        run_imh(sys.argv[1], slow=True, resume=False)
+    else:
+        run(sys.argv[1], slow=True, resume=False)

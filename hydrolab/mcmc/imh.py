@@ -1,0 +1,386 @@
+"""Batched adaptive independence Metropolis-Hastings: many proposals per model call.
+
+Why this sampler. The identification posterior (thousands of observations per channel, a
+few dozen parameters) is close to Gaussian around the least-squares optimum, and the batch
+simulator evaluates a block of 16 parameter sets for the price of about 6 single runs. A
+random-walk chain (AM/DRAM) cannot use that: each proposal depends on the previous outcome,
+and its efficiency falls as ``~0.3/d``. An *independence* proposal does not depend on the
+chain's state, so every proposal of a generation — ``lanes // n_chains`` per chain, all
+chains together — is drawn first and evaluated in one batch call; the Metropolis-Hastings
+decisions are then taken in order, each exactly as in a sequential sampler (Tierney 1994).
+When the proposal matches the posterior the acceptance rate is high and successive draws are
+nearly independent, whatever the dimension or the correlations (the friction ridge, the
+initial states).
+
+Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
+
+1. Proposal ``q = (1 - w) N(mu, C) + w t_nu(mu, s^2 C)`` in internal coordinates, ``mu`` and
+   ``C`` from the least-squares fit and its Laplace covariance; the heavy-tailed component
+   (weight ``w``) keeps ``pi/q`` bounded in the tails (defensive mixture, Hesterberg 1995).
+2. Each generation draws ``K M`` proposals (a fixed amount of random numbers per proposal),
+   evaluates the in-bounds ones in one call of the model's ``ss_batch`` (out-of-bounds ones
+   are rejected without a call), then for each chain in turn and each of its ``M`` proposals
+   ``y``: accept with probability ``min(1, pi(y) q(x) / (pi(x) q(y)))`` given the current
+   error variances, then Gibbs-sample ``sigma2_c ~ IG((N0 + N_c)/2, (N0 S0_c^2 + SS_c)/2)``
+   (the same conjugate step as AM/DRAM, mcmcstat ``updatesigma``).
+3. Warm-up: ``n_tune`` rows per chain with the Laplace proposal; at its end ``mu`` and ``C``
+   are merged with the mean and covariance of the pooled second half of the warm-up
+   (weight ``adapt_weight`` for the Laplace part), and the proposal is frozen from then on,
+   so the kept draws come from one fixed, valid kernel (finite adaptation).
+4. Every ``check_every`` kept rows the rank-normalised split R-hat and the bulk ESS of every
+   parameter are computed (Vehtari et al. 2021); the run stops as soon as both targets hold
+   (``stop_on_convergence``), or at ``n_draws`` kept rows per chain, unconverged — the
+   result then says so (``success = False``).
+
+Chains start at over-dispersed points (the caller's ``initial_points``), so R-hat compares
+independent chains; the proposal is shared (one fixed kernel after warm-up), which is the
+limitation to keep in mind: a posterior mode the proposal never reaches is missed by every
+chain alike. The posterior-predictive check of the workflow and the agreement with a long AM
+run in ``benchmarks/bench_identification.py`` are the guards against that.
+
+Determinism and resume: the random numbers of a generation depend only on the generation
+index (one :class:`numpy.random.Generator` for the run), the convergence checks are
+deterministic functions of the draws, and the complete state is checkpointed atomically at
+check points, so a run killed at any moment and resumed gives the same draws bit for bit.
+
+References
+----------
+L. Tierney, "Markov chains for exploring posterior distributions", Ann. Statist. 22(4),
+1701-1728, 1994.
+T. Hesterberg, "Weighted average importance sampling and defensive mixture distributions",
+Technometrics 37(2), 185-194, 1995.
+A. Vehtari, A. Gelman, D. Simpson, B. Carpenter, P.-C. Bürkner, "Rank-normalization,
+folding, and localization: an improved R-hat", Bayesian Analysis 16(2), 2021.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.special import gammaln
+
+from hydrolab.errors import ParameterError
+from hydrolab.mcmc import checkpoint as ckpt
+from hydrolab.mcmc.diagnostics import diagnostics
+from hydrolab.mcmc.posterior import Posterior
+from hydrolab.mcmc.settings import IMHSettings
+from hydrolab.mcmc.space import ParameterSpace
+
+NEG_INF = -math.inf
+STATE_FORMAT = 1
+
+
+class MixtureProposal:
+    """``(1 - w) N(mu, C) + w t_nu(mu, s^2 C)`` in ``d`` dimensions: draws and log-density."""
+
+    def __init__(self, mu, cov, settings: IMHSettings):
+        self.mu = np.array(mu, dtype=float)
+        cov = 0.5 * (np.asarray(cov, dtype=float) + np.asarray(cov, dtype=float).T)
+        self.L = np.linalg.cholesky(cov)
+        self.d = self.mu.size
+        self.w = float(settings.tail_weight)
+        self.nu = float(settings.tail_df)
+        self.s = float(settings.tail_scale)
+        d = self.d
+        logdet = float(np.sum(np.log(np.diag(self.L))))
+        self._cn = -logdet - 0.5 * d * math.log(2 * math.pi)
+        nu = self.nu
+        self._ct = (gammaln(0.5 * (nu + d)) - gammaln(0.5 * nu) - 0.5 * d * math.log(nu * math.pi)
+                    - d * math.log(self.s) - logdet)
+
+    @property
+    def cov(self):
+        """The Gaussian component's covariance ``C``."""
+        return self.L @ self.L.T
+
+    def draw(self, comp_u, z, chi2):
+        """Proposals from fixed random numbers: ``comp_u`` uniforms (n,), ``z`` normals
+        (n, d), ``chi2`` chi-square(nu) variates (n,)."""
+        tail = comp_u < self.w
+        scale = np.where(tail, self.s * np.sqrt(self.nu / np.maximum(chi2, 1e-300)), 1.0)
+        return self.mu + (z @ self.L.T) * scale[:, None]
+
+    def log_density(self, U):
+        """Log-density at the rows of ``U`` (n, d)."""
+        U = np.atleast_2d(U)
+        r = solve_triangular(self.L, (U - self.mu).T, lower=True)
+        m = np.einsum("ij,ij->j", r, r)
+        ln = self._cn - 0.5 * m
+        if self.w <= 0:
+            return ln
+        lt = self._ct - 0.5 * (self.nu + self.d) * np.log1p(m / (self.nu * self.s ** 2))
+        return np.logaddexp(math.log1p(-self.w) + ln, math.log(self.w) + lt)
+
+
+@dataclass(frozen=True, eq=False)
+class IMHTask:
+    """Everything :func:`run_imh` needs (picklable: it may run on a Dask worker)."""
+
+    model: object
+    space: ParameterSpace
+    settings: IMHSettings
+    starts: np.ndarray          # (K, d) internal
+    mu: np.ndarray
+    cov: np.ndarray
+    n_tune: int
+    n_draws: int
+    seed: np.random.SeedSequence
+    fingerprint: dict
+    checkpoint_dir: str | None
+    checkpoint_interval: float
+    resume: bool
+    progress: bool
+
+
+class IMHState:
+    """The complete state of a run (what a checkpoint holds)."""
+
+    def __init__(self, K, d, nc, cap, rng):
+        self.i = 0
+        self.chain = np.zeros((K, cap, d))
+        self.lp_chain = np.full((K, cap), np.nan)
+        self.acc = np.zeros((K, cap), dtype=np.int8)
+        self.evals = np.zeros((K, cap), dtype=np.int8)
+        self.s2_chain = np.zeros((K, cap, nc))
+        self.ss_chain = np.zeros((K, cap, nc))
+        self.x = np.zeros((K, d))
+        self.rest = np.zeros(K)
+        self.ss = np.zeros((K, nc))
+        self.inv_s2 = np.ones((K, nc))
+        self.lp = np.zeros(K)
+        self.logq = np.zeros(K)
+        self.n_evals = np.zeros(K, dtype=np.int64)
+        self.n_accept = np.zeros(K, dtype=np.int64)
+        self.mu = None
+        self.cov = None
+        self.adapted = False
+        self.checks = []
+        self.converged = False
+        self.done = False
+        self.rng = rng
+
+
+def _layout(n_chains, n_tune, n_draws, settings: IMHSettings):
+    m = max(1, settings.lanes // n_chains)
+    tune_rows = 1 + m * math.ceil(max(n_tune - 1, 0) / m)
+    cap = tune_rows + m * math.ceil(n_draws / m)
+    check = m * math.ceil(settings.check_every / m)
+    first = m * math.ceil(max(settings.min_draws, 1) / m)
+    return m, tune_rows, cap, check, first
+
+
+def _start(task: IMHTask, post: Posterior) -> IMHState:
+    K, d = task.starts.shape
+    nc = post.n_channels
+    _, _, cap, _, _ = _layout(K, task.n_tune, task.n_draws, task.settings)
+    st = IMHState(K, d, nc, cap, np.random.Generator(np.random.PCG64(task.seed)))
+    st.mu = np.array(task.mu, dtype=float)
+    st.cov = np.array(task.cov, dtype=float)
+    prop = MixtureProposal(st.mu, st.cov, task.settings)
+    rest, ss, ok = post.evaluate_batch(task.starts)
+    if not np.all(ok) or not np.all(rest > NEG_INF):
+        raise ParameterError("a chain start is outside the bounds or its model evaluation "
+                             "failed")
+    s2 = post.model.arrays()["sigma2"]
+    st.x = task.starts.copy()
+    st.rest = rest
+    st.ss = ss
+    st.inv_s2 = np.tile(1.0 / s2, (K, 1))
+    st.lp = rest - 0.5 * np.einsum("kc,kc->k", ss, st.inv_s2)
+    st.logq = prop.log_density(st.x)
+    st.n_evals += 1
+    st.chain[:, 0] = st.x
+    st.lp_chain[:, 0] = st.lp
+    st.evals[:, 0] = 1
+    st.s2_chain[:, 0] = 1.0 / st.inv_s2
+    st.ss_chain[:, 0] = ss
+    st.i = 1
+    return st
+
+
+def _generation(st: IMHState, post: Posterior, prop: MixtureProposal, m: int,
+                rw_steps: int = 0, rw_scale: float = 0.0):
+    """One generation: ``K m`` proposals, one batch evaluation, sequential MH + Gibbs."""
+    K, d = st.x.shape
+    rng = st.rng
+    n = K * m
+    nu = prop.nu
+    comp = rng.random(n)
+    z = rng.standard_normal((n, d))
+    chi2 = 2.0 * rng.standard_gamma(0.5 * nu, size=n)
+    logu = np.log1p(-rng.random(n))
+    gibbs = post.model.update_sigma
+    arr = post.model.arrays()
+    gam = rng.standard_gamma(arr["shape"], size=(n, post.n_channels))
+    Y = prop.draw(comp, z, chi2)
+    n_rw = min(rw_steps, m)
+    rw = None
+    if n_rw:
+        # the first n_rw rows of each chain's generation are random-walk steps from its
+        # state at the start of the generation (known now: they come first)
+        rw = np.zeros(n, dtype=bool)
+        for k in range(K):
+            rw[k * m:k * m + n_rw] = True
+        Y[rw] = (np.repeat(st.x, m, axis=0)[rw]
+                 + rw_scale * (z[rw] @ prop.L.T))
+    lq = prop.log_density(Y)
+    rest, ss, inb = post.evaluate_batch(Y)
+    n0s20 = arr["n0s20"]
+    i0 = st.i
+    for k in range(K):
+        x, r, s, inv, lp, lqx = st.x[k], st.rest[k], st.ss[k], st.inv_s2[k], st.lp[k], st.logq[k]
+        nacc = 0
+        for j in range(m):
+            q = k * m + j
+            acc = 0
+            if rest[q] > NEG_INF:
+                lpy = rest[q] - 0.5 * float(ss[q] @ inv)
+                ratio = (lpy - lp) if j < n_rw else (lpy - lp) + (lqx - lq[q])
+                if logu[q] <= ratio:
+                    x, r, s, lp, lqx = Y[q], rest[q], ss[q], lpy, lq[q]
+                    acc = 1
+            if gibbs:
+                inv = 2.0 * gam[q] / (n0s20 + s)
+                lp = r - 0.5 * float(s @ inv)
+            row = i0 + j
+            st.chain[k, row] = x
+            st.lp_chain[k, row] = lp
+            st.acc[k, row] = acc
+            st.evals[k, row] = int(inb[q])
+            st.s2_chain[k, row] = 1.0 / inv
+            st.ss_chain[k, row] = s
+            nacc += acc
+        st.x[k], st.rest[k], st.ss[k], st.inv_s2[k], st.lp[k], st.logq[k] = x, r, s, inv, lp, lqx
+        st.n_accept[k] += nacc
+        st.n_evals[k] += int(inb[k * m:(k + 1) * m].sum())
+    st.i = i0 + m
+
+
+def _adapt(st: IMHState, task: IMHTask, tune_rows: int):
+    """Merge the Laplace mean/covariance with the pooled second half of the warm-up
+    (weight ``adapt_weight`` draws for the Laplace part)."""
+    d = st.x.shape[1]
+    lo = max(1, tune_rows // 2)
+    X = st.chain[:, lo:tune_rows].reshape(-1, d)
+    n = X.shape[0]
+    w0 = 20 * d if task.settings.adapt_weight is None else task.settings.adapt_weight
+    if n >= 2:
+        mean = X.mean(axis=0)
+        S = np.cov(X.T)
+        mu = (w0 * st.mu + n * mean) / (w0 + n)
+        cov = (w0 * st.cov + (n - 1) * S) / (w0 + n - 1)
+        try:
+            np.linalg.cholesky(cov)
+            st.mu, st.cov = mu, cov
+        except np.linalg.LinAlgError:
+            pass
+    st.adapted = True
+    return MixtureProposal(st.mu, st.cov, task.settings)
+
+
+# ----------------------------------------------------------------------- checkpoint
+def _save(path, st: IMHState, fingerprint):
+    i = st.i
+    meta = {"format": STATE_FORMAT, "fingerprint": fingerprint, "i": i,
+            "adapted": st.adapted, "checks": st.checks, "converged": st.converged,
+            "done": st.done, "rng": st.rng.bit_generator.state}
+    ckpt.write_npz_atomic(path, {
+        "meta": np.array(json.dumps(meta)), "chain": st.chain[:, :i],
+        "lp_chain": st.lp_chain[:, :i], "acc": st.acc[:, :i], "evals": st.evals[:, :i],
+        "s2_chain": st.s2_chain[:, :i], "ss_chain": st.ss_chain[:, :i], "x": st.x,
+        "rest": st.rest, "ss": st.ss, "inv_s2": st.inv_s2, "lp": st.lp, "logq": st.logq,
+        "n_evals": st.n_evals, "n_accept": st.n_accept, "mu": st.mu, "cov": st.cov})
+
+
+def _load(path, task: IMHTask, post: Posterior):
+    arrays = ckpt.read_npz(path)
+    meta = json.loads(str(arrays["meta"][()]))
+    if meta.get("format") != STATE_FORMAT or meta.get("fingerprint") != task.fingerprint:
+        fp = meta.get("fingerprint") or {}
+        diff = sorted(k for k in set(fp) | set(task.fingerprint)
+                      if fp.get(k) != task.fingerprint.get(k))
+        raise ParameterError(f"checkpoint {str(path)!r} belongs to a different run (differs "
+                             f"in: {', '.join(diff) or 'format'})")
+    K, d = task.starts.shape
+    _, _, cap, _, _ = _layout(K, task.n_tune, task.n_draws, task.settings)
+    bit_gen = getattr(np.random, meta["rng"]["bit_generator"])()
+    bit_gen.state = meta["rng"]
+    st = IMHState(K, d, post.n_channels, cap, np.random.Generator(bit_gen))
+    i = int(meta["i"])
+    st.i = i
+    for name in ("chain", "lp_chain", "acc", "evals", "s2_chain", "ss_chain"):
+        getattr(st, name)[:, :i] = arrays[name]
+    for name in ("x", "rest", "ss", "inv_s2", "lp", "logq", "mu", "cov"):
+        setattr(st, name, arrays[name].copy())
+    st.n_evals = arrays["n_evals"].astype(np.int64)
+    st.n_accept = arrays["n_accept"].astype(np.int64)
+    st.adapted = bool(meta["adapted"])
+    st.checks = meta["checks"]
+    st.converged = bool(meta["converged"])
+    st.done = bool(meta["done"])
+    return st
+
+
+# ------------------------------------------------------------------------------ run
+def run_imh(task: IMHTask) -> dict:
+    """Run (or resume) a batched independence sampler; module level for executors."""
+    post = Posterior(task.model, task.space)
+    s = task.settings
+    K = task.starts.shape[0]
+    m, tune_rows, cap, check, first = _layout(K, task.n_tune, task.n_draws, s)
+    t0 = time.perf_counter()
+    path = None if task.checkpoint_dir is None else ckpt.run_path(task.checkpoint_dir)
+    st = None
+    if path is not None and task.resume and path.exists():
+        st = _load(path, task, post)
+    if st is None:
+        st = _start(task, post)
+        if path is not None:
+            _save(path, st, task.fingerprint)
+    prop = MixtureProposal(st.mu, st.cov, s)
+    bar = None
+    if task.progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cap, initial=st.i, desc=f"imh {K} chains", leave=True,
+                   mininterval=0.5)
+    last = time.monotonic()
+    try:
+        while not st.done:
+            _generation(st, post, prop, m, s.rw_steps,
+                        s.rw_scale * 2.4 / math.sqrt(st.x.shape[1]))
+            if bar is not None:
+                bar.update(m)
+            if st.i == tune_rows and not st.adapted and task.n_tune > 1:
+                prop = _adapt(st, task, tune_rows)
+                st.logq = prop.log_density(st.x)
+            kept = st.i - tune_rows
+            at_check = kept >= first and (kept - first) % check == 0
+            if at_check or st.i >= cap:
+                mr, me, _, _ = diagnostics(st.chain[:, tune_rows:st.i])
+                st.checks.append([int(kept), mr, me])
+                ok = mr <= s.rhat_target and me >= s.ess_target
+                if ok and s.stop_on_convergence:
+                    st.converged, st.done = True, True
+                elif st.i >= cap:
+                    st.converged, st.done = ok, True
+                now = time.monotonic()
+                if path is not None and (st.done or now - last >= task.checkpoint_interval):
+                    _save(path, st, task.fingerprint)
+                    last = now
+    finally:
+        if bar is not None:
+            bar.close()
+    i = st.i
+    return {"draws": task.space.to_natural(st.chain[:, :i]), "lp": st.lp_chain[:, :i].copy(),
+            "acc": st.acc[:, :i].copy(), "evals": st.evals[:, :i].copy(),
+            "sigma2": st.s2_chain[:, :i].copy(), "ss": st.ss_chain[:, :i].copy(),
+            "n_accept": st.n_accept.copy(), "n_evals": st.n_evals.copy(),
+            "cov": st.cov.copy(), "mu": st.mu.copy(), "tune_rows": tune_rows,
+            "checks": list(st.checks), "converged": st.converged,
+            "elapsed": time.perf_counter() - t0, "per_generation": m}
