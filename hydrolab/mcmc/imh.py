@@ -76,22 +76,29 @@ STATE_FORMAT = 1
 
 
 class MixtureProposal:
-    """``(1 - w) N(mu, C) + w t_nu(mu, s^2 C)`` in ``d`` dimensions: draws and log-density."""
+    """``(1 - w) N(mu, C) + w t_nu(mu0, s^2 C0)`` in ``d`` dimensions: draws and log-density.
 
-    def __init__(self, mu, cov, settings: IMHSettings):
+    The Gaussian component is the adapted one; the heavy-tailed component stays at the
+    initial (Laplace) mean and covariance ``mu0, C0`` (default: the Gaussian's), so the
+    proposal keeps a fixed lower bound whatever the adaptation does (containment).
+    """
+
+    def __init__(self, mu, cov, settings: IMHSettings, mu0=None, cov0=None):
         self.mu = np.array(mu, dtype=float)
         cov = 0.5 * (np.asarray(cov, dtype=float) + np.asarray(cov, dtype=float).T)
         self.L = np.linalg.cholesky(cov)
+        self.mu0 = self.mu.copy() if mu0 is None else np.array(mu0, dtype=float)
+        cov0 = cov if cov0 is None else 0.5 * (np.asarray(cov0) + np.asarray(cov0).T)
+        self.L0 = np.linalg.cholesky(cov0)
         self.d = self.mu.size
         self.w = float(settings.tail_weight)
         self.nu = float(settings.tail_df)
         self.s = float(settings.tail_scale)
         d = self.d
-        logdet = float(np.sum(np.log(np.diag(self.L))))
-        self._cn = -logdet - 0.5 * d * math.log(2 * math.pi)
+        self._cn = -float(np.sum(np.log(np.diag(self.L)))) - 0.5 * d * math.log(2 * math.pi)
         nu = self.nu
         self._ct = (gammaln(0.5 * (nu + d)) - gammaln(0.5 * nu) - 0.5 * d * math.log(nu * math.pi)
-                    - d * math.log(self.s) - logdet)
+                    - d * math.log(self.s) - float(np.sum(np.log(np.diag(self.L0)))))
 
     @property
     def cov(self):
@@ -102,18 +109,22 @@ class MixtureProposal:
         """Proposals from fixed random numbers: ``comp_u`` uniforms (n,), ``z`` normals
         (n, d), ``chi2`` chi-square(nu) variates (n,)."""
         tail = comp_u < self.w
-        scale = np.where(tail, self.s * np.sqrt(self.nu / np.maximum(chi2, 1e-300)), 1.0)
-        return self.mu + (z @ self.L.T) * scale[:, None]
+        scale = self.s * np.sqrt(self.nu / np.maximum(chi2, 1e-300))
+        out = self.mu + z @ self.L.T
+        if tail.any():
+            out[tail] = self.mu0 + (z[tail] @ self.L0.T) * scale[tail, None]
+        return out
 
     def log_density(self, U):
         """Log-density at the rows of ``U`` (n, d)."""
         U = np.atleast_2d(U)
         r = solve_triangular(self.L, (U - self.mu).T, lower=True)
-        m = np.einsum("ij,ij->j", r, r)
-        ln = self._cn - 0.5 * m
+        ln = self._cn - 0.5 * np.einsum("ij,ij->j", r, r)
         if self.w <= 0:
             return ln
-        lt = self._ct - 0.5 * (self.nu + self.d) * np.log1p(m / (self.nu * self.s ** 2))
+        r0 = solve_triangular(self.L0, (U - self.mu0).T, lower=True)
+        m0 = np.einsum("ij,ij->j", r0, r0)
+        lt = self._ct - 0.5 * (self.nu + self.d) * np.log1p(m0 / (self.nu * self.s ** 2))
         return np.logaddexp(math.log1p(-self.w) + ln, math.log(self.w) + lt)
 
 
@@ -181,7 +192,7 @@ def _start(task: IMHTask, post: Posterior) -> IMHState:
     st = IMHState(K, d, nc, cap, np.random.Generator(np.random.PCG64(task.seed)))
     st.mu = np.array(task.mu, dtype=float)
     st.cov = np.array(task.cov, dtype=float)
-    prop = MixtureProposal(st.mu, st.cov, task.settings)
+    prop = _proposal(st, task)
     rest, ss, ok = post.evaluate_batch(task.starts)
     if not np.all(ok) or not np.all(rest > NEG_INF):
         raise ParameterError("a chain start is outside the bounds or its model evaluation "
@@ -261,26 +272,29 @@ def _generation(st: IMHState, post: Posterior, prop: MixtureProposal, m: int,
     st.i = i0 + m
 
 
-def _adapt(st: IMHState, task: IMHTask, tune_rows: int):
-    """Merge the Laplace mean/covariance with the pooled second half of the warm-up
-    (weight ``adapt_weight`` draws for the Laplace part)."""
+def _adapt(st: IMHState, task: IMHTask, upto: int):
+    """Refit the Gaussian component to every row so far (all chains pooled, start rows
+    excluded), merged with the Laplace mean/covariance carrying ``adapt_weight`` draws."""
     d = st.x.shape[1]
-    lo = max(1, tune_rows // 2)
-    X = st.chain[:, lo:tune_rows].reshape(-1, d)
+    X = st.chain[:, 1:upto].reshape(-1, d)
     n = X.shape[0]
     w0 = 20 * d if task.settings.adapt_weight is None else task.settings.adapt_weight
     if n >= 2:
         mean = X.mean(axis=0)
         S = np.cov(X.T)
-        mu = (w0 * st.mu + n * mean) / (w0 + n)
-        cov = (w0 * st.cov + (n - 1) * S) / (w0 + n - 1)
+        mu = (w0 * task.mu + n * mean) / (w0 + n)
+        cov = (w0 * task.cov + (n - 1) * S) / (w0 + n - 1)
         try:
             np.linalg.cholesky(cov)
             st.mu, st.cov = mu, cov
         except np.linalg.LinAlgError:
             pass
     st.adapted = True
-    return MixtureProposal(st.mu, st.cov, task.settings)
+    return _proposal(st, task)
+
+
+def _proposal(st, task):
+    return MixtureProposal(st.mu, st.cov, task.settings, task.mu, task.cov)
 
 
 # ----------------------------------------------------------------------- checkpoint
@@ -342,7 +356,7 @@ def run_imh(task: IMHTask) -> dict:
         st = _start(task, post)
         if path is not None:
             _save(path, st, task.fingerprint)
-    prop = MixtureProposal(st.mu, st.cov, s)
+    prop = _proposal(st, task)
     bar = None
     if task.progress:
         from tqdm.auto import tqdm
@@ -369,6 +383,9 @@ def run_imh(task: IMHTask) -> dict:
                     st.converged, st.done = True, True
                 elif st.i >= cap:
                     st.converged, st.done = ok, True
+                elif s.adapt_continuously:
+                    prop = _adapt(st, task, st.i)
+                    st.logq = prop.log_density(st.x)
                 now = time.monotonic()
                 if path is not None and (st.done or now - last >= task.checkpoint_interval):
                     _save(path, st, task.fingerprint)

@@ -192,13 +192,20 @@ class IMHSettings:
     adapt_weight : int, optional
         Weight, in draws, of the initial (Laplace) mean and covariance when they are merged
         with the pooled warm-up draws at the end of the warm-up; default ``20 d``.
-    rw_steps : int, default 0
+    rw_steps : {0, 1}, default 0
         Of each chain's proposals per generation, the first ``rw_steps`` are random-walk
         Metropolis steps ``x + rw_scale (2.4/sqrt(d)) L z`` from the chain's state at the
         start of the generation (``L L^T = C``), the rest independence proposals: a
         deterministic-scan composition of two valid kernels. The local steps let a chain
         leave a point where target/proposal is large (curved or truncated posteriors).
     rw_scale : float, default 1
+    adapt_continuously : bool, default True
+        Also refit the Gaussian component at every convergence check (diminishing
+        adaptation: each refit uses every row so far, so the change shrinks as ``1/n``; the
+        fixed heavy-tailed Laplace component keeps the kernels uniformly bounded below —
+        the two conditions of Roberts & Rosenthal 2007 for adaptive MCMC to stay valid).
+        A chain stuck where the proposal is too light adds its point to the refit and so
+        raises the proposal there. False: adapt once, at the end of the warm-up.
     rhat_target, ess_target : float, default 1.01, 400
         Convergence: max rank-normalised split R-hat and min bulk ESS over all parameters.
     check_every : int, default 64
@@ -216,6 +223,10 @@ class IMHSettings:
     distributions", Technometrics 37, 1995.
     A. Vehtari et al., "Rank-normalization, folding, and localization: an improved R-hat",
     Bayesian Analysis 16, 2021.
+    G. O. Roberts, J. S. Rosenthal, "Coupling and ergodicity of adaptive Markov chain Monte
+    Carlo algorithms", J. Appl. Prob. 44, 2007.
+    P. Giordani, R. Kohn, "Adaptive independent Metropolis-Hastings by fast estimation of
+    mixtures of normals", J. Comput. Graph. Stat. 19, 2010.
     """
 
     lanes: int = 32
@@ -225,6 +236,7 @@ class IMHSettings:
     adapt_weight: int | None = None
     rw_steps: int = 0
     rw_scale: float = 1.0
+    adapt_continuously: bool = True
     rhat_target: float = 1.01
     ess_target: float = 400.0
     check_every: int = 64
@@ -249,9 +261,14 @@ class IMHSettings:
         _int("check_every", self.check_every, 1)
         _int("min_draws", self.min_draws, 1)
         _int("rw_steps", self.rw_steps, 0)
+        if self.rw_steps > 1:
+            raise ParameterError("rw_steps must be 0 or 1 (a random-walk step is proposed from "
+                                 "the state at the start of the generation, so only the first "
+                                 f"step of a generation can be one), got {self.rw_steps}")
         if not (math.isfinite(self.rw_scale) and self.rw_scale > 0):
             raise ParameterError(f"rw_scale must be > 0, got {self.rw_scale!r}")
         object.__setattr__(self, "stop_on_convergence", bool(self.stop_on_convergence))
+        object.__setattr__(self, "adapt_continuously", bool(self.adapt_continuously))
 
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""
