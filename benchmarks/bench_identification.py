@@ -164,36 +164,52 @@ def end_to_end(args):
 
 
 def sbc(n_datasets, args):
-    """Simulation-based calibration: truth ~ prior, data ~ test bed, 90 % interval coverage.
+    """Simulation-based calibration of the 12 physical parameters with the default engine.
 
-    Prior: uniform +-20 % around Table 2 for cs, zeta, wn, kv (so that every draw gives a
-    well-behaved plant); two 1 s experiments each; initial state estimated.
+    Truth ~ prior (uniform +-15 % around Table 2 for each of the 12, the identification's own
+    bounds, so that every draw gives a well-behaved plant); data ~ the test bed's three
+    Fig. 2 programs, the first ``--sbc-samples`` samples of each; initial states estimated;
+    ``identify()`` with its defaults (the ``imh`` sampler, stop on convergence). Reports how
+    many 90 % central intervals cover the truth against the 99 % binomial band (Talts et al.
+    2018: calibrated posteriors cover at the nominal rate).
     """
     from scipy.stats import binom
 
-    free = ("cs", "zeta", "wn", "kv")
     th = ServoParams()
-    bounds = {n: (0.8 * getattr(th, n), 1.2 * getattr(th, n)) for n in free}
+    bounds = {n: (0.85 * getattr(th, n), 1.15 * getattr(th, n)) for n in FREE}
     rng = np.random.default_rng(7)
-    hits, n_int = 0, 0
+    hits, n_int, evals, unconv = 0, 0, 0, 0
+    per = {n: 0 for n in FREE}
     t0 = time.perf_counter()
     for j in range(n_datasets):
-        tr = th.replace(**{n: rng.uniform(*bounds[n]) for n in free})
-        logs = [get_experiment(c).run(tr, seed=1000 + 10 * j + i).slice(0, 1000)
-                for i, c in enumerate(CASES[:2])]
-        pri = make_priors(free, base=tr, bounds=bounds,
-                          start={n: getattr(th, n) for n in free})
-        idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                         n_chains=2, n_draws=2000, n_tune=1500, seed=j, workers=args.workers,
-                         progress=False)
-        for n in free:
-            hits += interval_contains(idata, n, getattr(tr, n), 0.90)
+        tr = th.replace(**{n: rng.uniform(*bounds[n]) for n in FREE})
+        logs = [get_experiment(c).run(tr, seed=1000 + 10 * j + i).slice(0, args.sbc_samples)
+                for i, c in enumerate(CASES)]
+        pri = make_priors(FREE, base=tr, bounds=bounds,
+                          start={n: getattr(th, n) for n in FREE})
+        idata = identify(logs, priors=pri, channels="xp,p1,p2,us", seed=j,
+                         workers=args.workers, progress=False)
+        evals += total_evals(idata)
+        unconv += not provenance(idata)["convergence"]["converged"]
+        got = 0
+        for n in FREE:
+            c = interval_contains(idata, n, getattr(tr, n), 0.90)
+            hits += c
+            got += c
+            per[n] += c
             n_int += 1
+        print(f"  dataset {j}: {got}/{len(FREE)} covered, {time.perf_counter() - t0:.0f} s so "
+              "far", flush=True)
     lo, hi = binom.ppf(0.005, n_int, 0.9), binom.ppf(0.995, n_int, 0.9)
-    print(f"SBC: {n_datasets} datasets x {len(free)} parameters: {hits}/{n_int} 90 % intervals "
-          f"cover the truth ({hits / n_int:.3f}); 99 % binomial band [{lo:.0f}, {hi:.0f}]; "
-          f"{time.perf_counter() - t0:.0f} s")
-    return lo <= hits <= hi
+    wall = time.perf_counter() - t0
+    print(f"SBC: {n_datasets} datasets x {len(FREE)} parameters: {hits}/{n_int} 90 % intervals "
+          f"cover the truth ({hits / max(n_int, 1):.3f}); 99 % binomial band [{lo:.0f}, "
+          f"{hi:.0f}]; {wall:.0f} s (target <= 900 s); {evals} likelihood evaluations; "
+          f"{unconv} run(s) unconverged")
+    print("per parameter: " + ", ".join(f"{n} {v}/{n_datasets}" for n, v in per.items()))
+    ok = lo <= hits <= hi and wall <= 900
+    print("TARGETS MET" if ok else "TARGETS NOT MET")
+    return ok
 
 
 def main():
@@ -214,6 +230,8 @@ def main():
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--sbc", type=int, default=0, metavar="N",
                     help="run simulation-based calibration over N datasets instead")
+    ap.add_argument("--sbc-samples", type=int, default=2000,
+                    help="samples per log in the SBC datasets (default 2000 = 2 s)")
     args = ap.parse_args()
     ok = sbc(args.sbc, args) if args.sbc else end_to_end(args)
     return 0 if ok else 1

@@ -16,10 +16,24 @@ def run(capsys, *argv):
 @pytest.fixture(scope="module")
 def post(tmp_path_factory, log_files):
     out = tmp_path_factory.mktemp("cli") / "post.nc"
+    # a short run of a model that cannot fit these logs (the other parameters are not the
+    # truth): it does not converge, and --allow-unconverged lets the command succeed
     assert main(["identify", str(log_files[0]), str(log_files[1]), "--out", str(out),
                  "--free", "cs,zeta", "--chains", "2", "--draws", "300", "--tune", "200",
-                 "--seed", "3", "--workers", "1", "--no-progress"]) == 0
+                 "--seed", "3", "--workers", "1", "--no-progress",
+                 "--allow-unconverged"]) == 0
     return out
+
+
+def test_unconverged_run_exits_3_with_one_loud_line(capsys, tmp_path, log_files):
+    out = tmp_path / "p.nc"
+    code, stdout, err = run(capsys, "identify", log_files[0], "--out", out, "--free", "cs",
+                            "--chains", "2", "--draws", "64", "--tune", "17", "--seed", "1",
+                            "--no-progress")
+    assert code == 3
+    loud = [ln for ln in err.splitlines() if ln.startswith("hydrolab: NOT CONVERGED")]
+    assert len(loud) == 1 and "--allow-unconverged" in loud[0]
+    assert "WARNING: NOT CONVERGED" in stdout and out.exists()
 
 
 def test_posterior_prints_table_with_thesis_values(capsys, post):

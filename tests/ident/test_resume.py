@@ -20,7 +20,8 @@ from hydrolab.ident import identify, load
 
 HERE = Path(__file__).resolve().parent
 ARGS = ["--free", "cs,zeta,wn", "--chains", "2", "--draws", "4000", "--tune", "2000",
-        "--seed", "7", "--workers", "1", "--no-progress"]
+        "--seed", "7", "--workers", "1", "--no-progress", "--sampler", "dram",
+        "--allow-unconverged"]
 
 
 def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files):
@@ -52,11 +53,58 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files):
     assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
                  "--resume", *args]) == 0
     ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=2, n_draws=4000, n_tune=2000,
-                   seed=7, workers=1, progress=False)
+                   seed=7, workers=1, progress=False, sampler="dram")
     got = load(out)
     for v in ("cs", "zeta", "wn", "sigma2"):
         assert np.array_equal(got.posterior[v].values, ref.posterior[v].values), v
         assert np.array_equal(got.warmup_posterior[v].values, ref.warmup_posterior[v].values)
+    for v in ("lp", "dr_stage", "n_evals"):
+        assert np.array_equal(got.sample_stats[v].values, ref.sample_stats[v].values), v
+
+
+IMH_ARGS = ["--free", "cs,zeta,wn", "--chains", "4", "--draws", "3000", "--seed", "7",
+            "--no-progress", "--allow-unconverged"]
+
+
+def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files):
+    """The default sampler: killed after some convergence checks, resumed through the CLI."""
+    ck, out = tmp_path / "ck", tmp_path / "post.nc"
+    cmd = [sys.executable, str(HERE / "_kill_cli.py"), "identify", str(log_files[0]),
+           "--out", str(out), "--checkpoint", str(ck), "--checkpoint-interval", "0",
+           *IMH_ARGS]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE.parents[1]), *sys.path]))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 300
+        while True:
+            assert proc.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() < deadline
+            try:
+                meta = json.loads(str(np.load(ck / "run.npz")["meta"][()]))
+                if meta["checks"]:
+                    break
+            except (OSError, ValueError, KeyError):
+                pass
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL and not out.exists()
+    meta = json.loads(str(np.load(ck / "run.npz")["meta"][()]))
+    assert not meta["done"]
+    args = [a for a in IMH_ARGS]
+    i = args.index("--seed")
+    del args[i:i + 2]
+    assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
+                 "--resume", *args]) == 0
+    ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=4, n_draws=3000, seed=7,
+                   progress=False)
+    got = load(out)
+    assert got.posterior.attrs["sampler"] == "imh"
+    for v in ("cs", "zeta", "wn", "sigma2"):
+        assert np.array_equal(got.posterior[v].values, ref.posterior[v].values), v
     for v in ("lp", "dr_stage", "n_evals"):
         assert np.array_equal(got.sample_stats[v].values, ref.sample_stats[v].values), v
 

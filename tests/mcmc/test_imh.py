@@ -136,8 +136,10 @@ def test_interruption_and_resume_bit_identical(tmp_path):
     inner = _problem()[0]
     ref = _gibbs(BatchSS(inner))
     assert ref.success
+    n_gen = (ref.draws.shape[1] - 1) // 8
+    assert n_gen > 16  # so that the crash below is mid-run, after some checkpoints
     with pytest.raises(KeyboardInterrupt):
-        _gibbs(CrashAfter(inner, 150), tmp_path)
+        _gibbs(CrashAfter(inner, n_gen // 2), tmp_path)
     meta = json.loads(str(np.load(tmp_path / "run.npz")["meta"][()]))
     assert 1 < meta["i"] and not meta["done"]
     with pytest.raises(ParameterError, match="resume=True"):
