@@ -1,24 +1,35 @@
-"""End-to-end hydraulic identification benchmark (issue 3, item 7).
+"""End-to-end hydraulic identification benchmark (issues 3 and 13).
 
 3 experiments x 5 s at 1 kHz (the three Fig. 2 programs recorded on the virtual test bed with a
 non-thesis truth), 12 free physical parameters plus the 4 x 3 initial states, all four
-channels, 4 adaptive-Metropolis chains. Targets: max R-hat <= 1.01, min bulk ESS >= 400, wall
-time <= 10 min on 2 cores. Also prints the truth against the 99 % interval of each parameter.
+channels, 4 chains. One run prints, side by side, the default ``imh`` sampler (batched
+independence Metropolis-Hastings in the batch simulator's lanes, stop on convergence) over
+three seeds, and the AM and DRAM reference runs of fixed length, with the targets of issue 13:
+max R-hat <= 1.01 and min bulk ESS >= 400 over all 24 parameters in <= 90 s (median of the
+seeds), ESS per 1000 likelihood evaluations on the worst parameter >= 3x AM's, and the
+physical posterior (5 %, 50 %, 95 % quantiles) of each imh run against the AM reference in
+units of their combined Monte-Carlo standard error. ``--sbc N`` runs the simulation-based
+calibration of the 12 physical parameters instead.
 
-Defaults (AM, 60000 draws after 10000 warm-up rows) from measurements on this problem (2
-cores, quiet): AM's ESS per likelihood evaluation beat DRAM's (the delayed-rejection stage
-costs a model call and rescues few proposals at ~20 % first-stage acceptance). Max R-hat, an
-initial-state parameter each time: 30000 draws after 5000 warm-up 1.0114; 40000 after 10000
-1.0090 (seed 2026, 314 s) and 1.0064 (seed 1, 309 s); 60000 after 10000 1.0035 (seed 2026,
-450 s, min bulk ESS 1718) - the margin on R-hat is bought with wall time.
+Measured (2 cores shared with five other agents' jobs, so wall times are inflated; the
+evaluation counts are machine-independent): imh seeds 1, 2, 3 converged after 1856, 1408,
+1856 draws per chain with 7550, 5987, 7651 likelihood evaluations (LS fit and starts
+included), max R-hat 1.0093 / 1.0092 / 1.0097, min bulk ESS 568 / 506 / 567, worst ESS per
+1000 evaluations 75.2 / 84.6 / 74.2, against AM's 6.6 (issue 13: 60000 draws, 259509
+evaluations, min ESS 1718) - 11x; wall 146-227 s under that load.
 
-Kept apart from ``bench_mcmc.py`` (whose sampler sections belong to the mcmc engine and were
-being edited at the same time).
+Earlier AM defaults (60000 draws after 10000 warm-up rows, 2 cores, quiet): AM's ESS per
+likelihood evaluation beat DRAM's (the delayed-rejection stage costs a model call and rescues
+few proposals at ~20 % first-stage acceptance). Max R-hat, an initial-state parameter each
+time: 30000 draws after 5000 warm-up 1.0114; 40000 after 10000 1.0090 (seed 2026, 314 s) and
+1.0064 (seed 1, 309 s); 60000 after 10000 1.0035 (seed 2026, 450 s, min bulk ESS 1718).
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_identification.py [--draws N] [--tune N] [--sampler dram]
-    .venv/bin/python benchmarks/bench_identification.py --sbc 20   # simulation-based calibration
+    .venv/bin/python benchmarks/bench_identification.py                # imh x 3 seeds + AM + DRAM
+    .venv/bin/python benchmarks/bench_identification.py --only new     # imh only
+    .venv/bin/python benchmarks/bench_identification.py --only reference --reference am
+    .venv/bin/python benchmarks/bench_identification.py --sbc 20       # calibration
 """
 
 from __future__ import annotations

@@ -98,6 +98,11 @@ class IdentConfig:
         (:mod:`hydrolab.mcmc.imh`), which evaluates all chains' proposals in the batch
         simulator's vector lanes and stops on convergence; ``"am"``/``"dram"``: mcmcstat
         adaptive Metropolis / DRAM chains of fixed length; ``"emcee"``: comparison backend.
+        Chosen by ``benchmarks/bench_identification.py`` (12 physical + 12 initial-state
+        parameters, 4 chains): imh reached max R-hat <= 1.01 and min bulk ESS >= 400 with
+        6000-7650 likelihood evaluations (3 seeds), 74-85 ESS per 1000 evaluations on the
+        worst parameter, against AM's 6.6 (260 000 evaluations for ESS 1718) and DRAM
+        below AM.
     n_chains, n_draws, n_tune : int
         Independent chains (emcee: ignored, the ensemble has its own walkers), kept draws
         (``imh``: the cap; the run stops earlier when converged) and warm-up rows per chain

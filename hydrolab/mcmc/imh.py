@@ -23,19 +23,29 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    ``y``: accept with probability ``min(1, pi(y) q(x) / (pi(x) q(y)))`` given the current
    error variances, then Gibbs-sample ``sigma2_c ~ IG((N0 + N_c)/2, (N0 S0_c^2 + SS_c)/2)``
    (the same conjugate step as AM/DRAM, mcmcstat ``updatesigma``).
-3. Warm-up: ``n_tune`` rows per chain with the Laplace proposal; at its end ``mu`` and ``C``
-   are merged with the mean and covariance of the pooled second half of the warm-up
-   (weight ``adapt_weight`` for the Laplace part), and the proposal is frozen from then on,
-   so the kept draws come from one fixed, valid kernel (finite adaptation).
+3. Adaptation: at the end of the warm-up (``n_tune`` rows per chain) and, with
+   ``adapt_continuously`` (default), at every convergence check, ``mu`` and ``C`` are refit
+   to every row so far (all chains pooled) merged with the Laplace fit (weight
+   ``adapt_weight`` draws); the heavy-tailed component stays at the Laplace fit. The change
+   per refit shrinks as ``1/n`` (diminishing adaptation) and the fixed component bounds the
+   kernels below (containment): the conditions under which adaptive MCMC keeps the target
+   (Roberts & Rosenthal 2007; the same construction as Giordani & Kohn 2010). Measured on the
+   benchmark problem (12 physical + 12 initial-state parameters): adapting once only, 3 of
+   12 short runs had a chain stuck for hundreds of rows (the friction parameters' posterior is
+   skewed and truncated by the Fc bound, so a Gaussian fitted once is too light somewhere);
+   with the refits, 0 of 6.
 4. Every ``check_every`` kept rows the rank-normalised split R-hat and the bulk ESS of every
    parameter are computed (Vehtari et al. 2021); the run stops as soon as both targets hold
    (``stop_on_convergence``), or at ``n_draws`` kept rows per chain, unconverged — the
    result then says so (``success = False``).
 
 Chains start at over-dispersed points (the caller's ``initial_points``), so R-hat compares
-independent chains; the proposal is shared (one fixed kernel after warm-up), which is the
-limitation to keep in mind: a posterior mode the proposal never reaches is missed by every
-chain alike. The posterior-predictive check of the workflow and the agreement with a long AM
+chains that started apart; the proposal is shared (adapted on the chains' pooled draws, so
+the chains are not strictly independent once it has been refit), which is the limitation to
+keep in mind: a posterior mode the proposal never reaches is missed by every
+chain alike, and a posterior far from Gaussian (e.g. a model that cannot fit the data) gives a
+low acceptance rate; the run then stops at its cap, unconverged, and says so. The
+posterior-predictive check of the workflow and the agreement with a long AM
 run in ``benchmarks/bench_identification.py`` are the guards against that.
 
 Determinism and resume: the random numbers of a generation depend only on the generation
@@ -49,6 +59,10 @@ L. Tierney, "Markov chains for exploring posterior distributions", Ann. Statist.
 1701-1728, 1994.
 T. Hesterberg, "Weighted average importance sampling and defensive mixture distributions",
 Technometrics 37(2), 185-194, 1995.
+G. O. Roberts, J. S. Rosenthal, "Coupling and ergodicity of adaptive Markov chain Monte Carlo
+algorithms", J. Appl. Prob. 44, 458-475, 2007.
+P. Giordani, R. Kohn, "Adaptive independent Metropolis-Hastings by fast estimation of mixtures
+of normals", J. Comput. Graph. Stat. 19(2), 243-259, 2010.
 A. Vehtari, A. Gelman, D. Simpson, B. Carpenter, P.-C. Bürkner, "Rank-normalization,
 folding, and localization: an improved R-hat", Bayesian Analysis 16(2), 2021.
 """
