@@ -60,7 +60,8 @@ def _add_sampling(p):
     p.add_argument("--predictive", type=nonneg_int, default=0, metavar="N",
                    help="posterior-predictive simulations to store (default 0)")
     p.add_argument("--workers", type=positive_int, default=None,
-                   help="local processes for the chains (default min(chains, cores))")
+                   help="local processes for the am/dram chains (default min(chains, "
+                   "cores); imh runs all chains in one process on the simulator's threads)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the chains on a Dask cluster (tcp://HOST:PORT)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -377,8 +377,9 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     checkpoint_interval : float
         Seconds between checkpoints of a chain.
     workers : int, optional
-        Local processes for the chains (default ``min(n_chains, cpu_count)``; 1 = in this
-        process).
+        Local processes for the AM/DRAM chains (default ``min(n_chains, cpu_count)``; 1 = in
+        this process). ``imh`` runs every chain in this process (the batch simulator uses
+        numba's threads), or as one task on ``executor``/``scheduler``.
     executor : concurrent.futures.Executor, optional
         Run the chains there instead (e.g. ``dask.distributed.Client.get_executor()``).
     scheduler : str or dask.distributed.Client, optional
