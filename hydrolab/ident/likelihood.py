@@ -316,17 +316,33 @@ class HydraulicLikelihood:
             raise ParameterError(f"thetas must have {self.dim} columns, got {thetas.shape}")
         nsets = thetas.shape[0]
         ok = np.ones(nsets, dtype=bool)
+        PPs = [np.array([self.params_for(th, e) for th in thetas])
+               for e in range(len(self.experiments))]
+        # simulate_batch validates every set and raises on a physically invalid one (e.g. a
+        # negative bulk-modulus coefficient), where the single-run kernel just fails: such
+        # sets are failed rows here too, like a diverged integration
+        for e in range(len(self.experiments)):
+            for k in range(nsets):
+                if ok[k]:
+                    try:
+                        ServoParams.from_vector(PPs[e][k])
+                    except ParameterError:
+                        ok[k] = False
+        idx = np.flatnonzero(ok)
         states = []
         for e, ex in enumerate(self.experiments):
-            PP = np.array([self.params_for(th, e) for th in thetas])
-            X0 = np.array([self.x0_for(th, e) for th in thetas])
-            ps = ex.ps_t if self.supply == "measured" else None
-            pt = ex.pt_t if self.supply == "measured" else None
-            with _BATCH_LOCK:
-                res = simulate_batch(ex.u, PP, dt=ex.dt, x0=X0, ps=ps, pt=pt,
-                                     options=self.options, substep_factor=self.substep_factor)
-            ok &= res.ok
-            states.append(res.states)
+            st = np.full((nsets, ex.n, 7), np.nan)
+            if idx.size:
+                X0 = np.array([self.x0_for(thetas[k], e) for k in idx])
+                ps = ex.ps_t if self.supply == "measured" else None
+                pt = ex.pt_t if self.supply == "measured" else None
+                with _BATCH_LOCK:
+                    res = simulate_batch(ex.u, PPs[e][idx], dt=ex.dt, x0=X0, ps=ps, pt=pt,
+                                         options=self.options,
+                                         substep_factor=self.substep_factor)
+                ok[idx] &= res.ok
+                st[idx] = res.states
+            states.append(st)
         return states, ok
 
     def ss_batch(self, thetas) -> np.ndarray:
