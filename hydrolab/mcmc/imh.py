@@ -72,13 +72,14 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.special import gammaln
 
-from hydrolab.errors import ParameterError
+from hydrolab.errors import CheckpointWarning, ParameterError
 from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.diagnostics import diagnostics
 from hydrolab.mcmc.posterior import Posterior
@@ -317,7 +318,7 @@ def _save(path, st: IMHState, fingerprint):
     meta = {"format": STATE_FORMAT, "fingerprint": fingerprint, "i": i,
             "adapted": st.adapted, "checks": st.checks, "converged": st.converged,
             "done": st.done, "rng": st.rng.bit_generator.state}
-    ckpt.write_npz_atomic(path, {
+    ckpt.write_npz_atomic(path, keep_previous=True, arrays={
         "meta": np.array(json.dumps(meta)), "chain": st.chain[:, :i],
         "lp_chain": st.lp_chain[:, :i], "acc": st.acc[:, :i], "evals": st.evals[:, :i],
         "s2_chain": st.s2_chain[:, :i], "ss_chain": st.ss_chain[:, :i], "x": st.x,
@@ -326,7 +327,7 @@ def _save(path, st: IMHState, fingerprint):
 
 
 def _load(path, task: IMHTask, post: Posterior):
-    arrays = ckpt.read_npz(path)
+    arrays = ckpt.read_npz(path, "imh checkpoint")
     meta = json.loads(str(arrays["meta"][()]))
     if meta.get("format") != STATE_FORMAT or meta.get("fingerprint") != task.fingerprint:
         fp = meta.get("fingerprint") or {}
@@ -364,8 +365,15 @@ def run_imh(task: IMHTask) -> dict:
     t0 = time.perf_counter()
     path = None if task.checkpoint_dir is None else ckpt.run_path(task.checkpoint_dir)
     st = None
-    if path is not None and task.resume and path.exists():
-        st = _load(path, task, post)
+    if path is not None and task.resume:
+        # a damaged latest generation falls back to the previous one, or the run restarts
+        # from its seed (the same draws), reported by name (checkpoint.repair_generations)
+        note = ckpt.repair_generations(path, lambda p: _load(p, task, post), "imh run",
+                                       lambda st_: f"row {st_.i}")
+        if note:
+            warnings.warn(note, CheckpointWarning, stacklevel=2)
+        if path.exists():
+            st = _load(path, task, post)
     if st is None:
         st = _start(task, post)
         if path is not None:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydrolab.errors import ParameterError
+from hydrolab.errors import CheckpointWarning, ParameterError
 from hydrolab.mcmc import IMHSettings, LaplaceInit, ParameterSpace, SumOfSquaresModel, sample
 from hydrolab.mcmc.toy import LinearRegressionSS
 
@@ -144,7 +144,11 @@ def test_interruption_and_resume_bit_identical(tmp_path):
     assert 1 < meta["i"] and not meta["done"]
     with pytest.raises(ParameterError, match="resume=True"):
         _gibbs(BatchSS(inner), tmp_path)
-    _same(_gibbs(BatchSS(inner), tmp_path, resume=True), ref)
+    # a damaged latest generation: the previous one is used (reported), same draws
+    run = tmp_path / "run.npz"
+    run.write_bytes(run.read_bytes()[: run.stat().st_size // 2])
+    with pytest.warns(CheckpointWarning, match="previous checkpoint generation"):
+        _same(_gibbs(BatchSS(inner), tmp_path, resume=True), ref)
 
 
 def test_sigkill_and_resume_is_bit_identical(tmp_path):
