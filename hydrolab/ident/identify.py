@@ -24,7 +24,7 @@ import numpy as np
 
 from hydrolab._files import read_with
 from hydrolab._version import __version__
-from hydrolab.errors import CheckpointWarning, DataError, ParameterError
+from hydrolab.errors import CheckpointWarning, DataError, HydrolabWarning, ParameterError
 from hydrolab.ident.checks import predictive_check
 from hydrolab.ident.executors import (
     CountingExecutor,
@@ -582,7 +582,7 @@ def convergence(result, targets: IMHSettings) -> dict:
             "message": msg}
 
 
-class ModelMisfitWarning(UserWarning):
+class ModelMisfitWarning(HydrolabWarning):
     """The posterior-predictive check found systematic residuals (see
     :mod:`hydrolab.ident.checks`)."""
 

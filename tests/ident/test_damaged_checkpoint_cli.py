@@ -14,8 +14,11 @@ import numpy as np
 from hydrolab.cli import main
 from hydrolab.ident import load
 
+# DRAM's per-chain checkpoints (the default imh sampler has one state file, tested in
+# tests/mcmc/test_imh.py); a short run, so unconverged runs are accepted
 ARGS = ["--free", "cs,zeta", "--chains", "2", "--draws", "500", "--tune", "200", "--seed", "5",
-        "--no-progress", "--checkpoint-interval", "0"]
+        "--no-progress", "--checkpoint-interval", "0", "--sampler", "dram",
+        "--allow-unconverged"]
 
 
 def _same_posterior(a, b):
@@ -44,7 +47,8 @@ def test_resume_on_damaged_checkpoints_repairs_and_reports(tmp_path, log_files, 
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    warn = [ln for ln in proc.stderr.splitlines() if ln.startswith("hydrolab: warning:")]
+    warn = [ln for ln in proc.stderr.splitlines() if ln.startswith("hydrolab: warning:")
+            and "does not explain the data" not in ln]  # (the predictive check of the run)
     assert len(warn) == 2, proc.stderr
     assert "chain 0:" in warn[0] and str(c0) in warn[0] and "previous checkpoint" in warn[0]
     assert "chain 1:" in warn[1] and str(c1) in warn[1] and str(c1prev) in warn[1]
@@ -62,7 +66,9 @@ def test_damaged_identification_init_is_recomputed(tmp_path, log_files, capsys):
     capsys.readouterr()
     assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
                  "--resume", "--workers", "1", *ARGS]) == 0
-    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    # (the short run's convergence and predictive-check verdicts aside)
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()
+           and "NOT CONVERGED" not in ln and "does not explain the data" not in ln]
     assert len(err) == 1 and err[0].startswith("hydrolab: warning:") and str(init) in err[0]
     _same_posterior(load(out), load(ref_out))
 
