@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 
+from hydrolab.commands._common import add_model_options, model_options
 from hydrolab.errors import ParameterError
 
 ORDER = 40
@@ -38,7 +39,8 @@ def _cmd_tune(args) -> int:
     params = ServoParams.load(args.params) if args.params else ServoParams()
     problem = TuningProblem(spec=ControllerSpec(args.controller), reference=reference,
                             duration=args.duration, params=params,
-                            cost=CostSettings(args.cost))
+                            cost=CostSettings(args.cost),
+                            options=model_options(args, args.params))
     bar = _progress_bar(args.max_evals, f"tune {args.controller}/{args.method}", "eval")
 
     def cb(progress):
@@ -78,7 +80,7 @@ def _cmd_cosim(args) -> int:
 
     try:
         res = cosimulate(sc, duration=duration, seed=args.seed, realtime=args.realtime,
-                         progress=progress)
+                         progress=progress, options=model_options(args))
     finally:
         bar.close()
     res.save_csv(args.out)
@@ -104,6 +106,7 @@ def register(subparsers) -> None:
     p.add_argument("--max-evals", type=int, default=600, dest="max_evals")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="result JSON (best gains, cost, history)")
+    add_model_options(p)
     p.set_defaults(func=_cmd_tune)
 
     c = subparsers.add_parser("cosim", help="co-simulate real system + simulator + intelligent "
@@ -115,4 +118,5 @@ def register(subparsers) -> None:
                    help="1 kHz wall-clock loop, search in a worker process")
     c.add_argument("--seed", type=int, help="seed (default: the scenario's)")
     c.add_argument("--out", help="log CSV (experiment-log format)")
+    add_model_options(c)
     c.set_defaults(func=_cmd_cosim)

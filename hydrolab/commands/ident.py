@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from hydrolab.commands import _common
 from hydrolab.commands._common import nonneg_int, positive_int
 from hydrolab.errors import ParameterError
 
@@ -65,6 +66,7 @@ def _add_sampling(p):
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the chains on a Dask cluster (tcp://HOST:PORT)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _common.add_model_options(p)
 
 
 def _config(args):
@@ -76,7 +78,7 @@ def _config(args):
     if args.free:
         kw["free"] = tuple(n.strip() for n in args.free.split(",") if n.strip())
     kw["channels"] = tuple(c.strip() for c in args.channels.split(",") if c.strip())
-    return IdentConfig(**kw)
+    return IdentConfig(**kw, options=_common.model_options(args))
 
 
 def _check_logs(logs):
@@ -99,6 +101,8 @@ def cmd_identify(args) -> int:
     if args.resume and not args.checkpoint:
         raise ParameterError("--resume needs --checkpoint DIR")
     cfg = _config(args)
+    from hydrolab.io.logs import read_log
+    _common.warn_recorded_options(map(read_log, args.logs), cfg.options)
     idata = identify(args.logs, priors=args.priors, config=cfg, seed=args.seed,
                      free=cfg.free if args.free else None,
                      checkpoint_dir=args.checkpoint, resume=args.resume,

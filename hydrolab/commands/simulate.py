@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from hydrolab.commands._common import load_params, out_path, positive_float
+from hydrolab.commands._common import (
+    add_model_options,
+    load_params,
+    model_options,
+    out_path,
+    positive_float,
+)
 
 ORDER = 10
 
@@ -22,6 +28,7 @@ def register(sub):
     p.add_argument("--dt", type=positive_float,
                    help="sample period, s (default: the input's own; must match it)")
     p.add_argument("--out", required=True, type=out_path, help="output log (CSV)")
+    add_model_options(p)
     p.set_defaults(func=run)
 
 
@@ -51,7 +58,7 @@ def run(args) -> int:
         raise ParameterError(f"--dt {args.dt} s does not match the input's sample period "
                              f"{dt:g} s (the input is held per sample)")
     res = simulate(program.u, params, dt=dt, x0=initial_state_from(program.columns, params),
-                   t0=float(program.t[0]))
+                   t0=float(program.t[0]), options=model_options(args, args.params))
     log = res.to_log(meta={"input": str(args.input)},
                      source=f"simulated (hydrolab simulate) from {args.input}")
     write_log(log, args.out)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hydrolab.commands._common import nonneg_int, out_path
+from hydrolab.commands._common import add_model_options, model_options, nonneg_int, out_path
 
 ORDER = 20
 
@@ -18,6 +18,7 @@ def register(sub):
     p.add_argument("--truth", help="true parameters (TOML); default Table 2")
     p.add_argument("--out", type=out_path, help="output log (CSV)")
     p.add_argument("--list", action="store_true", help="list the named experiments")
+    add_model_options(p)
     p.set_defaults(func=run)
 
 
@@ -36,7 +37,7 @@ def run(args) -> int:
         raise ParameterError("testbed needs --experiment NAME and --out LOG.csv (or --list)")
     exp = get_experiment(args.experiment)
     truth = None if args.truth is None else ServoParams.load(args.truth)
-    log = exp.run(truth, seed=args.seed)
+    log = exp.run(truth, seed=args.seed, options=model_options(args, args.truth))
     write_log(log, args.out)
     print(f"wrote {args.out}: {exp.name}, {log.n} samples at {log.sample_rate:g} Hz, "
           f"seed {exp.seed if args.seed is None else args.seed} (synthetic)")

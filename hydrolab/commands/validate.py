@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from hydrolab.commands._common import load_params
+from hydrolab.commands._common import (
+    add_model_options,
+    load_params,
+    model_options,
+    warn_recorded_options,
+)
 
 ORDER = 25
 
@@ -17,6 +22,7 @@ def register(sub):
     p.add_argument("--params", help="parameter file (TOML); default Table 2")
     p.add_argument("--ps-column", action="store_true",
                    help="drive the model with the logged ps(t) instead of the metadata value")
+    add_model_options(p)
     p.set_defaults(func=run)
 
 
@@ -25,7 +31,9 @@ def run(args) -> int:
     from hydrolab.plant.replay import replay
 
     log = read_log(args.log)
-    result = replay(log, load_params(args.params), ps_column=args.ps_column)
+    options = model_options(args, args.params)
+    warn_recorded_options([log], options)
+    result = replay(log, load_params(args.params), ps_column=args.ps_column, options=options)
     print(f"{args.log}: {log.n} samples, {log.mass:g} kg, ps {log.supply_pressure / 1e6:g} MPa"
           f"{' (synthetic)' if log.is_synthetic else ''}")
     print(result.summary())

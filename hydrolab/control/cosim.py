@@ -302,6 +302,7 @@ class CosimResult:
     convergence: tuple = ()
     estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 11)))
     gains0: tuple = ()
+    options: ModelOptions = field(default_factory=ModelOptions)
 
     def estimate(self, name: str):
         """``(t, value, std)`` of the learned simulator's estimate of ``name`` (every 0.1 s;
@@ -387,7 +388,8 @@ class CosimResult:
                 "events": json.dumps([e.to_dict() for e in self.events]),
                 "event_codes": json.dumps(EVENT_CODES),
                 "counts": json.dumps({k: self.count(k) for k in EVENT_CODES}),
-                "mode": "realtime" if self.realtime else "lockstep"}
+                "mode": "realtime" if self.realtime else "lockstep",
+                "model_options": self.options.to_json()}
         if self.realtime:
             meta["realtime"] = json.dumps(self.realtime)
         meta["baseline_gains"] = json.dumps(list(self.gains0))
@@ -420,7 +422,8 @@ def _jsonable(v):
 
 
 def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed: int | None = None,
-               realtime: bool = False, progress=None) -> CosimResult:
+               realtime: bool = False, progress=None,
+               options: ModelOptions | None = None) -> CosimResult:
     """Run a scenario: real system + switch + intelligent controller on the simulator.
 
     Parameters
@@ -437,6 +440,9 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
         result's ``realtime`` holds the deadline misses and the tick jitter.
     progress : callable, optional
         ``progress(k, n)`` every 100 ticks (e.g. a tqdm update).
+    options : ModelOptions, optional
+        Model options of the real system (the virtual test bed) and of the simulator;
+        default :class:`ModelOptions`; recorded in the log (``model_options``).
 
     Returns
     -------
@@ -463,11 +469,11 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     t_all = dt * np.arange(horizon)
     ref_all = sc.reference.sample(t_all)
     gains0 = sc.gains0
-    options = ModelOptions()
+    options = ModelOptions() if options is None else options
     ss = np.random.SeedSequence(seed)
     tb_seed = int(ss.generate_state(1)[0])
     tb = _RealPlant(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
-                    seed=tb_seed, friction_ramp=sc.friction_ramp)
+                    seed=tb_seed, friction_ramp=sc.friction_ramp, options=options)
     bias_t0, bias = sc.sensor_bias if sc.sensor_bias is not None else (np.inf, 0.0)
     meas = tb.reset(rest_state(sc.truth, float(ref_all[0])))
     est = StateEstimator(sc.sim, dt)
@@ -584,7 +590,7 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
                        handovers=hos, realtime=None if clock is None else clock.stats(),
                        rounds=rounds, convergence=tuple(convergence),
                        estimates=np.array(learner.history).reshape(-1, 1 + 2 * len(
-                           PlantLearner.names)), gains0=tuple(gains0))
+                           PlantLearner.names)), gains0=tuple(gains0), options=options)
 
 
 def _ramp_factor(ramp, t):

@@ -36,6 +36,7 @@ from hydrolab.control.reference import Reference
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.io.atomic import write_text_atomic
 from hydrolab.optim import OptimizeResult, minimize
+from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import ServoParams
 
 FORMAT = "hydrolab-tuning-result"
@@ -111,6 +112,8 @@ class TuningProblem:
         oscillation: without this the optimum of a wide box sits just past the stability
         limit and is fragile — on a plant 6-10 % off it rings (measured: ISE x 100 on the
         sine) [INFERRED].
+    options : ModelOptions
+        The simulator's model options (default :class:`ModelOptions`), recorded in the result.
     """
 
     spec: ControllerSpec = field(default_factory=ControllerSpec)
@@ -121,6 +124,7 @@ class TuningProblem:
     bounds: tuple | None = None
     limits: SafetyLimits | None = field(default_factory=SafetyLimits)
     stable: bool = True
+    options: ModelOptions = field(default_factory=ModelOptions)
 
     def __post_init__(self):
         if not isinstance(self.spec, ControllerSpec):
@@ -166,7 +170,8 @@ class TuningProblem:
         """The batch cost ``cost(X) -> (m,)`` of this problem (a :class:`SwarmEvaluator`,
         wrapped by the linear stability penalty when ``stable``)."""
         ev = SwarmEvaluator(self.spec, self.reference, n=self.n, params=self.params,
-                            x0=self.x0(), cost=self.cost, limits=self.limits)
+                            x0=self.x0(), cost=self.cost, limits=self.limits,
+                            options=self.options)
         if self.stable and self.linear:
             return StabilityPenalty(ev, self.params, self.reference)
         return ev
@@ -174,14 +179,15 @@ class TuningProblem:
     def simulate(self, gains, duration: float | None = None) -> LoopResult:
         """The closed loop of ``gains`` on this problem (default over the window)."""
         return closed_loop(self.spec, gains, self.reference, duration=duration or self.duration,
-                           params=self.params, x0=self.x0(), cost=self.cost)
+                           params=self.params, x0=self.x0(), cost=self.cost,
+                           options=self.options)
 
     def to_dict(self) -> dict:
         return {"spec": self.spec.to_dict(), "reference": self.reference.to_dict(),
                 "duration": self.duration, "params": self.params.to_dict(),
                 "cost": self.cost.to_dict(), "bounds": [list(b) for b in self.bounds],
                 "limits": None if self.limits is None else self.limits.to_dict(),
-                "stable": self.stable}
+                "stable": self.stable, "options": self.options.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict) -> TuningProblem:
@@ -190,7 +196,8 @@ class TuningProblem:
                    params=ServoParams.from_dict(d["params"]), cost=CostSettings(**d["cost"]),
                    bounds=tuple(tuple(b) for b in d["bounds"]),
                    limits=None if d["limits"] is None else SafetyLimits(**d["limits"]),
-                stable=bool(d.get("stable", False)))
+                stable=bool(d.get("stable", False)),
+                   options=ModelOptions.from_dict(d.get("options", {})))
 
 
 @dataclass(frozen=True)

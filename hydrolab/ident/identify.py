@@ -557,6 +557,7 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     idata = to_inference_data(result, lik, prov, pred_seed=ss_pred,
                               n_predictive=cfg.n_predictive,
                               max_points=cfg.max_predictive_points)
+    idata.posterior.attrs["model_options"] = cfg.options.to_json()  # as logs record them
     if out is not None:
         save(idata, out)
     return idata

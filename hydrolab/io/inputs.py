@@ -77,7 +77,13 @@ def read_input(path) -> InputProgram:
     """
     text = read_text(path, "input CSV (t, u) or experiment log")
     columns, meta, where = logs._parse_csv(text, path)
-    if all(c in columns for c in REQUIRED_COLUMNS):
+    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
+    if "hydrolab-log" in meta and missing:
+        raise DataError(f"declares hydrolab-log: {meta['hydrolab-log']} but lacks the contract "
+                        f"column(s) {', '.join(missing)} (a log has {', '.join(REQUIRED_COLUMNS)};"
+                        f" an input program declares no hydrolab-log)", path=path,
+                        line=where.header_line)
+    if not missing:
         log = read_log(path)
         return InputProgram(t=log.t, u=log.u, meta=dict(log.meta), columns=dict(log.data),
                             log=log, path=str(path))

@@ -166,7 +166,11 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     fastest eigenvalue of the non-valve dynamics.
 
     λ = max over chambers of ``βmax/Vi·(cs·|us|max·φ'(Δp) + Σ leakages) + ωh``, with
-    ``φ'(Δp) ≤ 1/sqrt(4|Δp| + dp_lam)`` bounding the slope of the smoothed orifice law,
+    ``1/sqrt(4|Δp| + dp_lam)`` estimating the slope φ' of the smoothed orifice law: exact at
+    Δp = 0 and for |Δp| >> dp_lam, and at most 1.4815 times below it (at |Δp| ≈
+    0.59 dp_lam, for every band: the law scales with dp_lam), so with the default factor
+    c = 0.5 the true λ·h per sub-step stays ≤ 0.74, inside RK4's stability limit 2.785
+    (tests/plant/test_printed_law.py);
     ``βmax`` the bulk modulus at the failure limit and ``ωh`` the hydraulic natural frequency
     bound at the end positions (both cached per parameter set). The common case of one
     sub-step is decided without square roots.

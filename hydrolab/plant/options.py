@@ -3,12 +3,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
-from dataclasses import dataclass
+import tomllib
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
-from hydrolab.errors import ParameterError
+from hydrolab.errors import DataError, ParameterError
 
 LEAKAGE_MODELS = ("printed", "four-edge")
 P2_SIGNS = ("physical", "printed")
@@ -16,6 +20,8 @@ P2_SIGNS = ("physical", "printed")
 DP_LAM_PRINTED = 1.0e3
 #: The wide laminar band of hydrolab before issue 10 (Pa), kept to reproduce old results.
 DP_LAM_WIDE = 5.0e4
+#: Metadata key of a log (and attribute of a posterior) holding the options as JSON.
+META_KEY = "model_options"
 
 
 @dataclass(frozen=True)
@@ -78,3 +84,104 @@ class ModelOptions:
                 1.0 if self.p2_sign == "physical" else -1.0,
             ]
         )
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-ready dict, in field order."""
+        return asdict(self)
+
+    def to_json(self) -> str:
+        """The one recorded form: a JSON object of the four fields, e.g.
+        ``{"leakage": "printed", "leak_width": 10.0, "dp_lam": 1000.0, "p2_sign":
+        "physical"}`` (what logs carry as ``model_options`` metadata)."""
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_dict(cls, d) -> ModelOptions:
+        """Options from a mapping of field names (missing fields keep their defaults).
+
+        Raises
+        ------
+        ParameterError
+            On an unknown name or an invalid value.
+        """
+        if not isinstance(d, dict):
+            raise ParameterError(f"model options must be a table of name = value pairs, "
+                                 f"got {type(d).__name__}")
+        names = [f.name for f in fields(cls)]
+        for k in d:
+            if k not in names:
+                raise ParameterError(f"unknown model option {k!r}; expected one of "
+                                     f"{', '.join(names)}")
+        return cls(**d)
+
+    @classmethod
+    def from_meta(cls, meta, path=None) -> ModelOptions | None:
+        """The options a log records under ``model_options``, or None when it records none.
+
+        Raises
+        ------
+        DataError
+            When the entry is not a JSON object of valid options.
+        """
+        text = meta.get(META_KEY) if meta is not None else None
+        if text is None:
+            return None
+        try:
+            return cls.from_dict(json.loads(text))
+        except (json.JSONDecodeError, ParameterError) as exc:
+            raise DataError(f"metadata {META_KEY} is not a valid set of model options: "
+                            f"{exc}", path=path) from None
+
+    def differences(self, other: ModelOptions) -> list[str]:
+        """``name: <self's> vs <other's>`` for every field that differs."""
+        return [f"{f.name} = {getattr(self, f.name)!r} vs {getattr(other, f.name)!r}"
+                for f in fields(self) if getattr(self, f.name) != getattr(other, f.name)]
+
+    def replace(self, **changes) -> ModelOptions:
+        """A copy with fields changed (``None`` values are ignored)."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+def load_options(path) -> ModelOptions:
+    """The ``[options]`` table of a TOML parameter file (defaults when the file has none).
+
+    A parameter file holds ``[params]`` (:meth:`hydrolab.plant.params.ServoParams.load`) and
+    optionally ``[options]``, e.g. ``dp_lam = 1000.0``, ``leakage = "four-edge"``.
+
+    Raises
+    ------
+    DataError
+        Naming the file (and line): unreadable, not UTF-8 TOML, or an invalid option.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise DataError("parameter file not found", path=path) from None
+    except UnicodeDecodeError:
+        raise DataError("not a text (UTF-8) TOML file", path=path) from None
+    except OSError as exc:
+        raise DataError(f"cannot read parameter file: {exc.strerror}", path=path) from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DataError(f"not valid TOML: {exc}", path=path) from None
+    table = doc.get("options", {})
+    line = next((i for i, ln in enumerate(text.splitlines(), 1)
+                 if ln.strip().startswith("[options]")), None)
+    try:
+        return ModelOptions.from_dict(table)
+    except ParameterError as exc:
+        raise DataError(f"[options]: {exc}", path=path, line=line) from None
+
+
+def recorded_mismatch(meta, in_use: ModelOptions, path=None) -> str | None:
+    """A one-line warning when a log records other model options than ``in_use``.
+
+    Returns None when the log records none or the same ones.
+    """
+    recorded = ModelOptions.from_meta(meta, path)
+    if recorded is None or recorded == in_use:
+        return None
+    return (f"warning: {path or 'log'}: recorded under other model options than the ones in "
+            f"use (recorded vs in use): {'; '.join(recorded.differences(in_use))}")

@@ -109,6 +109,7 @@ class SimResult:
             "sample_rate_hz": round(1.0 / self.dt, 6),
             "source": source,
             "params": json.dumps(self.params.to_dict()),
+            "model_options": self.options.to_json(),
         }
         md.update(meta or {})
         cols = dict(t=self.t, u=self.u, us=self.us, xp=self.xp, p1=self.p1, p2=self.p2,

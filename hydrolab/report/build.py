@@ -27,7 +27,10 @@ from pathlib import Path
 
 import nbformat
 
+from hydrolab.errors import DataError
 from hydrolab.io.atomic import write_bytes_atomic, write_text_atomic
+from hydrolab.io.logs import read_log
+from hydrolab.plant.options import ModelOptions
 from hydrolab.report.catalogue import ITEMS, normalize_id
 from hydrolab.report.notebooks import execute_notebook, read_notebook
 from hydrolab.report.offline import render_math, strip_remote
@@ -92,7 +95,7 @@ def data_hashes(data_dir) -> list[dict]:
     """``[{"file", "sha256"}]`` of the data files under ``data_dir``."""
     if data_dir is None or not Path(data_dir).is_dir():
         return []
-    return [{"file": str(f.relative_to(data_dir)), "sha256": file_hash(f)}
+    return [{"file": str(f.relative_to(data_dir)), "sha256": file_hash(f), **_recorded_options(f)}
             for f in sorted(Path(data_dir).rglob("*"))
             if f.is_file() and f.suffix in DATA_SUFFIXES]
 
@@ -171,6 +174,17 @@ def _timed_execute(path, fast, timeout, env):
 def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool) -> str:
     return _sha256_bytes(json.dumps([nb_path.name, file_hash(nb_path), fast, full, data,
                                      source_hash()]).encode())
+
+
+def _recorded_options(path) -> dict:
+    """``{"model_options": {...}}`` for an experiment log that records them, else ``{}``."""
+    if path.suffix not in (".csv", ".mat"):
+        return {}
+    try:
+        opts = ModelOptions.from_meta(read_log(path).meta, path)
+    except DataError:  # not an experiment log (e.g. a calibration session)
+        return {}
+    return {} if opts is None else {"model_options": opts.to_dict()}
 
 
 def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
@@ -278,7 +292,8 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                 "missing": [i for i, _t, _nb in ITEMS if i not in items],
                 "claims": [{k: r[k] for k in ("id", "statement", "thesis", "measured",
                                               "verdict", "reason", "where", "notebook")}
-                           for r in recs if r["kind"] == "claim"]}
+                           for r in recs if r["kind"] == "claim"],
+                "model_options": ModelOptions().to_dict()}
     write_text_atomic(out_dir / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     write_text_atomic(out_dir / "index.html", _index(manifest, items, recs))
     if readme_images is not None:

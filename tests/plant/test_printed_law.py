@@ -12,7 +12,7 @@ import pytest
 from hydrolab.plant import model
 from hydrolab.plant.options import DP_LAM_WIDE, ModelOptions
 from hydrolab.plant.params import ServoParams
-from hydrolab.plant.simulate import simulate
+from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate
 from tests.plant import printed_equations as pe
 
 XP_TOL = 1e-6   # m   (issue 10 target)
@@ -85,3 +85,22 @@ def test_reference_rk4_agrees_with_radau_over_the_whole_profile(reference):
     rad = pe.radau_trajectory(u, RIG, _x0())
     err = np.abs(rad - ref).max(axis=0)
     assert err[0] <= 1e-8 and max(err[2], err[3]) <= 5.0
+
+
+@pytest.mark.parametrize("dp_lam", [1.0e3, DP_LAM_WIDE])
+def test_substep_rule_bounds_the_orifice_slope(dp_lam):
+    """The sub-step rule's slope estimate ``1/sqrt(4|Δp| + dp_lam)``
+    (kernels.substeps_needed) is exact at Δp = 0 and for |Δp| >> dp_lam and within a factor
+    1.4815 of the smoothed law's slope everywhere (largest at |Δp| ≈ 0.59 dp_lam, the same
+    for every band: the law scales with dp_lam). With the default sub-step factor 0.5 the
+    true eigenvalue times the sub-step stays ≤ 0.5·1.4815 = 0.74, inside RK4's real-axis
+    stability limit 2.785. Numerical derivative on a dense grid."""
+    dp = np.concatenate([-np.geomspace(1e-3, 2e7, 4000)[::-1], [0.0],
+                         np.geomspace(1e-3, 2e7, 4000)])
+    h = 1e-4 * (np.abs(dp) + dp_lam)
+    slope = (model.orifice(dp + h, dp_lam) - model.orifice(dp - h, dp_lam)) / (2 * h)
+    estimate = 1.0 / np.sqrt(4.0 * np.abs(dp) + dp_lam)
+    ratio = slope / estimate
+    assert ratio.max() <= 1.4816 and ratio.max() * DEFAULT_SUBSTEP_FACTOR < 2.785
+    assert ratio[np.abs(dp) > 300 * dp_lam].max() == pytest.approx(1.0, abs=2e-3)
+    assert slope.max() == pytest.approx(1 / np.sqrt(dp_lam), rel=1e-6)  # exact at Δp = 0
