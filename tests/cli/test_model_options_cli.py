@@ -154,3 +154,17 @@ def test_undeclared_input_program_still_reads(tmp_path):
     out = tmp_path / "o.csv"
     assert main(["simulate", "--input", str(prog), "--out", str(out)]) == 0
     assert _opts(out) == ModelOptions()
+
+
+def test_manifest_entries_carry_the_recorded_options():
+    """The report manifest's data entries: the bundled logs record the default options; a
+    calibration session (not an experiment log) gets no entry."""
+    from pathlib import Path
+
+    from hydrolab.report.build import _recorded_options
+
+    data = Path(__file__).resolve().parents[2] / "data"
+    assert _recorded_options(data / "fig2_case1.csv") == {
+        "model_options": ModelOptions().to_dict()}
+    assert _recorded_options(data / "calibration" / "session_ccd.csv") == {}
+    assert _recorded_options(data / "README.md") == {}
