@@ -6,12 +6,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 
 LEAKAGE_MODELS = ("printed", "four-edge")
@@ -154,18 +154,8 @@ def load_options(path) -> ModelOptions:
         Naming the file (and line): unreadable, not UTF-8 TOML, or an invalid option.
     """
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise DataError("parameter file not found", path=path) from None
-    except UnicodeDecodeError:
-        raise DataError("not a text (UTF-8) TOML file", path=path) from None
-    except OSError as exc:
-        raise DataError(f"cannot read parameter file: {exc.strerror}", path=path) from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DataError(f"not valid TOML: {exc}", path=path) from None
+    text = read_text(path, "TOML parameter file")
+    doc = parse_toml(text, path, "a TOML parameter file with [params] and [options] tables")
     table = doc.get("options", {})
     line = next((i for i, ln in enumerate(text.splitlines(), 1)
                  if ln.strip().startswith("[options]")), None)

@@ -77,7 +77,7 @@ def test_bad_options_table(tmp_path, body, match):
 def test_binary_parameter_file(tmp_path):
     f = tmp_path / "bin.toml"
     f.write_bytes(b"\xff\xfe\x00\x81binary")
-    with pytest.raises(DataError, match="not a text"):
+    with pytest.raises(DataError, match="expected a TOML parameter file"):
         load_options(f)
 
 
