@@ -14,7 +14,8 @@ Part 1, replay: a 6 s multi-sine with steps, max |Δxp| and max |Δp1|, |Δp2| o
 Part 2, identification (``--ident``): two 5 s logs made with the printed law (the reference
 plus Gaussian sensor noise: 10 kPa on pressures, 5 µm on xp, 2 mV on us; fixed seed) from a
 truth with six parameters moved off Table 2; hydrolab identifies those six by AM (2 chains x
-2000 draws after 2000 tuning rows, estimated initial state) for each ``dp_lam``; prints the
+2000 draws after 2000 tuning rows, estimated initial state) for the wide band and the
+default; prints the
 median error of every parameter and whether the truth lies inside the 99.9 % interval.
 
 Run: ``.venv/bin/python benchmarks/bench_printed_law.py [--ident] [--radau]``.
@@ -109,7 +110,7 @@ def identification(args):
           f"{args.draws} draws after {args.tune}; seed {args.seed}")
     print("| dp_lam | median error per parameter | worst | truth inside 99.9 % | wall |")
     print("|---|---|---|---|---|")
-    for lam in BANDS:
+    for lam in (DP_LAM_WIDE, ModelOptions().dp_lam):
         t0 = time.perf_counter()
         idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
                          sampler="am", n_chains=2, n_draws=args.draws, n_tune=args.tune,
