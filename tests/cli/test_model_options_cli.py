@@ -97,7 +97,8 @@ def test_identify_warns_and_records_options_in_the_posterior(tmp_path, capsys, l
     out = tmp_path / "post.nc"
     code, _, err = run(capsys, "identify", logs["wide"], "--out", out, "--free", "cs",
                        "--chains", "1", "--draws", "20", "--tune", "20", "--seed", "1",
-                       "--workers", "1", "--no-progress", "--leak-width", "8")
+                       "--workers", "1", "--no-progress", "--leak-width", "8",
+                       "--allow-unconverged")
     assert code == 0
     assert f"warning: {logs['wide']}:" in err and "dp_lam = 50000.0 vs 1000.0" in err
     post = load(out).posterior
