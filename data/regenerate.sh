@@ -6,12 +6,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 HL=${HYDROLAB:-hydrolab}
 
-# Fig. 2 validation experiments (SPEC §2.5), synthetic, thesis truth (Table 2)
+# Fig. 2 validation experiments (docs/model.md §2.5), synthetic, thesis truth (Table 2)
 $HL testbed --experiment fig2-case1 --seed 1 --out data/fig2_case1.csv
 $HL testbed --experiment fig2-case2 --seed 2 --out data/fig2_case2.csv
 $HL testbed --experiment fig2-case3 --seed 3 --out data/fig2_case3.csv
 
-# F/T sensor calibration (SPEC §9-10, issue 5): synthetic Omega160 .cal and sessions of one
+# F/T sensor calibration (docs/model.md §9-10, issue 5): synthetic Omega160 .cal and sessions of one
 # sensor drifted 3 % from it (same --sensor-seed = same drifted sensor in every session)
 mkdir -p data/calibration
 $HL sensor omega160 --calibration SI-1500-240 --seed 0 --out data/calibration/omega160_synthetic.cal

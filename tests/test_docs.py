@@ -18,10 +18,6 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 def test_links_stay_inside_and_resolve(page):
     text = page.read_text(encoding="utf-8")
     assert "../shared" not in text
-    if page.name == "cli.md" and re.search(r"SPEC\s*§", text):
-        # generated from the parser: it follows the code's help texts, whose "SPEC §N" the
-        # lead re-points to "docs/model.md §N" across hydrolab/ at the end of issue 15
-        pytest.xfail("CLI help texts still cite SPEC §N (re-pointed in the code, then make docs)")
     assert not re.search(r"SPEC\s*§", text)
     for target in LINK.findall(text):
         assert not re.match(r"[a-z]+://|//", target), f"{page.name}: outside link {target}"

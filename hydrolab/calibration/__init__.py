@@ -1,4 +1,4 @@
-"""Re-calibration of 6-axis force/torque sensors in place (SPEC §9–10; thesis ch. 5–6).
+"""Re-calibration of 6-axis force/torque sensors in place (docs/model.md §9–10; thesis ch. 5–6).
 
 Modules: :mod:`~hydrolab.calibration.sensor` (sensor model, synthetic Omega160),
 :mod:`~hydrolab.calibration.envelope` (compound-load rule), :mod:`~hydrolab.calibration.designs`

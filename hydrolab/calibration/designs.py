@@ -1,4 +1,5 @@
-"""Loading designs: central composite designs (pydoe), axis and random loadings (SPEC §9.4–9.5).
+"""Loading designs: central composite designs (pydoe), axis and random loadings (docs/model.md
+§9.4–9.5).
 
 Central composite design for k factors [FOUND: S13]: ``2^(k−p)`` factorial points at ±1,
 ``2k`` axial points at ±α and ``n_c`` centre points; rotatable ``α = n_F^(1/4)`` (k = 6 full:
@@ -9,7 +10,7 @@ canonical standard order; the run order is a seeded permutation.
 
 The coded ↔ physical mapping scales the design into the sensor's compound-load envelope: the
 utilisation is homogeneous of degree one in the load, so the largest scale that keeps every run
-inside is computed exactly (SPEC §9.4: every DOE run must satisfy the rule).
+inside is computed exactly (docs/model.md §9.4: every DOE run must satisfy the rule).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ HALF_FRACTION_GENERATORS = {
 
 @dataclasses.dataclass(frozen=True)
 class CCDSettings:
-    """Settings of a central composite design (SPEC §9.5).
+    """Settings of a central composite design (docs/model.md §9.5).
 
     Attributes
     ----------
@@ -234,7 +235,7 @@ def ccd(settings: CCDSettings | int, *, seed=None, factor_names=None, **kw) -> D
 
 def scale_into_envelope(design: Design, ranges: SensorRanges, *, fill: float = 0.9,
                         limit: float = ATI_COMPOUND_LIMIT) -> Design:
-    """Map a 6-factor coded load design into the compound envelope (SPEC §9.4).
+    """Map a 6-factor coded load design into the compound envelope (docs/model.md §9.4).
 
     Coded level ``x_j`` becomes ``s·x_j·FS_j`` with one common ``s`` chosen so that the largest
     compound utilisation over all runs equals ``fill·limit`` (exact, by homogeneity).
@@ -306,7 +307,8 @@ def _hadamard8() -> np.ndarray:
 
 
 def standard_loadings(n: int, ranges: SensorRanges, *, fill: float = 0.8, seed=0) -> np.ndarray:
-    """A sequence of ``n`` standard combined loadings for in-place re-calibration (SPEC §9.5).
+    """A sequence of ``n`` standard combined loadings for in-place re-calibration (docs/model.md
+    §9.5).
 
     The first eight are rows of a Hadamard matrix (columns 1–6 of H8): every axis is loaded in
     every run with balanced signs, ordered so that the first n ≤ 6 are linearly independent

@@ -1,5 +1,5 @@
 """Dynamic validity test: the hydraulic slider squeezes a test ball through the F/T sensor
-(SPEC §9.6; thesis Figs. 31–34).
+(docs/model.md §9.6; thesis Figs. 31–34).
 
 The slider is hydrolab's plant (:func:`hydrolab.plant.simulate.simulate`, open loop) with a
 Hunt–Crossley contact standing for the ball; the sensor sits between the slider and the ball, so

@@ -1,4 +1,5 @@
-"""Sensing ranges and the compound-load envelope of a 6-axis F/T sensor (SPEC §9.4, Figs. 20, 28).
+"""Sensing ranges and the compound-load envelope of a 6-axis F/T sensor (docs/model.md §9.4, Figs.
+20, 28).
 
 ATI's rule [FOUND: S11, Axia80 manual]: the sensing range is exceeded when
 
@@ -158,7 +159,7 @@ class CompoundLoadCheck:
 
 def check_compound_load(U, ranges: SensorRanges, *,
                         limit: float = ATI_COMPOUND_LIMIT) -> CompoundLoadCheck:
-    """Apply ATI's compound-load rule (SPEC §9.4) to one load or a set of loads.
+    """Apply ATI's compound-load rule (docs/model.md §9.4) to one load or a set of loads.
 
     Parameters
     ----------

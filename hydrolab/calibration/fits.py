@@ -1,5 +1,6 @@
 """Calibration fits with statsmodels: the traditional full calibration, error reports in % FS, and
-the second-order response surface with its stationary point and lack-of-fit test (SPEC §9.4–9.5).
+the second-order response surface with its stationary point and lack-of-fit test (docs/model.md
+§9.4–9.5).
 
 Formula engine
 --------------
@@ -105,7 +106,7 @@ class ErrorReport:
 
 def error_report(matrix, session: CalibrationSession, *, bias=None,
                  ranges: SensorRanges | None = None) -> ErrorReport:
-    """Per-axis error in % FS of ``matrix`` on the loadings of ``session`` (SPEC §9.4).
+    """Per-axis error in % FS of ``matrix`` on the loadings of ``session`` (docs/model.md §9.4).
 
     Parameters
     ----------
@@ -144,7 +145,7 @@ def error_report(matrix, session: CalibrationSession, *, bias=None,
 # ------------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class TraditionalFit:
-    """Result of the traditional (full) calibration, SPEC §9.4.
+    """Result of the traditional (full) calibration, docs/model.md §9.4.
 
     Attributes
     ----------
@@ -208,7 +209,7 @@ class TraditionalFit:
 
 def fit_traditional(session: CalibrationSession, *, ranges: SensorRanges | None = None,
                     method: str = "mvls") -> TraditionalFit:
-    """Traditional calibration: regress the six loads on the six voltages (SPEC §9.4).
+    """Traditional calibration: regress the six loads on the six voltages (docs/model.md §9.4).
 
     Fits ``U = a + Ĉ·V`` by least squares over every row (tare rows are data points at zero
     load), i.e. ``Ĉ = ΔU·ΔVᵀ(ΔV·ΔVᵀ)⁻¹`` on the centred data, then ``V0 = −Ĉ⁻¹·a``. Noise-free
@@ -276,7 +277,7 @@ def fit_traditional(session: CalibrationSession, *, ranges: SensorRanges | None 
 
 # ------------------------------------------------------------------------------------------------
 def quadratic_formula(names) -> str:
-    """The full second-order model ``y ~ x + x² + xᵢ:xⱼ`` as a formula (SPEC §9.5)."""
+    """The full second-order model ``y ~ x + x² + xᵢ:xⱼ`` as a formula (docs/model.md §9.5)."""
     names = list(names)
     terms = list(names) + [f"I({n} ** 2)" for n in names]
     terms += [f"{a}:{b}" for a, b in itertools.combinations(names, 2)]
@@ -285,7 +286,7 @@ def quadratic_formula(names) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class ResponseSurface:
-    """A fitted second-order response surface ``y = β0 + bᵀx + xᵀBx`` (SPEC §9.5).
+    """A fitted second-order response surface ``y = β0 + bᵀx + xᵀBx`` (docs/model.md §9.5).
 
     Attributes
     ----------
@@ -406,7 +407,7 @@ def _lack_of_fit(X, resid, p):
 
 
 def fit_response_surface(X, y, *, names=None, ridge_tol: float = 1e-9) -> ResponseSurface:
-    """Fit the full second-order model by formula OLS and analyse it (SPEC §9.5).
+    """Fit the full second-order model by formula OLS and analyse it (docs/model.md §9.5).
 
     Parameters
     ----------

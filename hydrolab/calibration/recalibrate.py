@@ -1,4 +1,4 @@
-"""Online (in-place) re-calibration from 2–6 loadings (SPEC §9.5, Reading B; Figs. 21, 29;
+"""Online (in-place) re-calibration from 2–6 loadings (docs/model.md §9.5, Reading B; Figs. 21, 29;
 Tables 7–8).
 
 ``recalibrate(prior, session, method=..., model=...)`` corrects a prior (factory or last)
@@ -23,9 +23,10 @@ calibration matrix ``C0`` with a few known loadings recorded in place.
     each element (Fig. 29) is still reported: the RMS change, in % FS, of its axis's output on
     the recorded loadings per 1 % change of the element.
 
-``method="ridge"`` — the regularised update toward the prior (baseline of SPEC §9.5):
+``method="ridge"`` — the regularised update toward the prior (baseline of docs/model.md §9.5):
     ``Ĉ = argmin ‖ΔU − C·ΔV‖² + λ‖C − C0‖²``, i.e. ``Ĉ = (ΔU·ΔVᵀ + λ·C0)(ΔV·ΔVᵀ + λ·I)⁻¹``
-    with ``weighting="uniform"`` and a given ``lam`` (the SPEC formula); the default
+    with ``weighting="uniform"`` and a given ``lam`` (the formula of docs/model.md §9.4); the
+    default
     ``weighting="relative"`` is our improvement (INFERRED): each row is the posterior mean under
     a multiplicative drift prior ``c_ij ~ N(c0_ij, (σ_d·c0_ij)²)`` and load noise
     ``σ_v·‖c0_i‖`` (voltage noise through the row) plus ``load_std_pct_fs`` of FS, so λ is set by
@@ -78,12 +79,13 @@ STANDARD_GRAVITY = 9.80665
 
 @dataclasses.dataclass(frozen=True)
 class RecalibrationSettings:
-    """Settings of :func:`recalibrate` (SPEC §9.5).
+    """Settings of :func:`recalibrate` (docs/model.md §9.5).
 
     Attributes
     ----------
     step_pct : float
-        CCD: the multiplicative correction (in %) of coded level 1 (SPEC suggests ±2 %).
+        CCD: the multiplicative correction (in %) of coded level 1 (docs/model.md §9.5 suggests ±2
+        %).
     alpha : {"rotatable", "face", "orthogonal"}
         CCD axial distance.
     max_factors_per_row : int
@@ -99,7 +101,7 @@ class RecalibrationSettings:
     tol_step : float
         CCD: the loop stops when the move of the centre is below this (coded units).
     weighting : {"relative", "uniform"}
-        Ridge: multiplicative-drift prior (default) or the plain SPEC formula with ``lam``.
+        Ridge: multiplicative-drift prior (default) or the plain docs/model.md formula with ``lam``.
     lam : float or None
         Ridge, uniform weighting: λ (V²). Default ``1e-3·trace(ΔV·ΔVᵀ)/6``.
     drift_prior_pct : float
@@ -302,9 +304,9 @@ def element_sensitivity(matrix, dV, full_scale) -> np.ndarray:
 
 def ridge_update(C0, dU, dV, *, lam=None, weighting="relative", full_scale=None,
                  drift_prior_pct=3.0, noise_std=1e-3, load_std_pct_fs=0.02) -> np.ndarray:
-    """Regularised update of a calibration matrix toward the prior (SPEC §9.5 baseline).
+    """Regularised update of a calibration matrix toward the prior (docs/model.md §9.5 baseline).
 
-    ``weighting="uniform"``: ``Ĉ = (ΔU·ΔVᵀ + λ·C0)(ΔV·ΔVᵀ + λ·I)⁻¹`` exactly (SPEC).
+    ``weighting="uniform"``: ``Ĉ = (ΔU·ΔVᵀ + λ·C0)(ΔV·ΔVᵀ + λ·I)⁻¹`` exactly (docs/model.md §9.4).
     ``weighting="relative"``: row by row, the posterior mean under ``c_ij ~ N(c0_ij,
     (σ_d·c0_ij)²)`` and load noise ``s_i² = σ_v²·‖c0_i‖² + (load_std·FS_i)²`` [INFERRED]:
     ``c_i = (ΔU_i·ΔVᵀ/s_i² + c0_i·W_i)(ΔV·ΔVᵀ/s_i² + W_i)⁻¹``, ``W_i = diag(1/(σ_d·c0_ij)²)``.

@@ -1,6 +1,7 @@
-"""The 6-axis strain-gauge F/T sensor model and a synthetic ATI Omega160 (SPEC §9.2, §9.3, §10).
+"""The 6-axis strain-gauge F/T sensor model and a synthetic ATI Omega160 (docs/model.md §9.2, §9.3,
+§10).
 
-Forward (application) model, SPEC §9.2::
+Forward (application) model, docs/model.md §9.2::
 
     V = V0 + K·U + Q·q(U/FS) + r·t + E,      K = C⁻¹
 
@@ -12,7 +13,8 @@ clipped to ±10 V and quantised to 16 bits (ATI DAQ). The equations are INFERRED
 notation.
 
 The synthetic Omega160 follows ATI's 6-gauge sparsity pattern read off public ``.cal`` files
-(SPEC §9.3) scaled to the Omega160 ranges of SPEC §10.1. **No Omega160 datasheet or ``.cal`` file
+(docs/model.md §9.3) scaled to the Omega160 ranges of docs/model.md §10.1. **No Omega160 datasheet
+or ``.cal`` file
 was available**: every Omega160 number here is a placeholder (``SPEC_UNVERIFIED = True``).
 """
 
@@ -40,10 +42,11 @@ __all__ = [
 ]
 
 #: The Omega160 numbers below come from memory of ATI's catalogue and one public driver comment,
-#: not from a datasheet (SPEC §10.1, open question Q9). Verify before quoting them.
+#: not from a datasheet (docs/model.md §10.1, open question Q9). Verify before quoting them.
 SPEC_UNVERIFIED = True
 
-#: Calibrated ranges of the three standard Omega160 calibrations (SPEC §10.1). SI-2500-400 is
+#: Calibrated ranges of the three standard Omega160 calibrations (docs/model.md §10.1). SI-2500-400
+#: is
 #: confirmed by a public ROS driver (S10); the other two are INFERRED / unverified.
 OMEGA160_RANGES = {
     "SI-1000-120": SensorRanges(1000, 1000, 2500, 120, 120, 120, name="SI-1000-120"),
@@ -51,7 +54,8 @@ OMEGA160_RANGES = {
     "SI-2500-400": SensorRanges(2500, 2500, 6250, 400, 400, 400, name="SI-2500-400"),
 }
 
-#: Table 5/6 placeholders (SPEC §10.1, all unverified): resolution per calibration (N, N·m with
+#: Table 5/6 placeholders (docs/model.md §10.1, all unverified): resolution per calibration (N, N·m
+#: with
 #: the 16-bit DAQ), single-axis overload, mass, diameter.
 OMEGA160_SPECS = {
     "resolution": {
@@ -73,7 +77,8 @@ _PAIRS = tuple(itertools.combinations_with_replacement(range(6), 2))
 
 
 def second_order_products(U, full_scale) -> np.ndarray:
-    """The 21 products ``(U_j/FS_j)(U_l/FS_l)``, j ≤ l, per load (SPEC §9.2 second-order terms).
+    """The 21 products ``(U_j/FS_j)(U_l/FS_l)``, j ≤ l, per load (docs/model.md §9.2 second-order
+    terms).
 
     Parameters
     ----------
@@ -89,7 +94,7 @@ def second_order_products(U, full_scale) -> np.ndarray:
 
 
 def ati_pattern() -> np.ndarray:
-    """ATI's 6-gauge sparsity pattern of the calibration matrix, unit weights (SPEC §9.3).
+    """ATI's 6-gauge sparsity pattern of the calibration matrix, unit weights (docs/model.md §9.3).
 
     Rows Fx..Tz, columns gauges g0..g5: Fx = (g3 − g5), Fy = (−2 g1 + g3 + g5),
     Fz = (g0 + g2 + g4), Tx = (g2 − g4), Ty = (−2 g0 + g2 + g4), Tz = (g1 + g3 + g5).
@@ -106,7 +111,7 @@ def ati_pattern() -> np.ndarray:
 
 
 def tool_transform(offset_m=(0.0, 0.0, 0.0), angles_rad=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """The 6×6 wrench transform to a tool point, SI (SPEC §9.3).
+    """The 6×6 wrench transform to a tool point, SI (docs/model.md §9.3).
 
     ``C_user = T · C_sensor``: force unchanged, moment about the tool point
     ``M' = M − D × F`` for a tool point at ``D`` (m) from the sensor origin, then the rotation
@@ -145,7 +150,8 @@ def _frozen(a, shape, name):
 
 @dataclasses.dataclass(frozen=True)
 class SensorModel:
-    """A 6-axis strain-gauge F/T sensor (SPEC §9.2): the hidden truth of a simulated sensor.
+    """A 6-axis strain-gauge F/T sensor (docs/model.md §9.2): the hidden truth of a simulated
+    sensor.
 
     Attributes
     ----------
@@ -156,7 +162,7 @@ class SensorModel:
     ranges : SensorRanges
         Calibrated full scale (N, N·m); used for % FS and the envelope.
     noise_std : float
-        Standard deviation of the gauge noise (V); SPEC §10.3 uses 1 mV.
+        Standard deviation of the gauge noise (V); docs/model.md §10.3 uses 1 mV.
     adc_bits : int or None
         ADC resolution over ``±v_range`` (16 for ATI DAQs); None disables quantisation.
     v_range : float
@@ -239,7 +245,7 @@ class SensorModel:
         noise : bool
             False gives the exact (still quantised if ``adc_bits``) output.
         check_envelope : bool
-            Refuse loads outside the compound-load envelope (SPEC §9.4).
+            Refuse loads outside the compound-load envelope (docs/model.md §9.4).
 
         Returns
         -------
@@ -346,7 +352,7 @@ def synthetic_omega160(calibration: str = "SI-1500-240", *, seed=0, off_pattern:
                        bias_std: float = 0.05, noise_std: float = 1e-3,
                        second_order: float = 0.0, tool_offset_m=(0.0, 0.0, 0.0),
                        headroom_volts: float = 9.0, serial: str | None = None) -> SensorModel:
-    """A synthetic ATI Omega160 with ATI's sparsity pattern (SPEC §9.3, §10.1, §10.3).
+    """A synthetic ATI Omega160 with ATI's sparsity pattern (docs/model.md §9.3, §10.1, §10.3).
 
     Construction [INFERRED]: start from :func:`ati_pattern`, scale each column of the forward
     matrix so that a single-axis full-scale load gives equal gauge amplitude, add off-pattern
@@ -357,7 +363,7 @@ def synthetic_omega160(calibration: str = "SI-1500-240", *, seed=0, off_pattern:
     Parameters
     ----------
     calibration : {"SI-1000-120", "SI-1500-240", "SI-2500-400"}
-        Range set (SPEC §10.1; unverified except SI-2500-400).
+        Range set (docs/model.md §10.1; unverified except SI-2500-400).
     seed : int or Generator
         Off-pattern entries and bias.
     off_pattern : float
@@ -407,7 +413,7 @@ def synthetic_omega160(calibration: str = "SI-1500-240", *, seed=0, off_pattern:
 
 
 def drift_matrix(C, pct: float, *, mode: str = "element", seed=None) -> np.ndarray:
-    """A calibration matrix drifted by about ``pct`` percent (SPEC §10.3).
+    """A calibration matrix drifted by about ``pct`` percent (docs/model.md §10.3).
 
     Parameters
     ----------
@@ -415,7 +421,8 @@ def drift_matrix(C, pct: float, *, mode: str = "element", seed=None) -> np.ndarr
     pct : float
         Drift size in percent (standard deviation of the relative change), ≥ 0.
     mode : {"element", "gauge", "mixed"}
-        ``"element"``: every entry ``c_ij·(1 + ε_ij)``, ``ε ~ N(0, (pct/100)²)`` (SPEC §10.3);
+        ``"element"``: every entry ``c_ij·(1 + ε_ij)``, ``ε ~ N(0, (pct/100)²)`` (docs/model.md
+        §10.3);
         ``"gauge"``: one gain change per gauge, ``C·diag(1 + ε_j)`` (a strain-gauge factor or
         amplifier drift; 6 unknowns) [INFERRED]; ``"mixed"``: gauge gains at ``pct`` plus element
         changes at ``pct/4``.
@@ -447,7 +454,7 @@ def drifted(sensor: SensorModel, pct: float, *, mode: str = "element", bias_shif
     """The sensor after drifting: matrix by :func:`drift_matrix`, bias by ``N(0, bias_shift²)``.
 
     A drift of the sensor's true matrix away from the prior (factory) matrix is what in-place
-    re-calibration corrects (SPEC §9.1, §10.3).
+    re-calibration corrects (docs/model.md §9.1, §10.3).
     """
     rng = as_generator(seed)
     C = drift_matrix(sensor.matrix, pct, mode=mode, seed=rng)

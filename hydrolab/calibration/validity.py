@@ -1,4 +1,4 @@
-"""Validity tests of a calibration (SPEC §9.6, §10.2; Figs. 26–27, 30, 35–36; Table 6).
+"""Validity tests of a calibration (docs/model.md §9.6, §10.2; Figs. 26–27, 30, 35–36; Table 6).
 
 * :func:`raw_record` — raw gauge outputs sampled in time (Fig. 26): white noise, mains hum and the
   ADC; :func:`noise_control` — low-pass filter and bias removal (Fig. 27).
@@ -9,7 +9,7 @@
   repetition, repeatability (Figs. 35–36).
 
 The signal-processing choices (2nd-order Butterworth at 10–50 Hz, 50 Hz hum) are INFERRED
-(SPEC §10.2).
+(docs/model.md §10.2).
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def raw_record(sensor: SensorModel, load_profile, *, duration: float = 2.0,
 
 def noise_control(voltages, sample_rate: float, *, cutoff_hz: float = 20.0, order: int = 2,
                   bias_samples: int | None = 200, causal: bool = False) -> np.ndarray:
-    """Low-pass filter and bias removal of gauge records (Fig. 27, SPEC §10.2).
+    """Low-pass filter and bias removal of gauge records (Fig. 27, docs/model.md §10.2).
 
     Parameters
     ----------
@@ -152,14 +152,15 @@ class ResolutionTable:
                          f"{self.noise_filtered[i]:10.4f} {self.count[i]:9.4f}"
                          + (f" {self.spec[i]:10.4f}" if self.spec is not None else ""))
         if self.spec is not None:
-            lines.append("  * unverified placeholder (SPEC §10.1)")
+            lines.append("  * unverified placeholder (docs/model.md §10.1)")
         return "\n".join(lines)
 
 
 def resolution_table(sensor: SensorModel, matrix=None, *, duration: float = 2.0,
                      sample_rate: float = 1000.0, cutoff_hz: float = 20.0, seed=None,
                      hum_volts: float = 2e-3) -> ResolutionTable:
-    """Estimate the noise floor of each axis from an unloaded record (Table 6, SPEC §10.2 step 2).
+    """Estimate the noise floor of each axis from an unloaded record (Table 6, docs/model.md §10.2
+    step 2).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
-"""CLI sub-commands of the F/T sensor calibration workflow (issue 5, SPEC §9–10).
+"""CLI sub-commands of the F/T sensor calibration workflow (issue 5, docs/model.md §9–10).
 
 ``hydrolab sensor simulate``   a synthetic calibration session from a ``.cal`` sensor
-``hydrolab sensor omega160``   write the synthetic Omega160 ``.cal`` (SPEC §10.3)
+``hydrolab sensor omega160``   write the synthetic Omega160 ``.cal`` (docs/model.md §10.3)
 ``hydrolab calibrate``         traditional calibration of a session -> ``.cal``
 ``hydrolab recalibrate``       online re-calibration of a prior ``.cal`` with a few loadings:
                                ``--method auto`` (default) fits the drift model chosen from the
@@ -154,7 +154,7 @@ def _cmd_sensor_omega160(args) -> int:
                                                            "SPEC_UNVERIFIED numbers"}})
     write_cal(args.out, cal)
     print(f"wrote {args.out}: synthetic Omega160 {args.calibration} (seed {args.seed}); "
-          "ranges are unverified placeholders (SPEC §10.1)")
+          "ranges are unverified placeholders (docs/model.md §10.1)")
     return 0
 
 
@@ -324,15 +324,20 @@ def register(subparsers) -> None:
     """Add ``sensor``, ``calibrate``, ``recalibrate`` and ``design`` to the CLI."""
     p = subparsers.add_parser("sensor", help="simulate F/T sensors and calibration sessions")
     sp = p.add_subparsers(dest="sensor_command", metavar="ACTION",
+                          help="simulate (a session) or omega160 (a .cal)",
                           parser_class=subparsers._parser_class)
     s = sp.add_parser("simulate", help="a synthetic calibration session (CSV) from a .cal sensor")
     s.add_argument("--matrix", required=True, help="the sensor's prior .cal file")
-    s.add_argument("--design", choices=("ccd", "random", "axes", "standard"), default="ccd")
+    s.add_argument("--design", choices=("ccd", "random", "axes", "standard"), default="ccd",
+                   help="loadings: ccd (central composite, default), random inside the "
+                   "envelope, axes (one axis at a time, loaded and unloaded) or standard")
     s.add_argument("--loads", type=positive_int, default=None,
                    help="number of loadings (random: 20, standard: 6, axes: 12·k)")
     s.add_argument("--drift", type=float, default=0.0,
                    help="drift of the true matrix from --matrix, %% (default 0)")
-    s.add_argument("--drift-mode", choices=("element", "gauge", "mixed"), default="element")
+    s.add_argument("--drift-mode", choices=("element", "gauge", "mixed"), default="element",
+                   help="how the true matrix drifts: every element (default), a gain per "
+                   "gauge, or both")
     s.add_argument("--seed", type=int, default=0, help="loads order and noise")
     s.add_argument("--sensor-seed", type=int, default=None,
                    help="drift and bias of the simulated sensor (default --seed); reuse it to "
@@ -341,52 +346,65 @@ def register(subparsers) -> None:
     s.add_argument("--load-error-pct", type=float, default=0.0,
                    help="uncertainty of each applied load component, %% FS (default 0)")
     s.add_argument("--tare", type=int, default=1, help="no-load rows first (default 1)")
-    s.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable")
+    s.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable",
+                   help="ccd axial distance (default rotatable)")
     s.add_argument("--fraction", default=None, help="ccd core: 'half' or pydoe generators")
     s.add_argument("--fill", type=float, default=0.9,
                    help="fraction of the compound envelope used (default 0.9)")
-    s.add_argument("--out", required=True)
+    s.add_argument("--out", required=True, help="session CSV to write")
     s.set_defaults(func=_cmd_sensor_simulate)
     o = sp.add_parser("omega160", help="write the synthetic Omega160 .cal (unverified ranges)")
-    o.add_argument("--calibration", choices=sorted(OMEGA160_RANGES), default="SI-1500-240")
-    o.add_argument("--seed", type=int, default=0)
-    o.add_argument("--out", required=True)
+    o.add_argument("--calibration", choices=sorted(OMEGA160_RANGES), default="SI-1500-240",
+                   help="ATI calibration (range) of the Omega160 (default SI-1500-240)")
+    o.add_argument("--seed", type=int, default=0,
+                   help="seed of the synthetic matrix (default 0)")
+    o.add_argument("--out", required=True, help=".cal file to write")
     o.set_defaults(func=_cmd_sensor_omega160)
 
     c = subparsers.add_parser("calibrate", help="traditional calibration of a session -> .cal")
-    c.add_argument("session")
-    c.add_argument("--out", required=True)
+    c.add_argument("session", help="calibration session CSV (loads in N, N-m; gauges in V)")
+    c.add_argument("--out", required=True, help=".cal file to write")
     c.add_argument("--validate", default=None, help="independent session to score on")
     c.add_argument("--template", default=None,
                    help=".cal whose units, transform and ranges the output takes")
-    c.add_argument("--method", choices=("mvls", "ols"), default="mvls")
+    c.add_argument("--method", choices=("mvls", "ols"), default="mvls",
+                   help="fit of the 6x6 matrix: multivariate least squares (default) or "
+                   "per-axis ordinary least squares")
     c.set_defaults(func=_cmd_calibrate)
 
     r = subparsers.add_parser("recalibrate",
                               help="online re-calibration of a prior .cal with a few loadings")
-    r.add_argument("session")
-    r.add_argument("--prior", required=True)
+    r.add_argument("session", help="the new loadings: session CSV (loads in N, N-m; gauges in V)")
+    r.add_argument("--prior", required=True,
+                   help="the sensor's previous calibration (.cal) to correct")
     r.add_argument("--method", choices=("auto", "ls", "ccd", "ridge"), default="auto",
                    help="auto/ls: least squares in the drift model; ccd: the Fig. 21 loop over "
                         "the model's unknowns; ridge: relative ridge (default auto)")
     _drift_args(r)
-    r.add_argument("--validate", default=None)
-    r.add_argument("--out", required=True)
+    r.add_argument("--validate", default=None,
+                   help="independent session CSV to score the result on (%% FS per axis)")
+    r.add_argument("--out", required=True,
+                   help="corrected .cal to write (its uncertainty goes to OUT.json beside it)")
     r.set_defaults(func=_cmd_recalibrate)
 
     d = subparsers.add_parser("design", help="experimental designs")
-    dp = d.add_subparsers(dest="design_kind", metavar="KIND",
+    dp = d.add_subparsers(dest="design_kind", metavar="KIND", help="ccd or next-loading",
                           parser_class=subparsers._parser_class)
     dc = dp.add_parser("ccd", help="central composite design (pydoe) with stable run IDs")
-    dc.add_argument("--factors", type=int, default=6)
-    dc.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable")
-    dc.add_argument("--center", type=int, nargs=2, default=(2, 2), metavar=("NF", "NA"))
+    dc.add_argument("--factors", type=positive_int, default=6,
+                    help="number of factors (load axes, default 6)")
+    dc.add_argument("--alpha", choices=("rotatable", "orthogonal", "face"), default="rotatable",
+                    help="axial distance (default rotatable)")
+    dc.add_argument("--center", type=int, nargs=2, default=(2, 2), metavar=("NF", "NA"),
+                    help="centre runs in the factorial and axial blocks (default 2 2)")
     dc.add_argument("--fraction", default=None, help="'half' or pydoe generator string")
     dc.add_argument("--seed", type=int, default=0, help="randomised run order")
     dc.add_argument("--ranges", default=None, help=".cal whose full scale sets the loads")
-    dc.add_argument("--omega160", choices=sorted(OMEGA160_RANGES), default=None)
-    dc.add_argument("--fill", type=float, default=0.9)
-    dc.add_argument("--out", required=True)
+    dc.add_argument("--omega160", choices=sorted(OMEGA160_RANGES), default=None,
+                    help="scale the loads to this Omega160 calibration's full scale")
+    dc.add_argument("--fill", type=float, default=0.9,
+                    help="fraction of the full scale used (default 0.9)")
+    dc.add_argument("--out", required=True, help="design CSV to write")
     dc.set_defaults(func=_cmd_design_ccd)
     dn = dp.add_parser("next-loading",
                        help="the next loading that most reduces the predicted worst-axis error")
@@ -395,12 +413,15 @@ def register(subparsers) -> None:
     dn.add_argument("--candidates", default=None,
                     help="CSV of feasible fixture loads (columns Fx,Fy,Fz,Tx,Ty,Tz; N, N-m)")
     dn.add_argument("--payload", action="append", default=[],
-                    help="gravity loadings of a known payload MASS_KG,RX,RY,RZ (repeatable)")
+                    help="gravity loadings of a known payload MASS_KG,RX,RY,RZ (kg, m; "
+                         "repeatable; default none)")
     dn.add_argument("--orientations", type=positive_int, default=14,
                     help="orientations per payload (1-14, default 14)")
-    dn.add_argument("--criterion", choices=("I", "D"), default="I")
+    dn.add_argument("--criterion", choices=("I", "D"), default="I",
+                    help="I-optimal (predicted error over the envelope, default) or D-optimal")
     dn.add_argument("--tol", type=float, default=1.0,
-                    help="stop when the predicted worst-axis 95 %% error is within this (%% FS)")
+                    help="stop when the predicted worst-axis 95 %% error is within this "
+                         "(%% FS, default 1)")
     _drift_args(dn)
     dn.add_argument("--out", default=None, help="write the proposal as JSON")
     dn.set_defaults(func=_cmd_design_next)

@@ -1,4 +1,4 @@
-"""CLI sub-commands of the intelligent controller (issue 4, SPEC §4, §8, §11).
+"""CLI sub-commands of the intelligent controller (issue 4, docs/model.md §4, §8, §11).
 
 ``hydrolab tune``    tune a controller on the simulator with BF-PSO, PSO or BFO -> JSON
 ``hydrolab cosim``   co-simulate the real system, the simulator and the intelligent switch
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from hydrolab.commands._common import add_model_options, model_options
+from hydrolab.commands._common import add_model_options, model_options, nonneg_int, positive_int
 from hydrolab.errors import ParameterError
 
 ORDER = 40
@@ -96,15 +96,21 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("tune", help="tune a controller on the simulator (BF-PSO, PSO, "
                               "BFO)", description=_cmd_tune.__doc__)
-    p.add_argument("--controller", choices=sorted(KINDS), default="pid")
-    p.add_argument("--method", choices=("bfpso", "pso", "bfo"), default="bfpso")
+    p.add_argument("--controller", choices=sorted(KINDS), default="pid",
+                   help="controller structure whose gains are tuned (default pid)")
+    p.add_argument("--method", choices=("bfpso", "pso", "bfo"), default="bfpso",
+                   help="optimizer: bfpso (bacterial foraging oriented by PSO, default), pso "
+                   "or bfo")
     p.add_argument("--reference", default="sine:0.1,0.5",
                    help="sine:AMP,FREQ | step:SIZE | ramp:RATE | FILE.csv (default sine:0.1,0.5)")
     p.add_argument("--duration", type=float, default=1.0, help="window length in s (default 1)")
     p.add_argument("--params", help="plant parameters (TOML, [params] table)")
-    p.add_argument("--cost", choices=CRITERIA, default="ise")
-    p.add_argument("--max-evals", type=int, default=600, dest="max_evals")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cost", choices=CRITERIA, default="ise",
+                   help="cost criterion over the window (default ise, thesis Eq. 12, m^2 s)")
+    p.add_argument("--max-evals", type=positive_int, default=600, dest="max_evals",
+                   help="budget of closed-loop simulations (default 600)")
+    p.add_argument("--seed", type=nonneg_int, default=0,
+                   help="optimizer seed (default 0; same seed, same bytes)")
     p.add_argument("--out", required=True, help="result JSON (best gains, cost, history)")
     add_model_options(p)
     p.set_defaults(func=_cmd_tune)

@@ -1,4 +1,4 @@
-"""CLI sub-command of the haptic teleoperation workflow (issue 6, SPEC §12).
+"""CLI sub-command of the haptic teleoperation workflow (issue 6, docs/model.md §12).
 
 ``hydrolab teleop --scenario NAME --out RUN.csv``  run a scenario, write the run, print metrics
 ``hydrolab teleop --list``                         show the scenarios
@@ -70,8 +70,8 @@ def register(subparsers) -> None:
     """Add ``teleop`` to the ``hydrolab`` command."""
     p = subparsers.add_parser(
         "teleop", help="haptic teleoperation: PHANTOM master, hydraulic slave, F/T sensor",
-        description="Run a teleoperation scenario (SPEC §12.4) with the simulated PHANTOM and "
-                    "print the tracking, force, saturation and passivity metrics.")
+        description="Run a teleoperation scenario (docs/model.md §12.4) with the simulated "
+                    "PHANTOM and print the tracking, force, saturation and passivity metrics.")
     p.add_argument("--scenario", help="scenario name (see --list)")
     p.add_argument("--list", action="store_true", help="list the scenarios and exit")
     p.add_argument("--duration", type=positive_float, help="seconds (default the scenario's)")
@@ -79,7 +79,7 @@ def register(subparsers) -> None:
                    help="calibration (.cal) the loop applies to the sensor's voltages")
     p.add_argument("--drift", type=float, default=0.0,
                    help="drift (%%) of the true sensor from the synthetic Omega160 (default 0)")
-    p.add_argument("--drift-seed", type=nonneg_int, default=7, help="seed of the drift")
+    p.add_argument("--drift-seed", type=nonneg_int, default=7, help="seed of the drift (default 7)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="noise seed (default 0)")
     p.add_argument("--realtime", action="store_true",
                    help="hold 1 kHz to the wall clock and report tick jitter")

@@ -1,4 +1,4 @@
-"""CLI sub-commands of the Bayesian identification (issue 3, SPEC §3).
+"""CLI sub-commands of the Bayesian identification (issue 3, docs/model.md §3).
 
 ``hydrolab identify LOG.csv [LOG.csv ...] --out POST.nc``  posterior of the servo parameters
 ``hydrolab posterior POST.nc``                              the summary table of a saved run
@@ -44,20 +44,24 @@ def _add_sampling(p):
                    help="imh (default): batched independence sampler in the simulator's "
                    "vector lanes, stops on convergence; am/dram: mcmcstat chains of fixed "
                    "length; emcee: comparison")
-    p.add_argument("--chains", type=positive_int, default=4)
+    p.add_argument("--chains", type=positive_int, default=4,
+                   help="independent chains (default 4; R-hat needs at least 2)")
     p.add_argument("--draws", type=positive_int, default=5000,
-                   help="kept draws per chain (imh: the cap; it stops when converged)")
+                   help="kept draws per chain (default 5000; imh: the cap, it stops when "
+                   "converged)")
     p.add_argument("--tune", type=nonneg_int, default=None,
                    help="warm-up rows per chain (default: imh 129, am/dram 5000)")
     p.add_argument("--allow-unconverged", action="store_true",
                    help="exit 0 even when R-hat/ESS targets are not met (default: exit 3)")
-    p.add_argument("--seed", type=nonneg_int, default=None)
+    p.add_argument("--seed", type=nonneg_int, default=None,
+                   help="seed of the chains (default: fresh entropy, recorded in the "
+                   "posterior; give one to reproduce the same bytes)")
     p.add_argument("--initial-state", default="estimate", choices=("estimate", "first-row"),
                    help="estimate (default): also sample xp, p1, p2, us at t0 of each log "
                    "(a noisy first row biases the posterior), or first-row")
     p.add_argument("--supply", default="nominal", choices=("nominal", "measured"),
                    help="constant supply/tank pressure from the metadata, or the logged "
-                   "ps/pt columns")
+                   "ps/pt columns (default nominal)")
     p.add_argument("--predictive", type=nonneg_int, default=0, metavar="N",
                    help="posterior-predictive simulations to store (default 0)")
     p.add_argument("--workers", type=positive_int, default=None,
@@ -188,7 +192,7 @@ def cmd_study(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``identify``, ``posterior`` and ``study``."""
-    p = subparsers.add_parser("identify", help="Bayesian identification (AM/DRAM) of the "
+    p = subparsers.add_parser("identify", help="Bayesian identification (imh/AM/DRAM) of the "
                               "servo parameters from experiment logs")
     p.add_argument("logs", nargs="+", metavar="LOG", help="experiment logs (.csv or .mat)")
     p.add_argument("--out", required=True, metavar="POST.nc", help="posterior netCDF")
@@ -200,15 +204,17 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_identify)
 
     p = subparsers.add_parser("posterior", help="summary table of a saved identification")
-    p.add_argument("posterior", metavar="POST.nc")
+    p.add_argument("posterior", metavar="POST.nc",
+                   help="posterior netCDF written by hydrolab identify")
     p.add_argument("--hdi", type=_hdi, default=0.94, help="HDI probability (default 0.94)")
     p.add_argument("--x0", action="store_true", help="also list estimated initial states")
     p.set_defaults(func=cmd_posterior)
 
     p = subparsers.add_parser("study", help="posterior study: datasets x chains on local "
                               "processes or a Dask cluster, one netCDF per task, merged")
-    p.add_argument("logs", nargs="+", metavar="LOG")
-    p.add_argument("--out-dir", required=True, metavar="DIR")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="experiment logs (.csv or .mat)")
+    p.add_argument("--out-dir", required=True, metavar="DIR",
+                   help="folder for one posterior netCDF per task and the merged study")
     p.add_argument("--design", default="separate-and-joint",
                    choices=("separate-and-joint", "joint"),
                    help="each log separately and all jointly (default), or only jointly")

@@ -13,9 +13,11 @@ def register(sub):
     p = sub.add_parser("report", help="run the notebooks headless and build the HTML report",
                        description="Execute notebooks/*.ipynb in order and write one HTML page "
                                    "each, an index and a manifest into --out.")
-    p.add_argument("--notebooks", default="notebooks", help="folder of notebooks")
-    p.add_argument("--data", default="data", help="data folder (hashed into the manifest)")
-    p.add_argument("--out", default="reports", help="output folder")
+    p.add_argument("--notebooks", default="notebooks",
+                   help="folder of notebooks (default notebooks)")
+    p.add_argument("--data", default="data",
+                   help="data folder, hashed into the manifest (default data)")
+    p.add_argument("--out", default="reports", help="output folder (default reports)")
     p.add_argument("--fast", action="store_true", help="fast mode (HYDROLAB_FAST=1)")
     p.add_argument("--full", action="store_true",
                    help="thesis-scale settings where a notebook offers them (HYDROLAB_FULL=1)")

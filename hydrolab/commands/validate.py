@@ -17,7 +17,7 @@ def register(sub):
         "validate", help="replay a log on the simulator; RMS and max error per channel",
         description="Replay the valve command of an experiment log with the log's mass and "
                     "pressures, from the log's first-row state, and compare the simulated xp, "
-                    "p1, p2, us with the logged ones (SPEC §2.5).")
+                    "p1, p2, us with the logged ones (docs/model.md §2.5).")
     p.add_argument("log", help="experiment log (CSV or .mat)")
     p.add_argument("--params", help="parameter file (TOML); default Table 2")
     p.add_argument("--ps-column", action="store_true",

@@ -1,4 +1,5 @@
-"""Controllers, costs, closed-loop kernels, tuning and the intelligent switch (SPEC §4, §8, §11).
+"""Controllers, costs, closed-loop kernels, tuning and the intelligent switch (docs/model.md §4, §8,
+§11).
 
 Layers: imports errors, _rng, io, optim and plant only (DESIGN.md).
 

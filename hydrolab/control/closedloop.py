@@ -294,7 +294,7 @@ class SwarmEvaluator:
         Initial controller state.
     theta_from : array_like (d,), optional
         Gains in use; candidates blend in from them over ``n_blend`` samples (bumpless
-        hand-over, SPEC §8.2 step 5). Default: no blend.
+        hand-over, docs/model.md §8.2 step 5). Default: no blend.
     theta_recovery : array_like (d,), optional
         Baseline gains simulated for ``n_recovery`` samples after the window.
     ps, mass, f_ext : float or array (n + n_recovery,), optional

@@ -1,14 +1,17 @@
-"""Linear controllers with one interface and a parameter vector (SPEC §4.2).
+"""Linear controllers with one interface and a parameter vector (docs/model.md §4.2).
 
 :class:`ControllerSpec` fixes the structure (P, PI, PD, PID, lead–lag), the sample period, the
-valve saturation (±10 V, SPEC §4.3), the derivative filter and the anti-windup; :class:`Gains`
+valve saturation (±10 V, docs/model.md §4.3), the derivative filter and the anti-windup;
+:class:`Gains`
 is a validated parameter vector θ for it; :class:`Controller` is the running controller
 (``u = ctrl.step(ref, y)``) built on the compiled laws of :mod:`hydrolab.control.law`, the very
 code the closed-loop kernels run on the simulator.
 
 The structure is a configuration item because the thesis does not say which one it tuned
-(SPEC §4.2, open question Q5) [INFERRED]: the BF-PSO script it builds on tunes (Kp, Kd); the
-notation list has K, T, τ1, τ2. Default search boxes are INFERRED from this plant: SPEC §4.3
+(docs/model.md §4.2, open question Q5) [INFERRED]: the BF-PSO script it builds on tunes (Kp, Kd);
+the
+notation list has K, T, τ1, τ2. Default search boxes are INFERRED from this plant: docs/model.md
+§4.3
 finds Kp up to 400 V/m useful for steps; on a 0.1 m, 0.5 Hz sine the chambers cavitate
 (pressure below 0) beyond Kp ≈ 150-200 V/m or Kd ≈ 3 V s/m, and the loop becomes a saturated
 limit cycle beyond Kp ≈ 800 V/m; integral action up to 5000 V/(m s) pays on the sine.
@@ -58,7 +61,7 @@ class ControllerSpec:
     dt : float
         Sample period (s); default 1 ms (the 1 kHz loop of the thesis).
     u_max : float
-        Valve command saturation (V); default 10 V (SPEC §4.3).
+        Valve command saturation (V); default 10 V (docs/model.md §4.3).
     derivative_filter : float
         Time constant ``Tf`` (s) of the derivative filter ``Kd s/(Tf s + 1)``; default 5 ms.
     antiwindup : {"clamp", "backcalc", "none"}
@@ -230,7 +233,7 @@ class Controller:
     controller here and a candidate in :func:`hydrolab.control.loop.eval_batch` compute the
     same numbers. :meth:`set_gains` changes θ without resetting the state: the integral and
     derivative states hold the *terms* (gains inside), so the change is bumpless apart from
-    ``ΔKp·e`` (the switch blends θ to remove that, SPEC §8.2 step 5).
+    ``ΔKp·e`` (the switch blends θ to remove that, docs/model.md §8.2 step 5).
     """
 
     def __init__(self, spec: ControllerSpec, gains):

@@ -11,7 +11,7 @@ inline (lock-step, deterministic) or in a worker process on the wall clock (``re
 see :mod:`hydrolab.control.realtime`. The switch is :class:`~hydrolab.control.switch.
 IntelligentSwitch` (a Simplex run-time-assurance monitor).
 
-Scenarios (:data:`SCENARIOS`, SPEC §11) [INFERRED: the thesis gives titles, not set-ups]:
+Scenarios (:data:`SCENARIOS`, docs/model.md §11) [INFERRED: the thesis gives titles, not set-ups]:
 ``nominal``, ``pressure-disturbance`` (supply 14 → 11 MPa during a sine, Figs. 37-38),
 ``mass-disturbance`` (210 → 238 kg during a ramp, Fig. 39), ``adversarial`` (the optimizer
 replaced by destabilising/saturating/random proposals), ``wrong-model`` (a simulator 30 % off
@@ -55,7 +55,7 @@ def perturbed(params: ServoParams, **factors) -> ServoParams:
 
 
 #: The real system's hidden truth in every scenario: the simulator's (identified) values with
-#: the mismatch SPEC §11 suggests (±10 % on bulk modulus, valve coefficient, friction,
+#: the mismatch docs/model.md §11 suggests (±10 % on bulk modulus, valve coefficient, friction,
 #: leakage) [INFERRED].
 TRUTH_MISMATCH = {"Emax": 0.92, "cs": 1.06, "Fc": 1.1, "Fs": 0.9, "Li": 1.1, "sigma1": 1.08}
 

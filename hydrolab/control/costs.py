@@ -1,10 +1,10 @@
-"""Cost functions of the tuning and of the switch (SPEC §4.1, §4.3).
+"""Cost functions of the tuning and of the switch (docs/model.md §4.1, §4.3).
 
 The thesis criterion is the integral of squared error, Eq. 12, ``J = ∫_0^T e(t)² dt``,
 discretised ``J = Ts Σ_k e_k²`` (over a moving window for the switch). IAE and ITAE are the
-usual alternatives; the overshoot term is that of the BF-PSO script's ``tracklsq`` (SPEC
-source S2: ``F = β ISE + α overshoot``, α = β = 10 there); the saturation penalty
-``λ Ts Σ max(0, |v_k| − u_max)²`` (SPEC §4.3) steers the optimizer away from gain sets that
+usual alternatives; the overshoot term is that of the BF-PSO script's ``tracklsq`` (docs/model.md
+§0.2, source S2: ``F = β ISE + α overshoot``, α = β = 10 there); the saturation penalty
+``λ Ts Σ max(0, |v_k| − u_max)²`` (docs/model.md §4.3) steers the optimizer away from gain sets that
 live in saturation. The compiled kernels compute the same sums
 (:mod:`hydrolab.control.loop`); the functions here are the plain-numpy versions used on logged
 (real) data and as the reference in the tests.
@@ -111,7 +111,8 @@ class CostSettings:
 
     @classmethod
     def script(cls) -> CostSettings:
-        """The BF-PSO script's ``tracklsq`` cost: ``10·ISE + 10·overshoot`` (SPEC S2)."""
+        """The BF-PSO script's ``tracklsq`` cost: ``10·ISE + 10·overshoot`` (docs/model.md §0.2,
+        S2)."""
         return cls("ise", 10.0, 10.0, 0.0)
 
     def pack(self, ref, n: int, t0: float = 0.0) -> np.ndarray:

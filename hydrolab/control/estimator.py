@@ -1,4 +1,5 @@
-"""State of the real system from its measurements, for the candidates' windows (SPEC §8.2 step 2).
+"""State of the real system from its measurements, for the candidates' windows (docs/model.md §8.2
+step 2).
 
 The rig measures ``xp``, ``p1``, ``p2``, ``ps`` and the spool LVDT ``us``; the model's state
 also has ``vp``, ``dus`` and the LuGre bristle state ``z``. :class:`StateEstimator` forms

@@ -1,8 +1,9 @@
-"""The controller laws, compiled (numba): one step of P, PI, PD, PID or lead–lag (SPEC §4.2).
+"""The controller laws, compiled (numba): one step of P, PI, PD, PID or lead–lag (docs/model.md
+§4.2).
 
 Every law reads the tracking error ``e = r − y`` (and ``y`` itself for a derivative on the
 measurement), returns the raw command ``v`` and the valve-saturated command
-``u = clip(v, −u_max, u_max)`` (SPEC §4.3), and updates its state array ``c`` in place.
+``u = clip(v, −u_max, u_max)`` (docs/model.md §4.3), and updates its state array ``c`` in place.
 The same functions run inside the closed-loop kernels of :mod:`hydrolab.control.loop` and,
 through :func:`law_step`, in the real loop of the co-simulation, so the laws the optimizer
 tests on the simulator are exactly the laws applied to the real system.
@@ -116,7 +117,7 @@ def blend_weight(k, n_blend):
     """Cosine ramp ``s_k = (1 − cos(π (k + 1)/n_blend))/2`` for ``k < n_blend``, else 1.
 
     The gains applied at sample ``k`` after a hand-over are ``θ_old + (θ_new − θ_old) s_k``
-    (SPEC §8.2 step 5).
+    (docs/model.md §8.2 step 5).
     """
     if k >= n_blend:
         return 1.0

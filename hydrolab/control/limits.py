@@ -1,10 +1,12 @@
-"""Safety limits of a closed-loop window: the gate of the intelligent switch (SPEC §8.2 step 3).
+"""Safety limits of a closed-loop window: the gate of the intelligent switch (docs/model.md §8.2
+step 3).
 
 A predicted (or logged) run is *unsafe* when the state diverges numerically, the valve command
 is saturated for more than a share ``sat_share_max`` of the window, a chamber pressure leaves
 ``[p_min, p_max_factor·ps]`` (below 0 Pa absolute is cavitation, outside the model's validity;
 above supply pressure means the motion is being braked hydraulically), or the piston comes
-closer than ``stroke_margin`` to an end stop. SPEC §8.2 gives the limits "[0, ps]" and "[0, L]"
+closer than ``stroke_margin`` to an end stop. docs/model.md §8.2 gives the limits "[0, ps]" and "[0,
+L]"
 and 20 % saturation; the 5 % pressure tolerance and the 2 cm stroke margin are INFERRED.
 """
 
@@ -27,7 +29,7 @@ class SafetyLimits:
     Parameters
     ----------
     sat_share_max : float
-        Largest admissible share of samples with ``|v| ≥ u_max`` (default 0.2, SPEC §8.2).
+        Largest admissible share of samples with ``|v| ≥ u_max`` (default 0.2, docs/model.md §8.2).
     stroke_margin : float
         Closest admissible distance to either end stop (m; default 0.02).
     p_min : float

@@ -5,7 +5,7 @@
 :func:`hydrolab.plant.kernels.step_sample` over one held sample — and accumulates the costs and
 the safety metrics of the window. Optionally it continues, after the window, with *recovery*
 gains (the trusted baseline of the switch) to show whether the baseline can recover from where
-the candidate leaves the plant (SPEC §8.2 step 3; Sha 2001).
+the candidate leaves the plant (docs/model.md §8.2 step 3; Sha 2001).
 
 :func:`eval_batch` runs :func:`run_window` for every (candidate, parameter draw) pair in
 parallel (numba ``prange``): a whole swarm of gain vectors, each under one or several plant

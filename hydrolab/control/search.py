@@ -1,4 +1,5 @@
-"""One search round of the intelligent controller and the safety gate (SPEC §8.2 steps 2-3).
+"""One search round of the intelligent controller and the safety gate (docs/model.md §8.2 steps
+2-3).
 
 A round starts from a *snapshot* of the real system taken at sample ``k_s`` — the estimated
 plant state, the controller state, the gains in use — and proposes a hand-over at
@@ -11,7 +12,7 @@ time), so both modes make the same decisions from the same snapshot.
 
 An *adversary* can replace the search (``adversary=True``): it proposes destabilising,
 saturating or random gains and claims a zero cost, to show that the gate, not the optimizer's
-word, decides (SPEC §11, §7.1 stability claim).
+word, decides (docs/model.md §11, §7.1 stability claim).
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ class SearchSettings:
     round_gap : float
         Least time (s) between the starts of two rounds (default 0.25).
     window : float
-        Candidate window (s), default 1 s (SPEC §8.2 suggests 2 s; 1 s reacts faster).
+        Candidate window (s), default 1 s (docs/model.md §8.2 suggests 2 s; 1 s reacts faster).
     warm_start : bool
         Put the gains in use and the last best candidate into the initial population.
     bounds : tuple of (low, high), optional

@@ -1,9 +1,10 @@
-"""The intelligent switch as a run-time-assurance monitor (Simplex; Sha 2001) — SPEC §8.2.
+"""The intelligent switch as a run-time-assurance monitor (Simplex; Sha 2001) — docs/model.md §8.2.
 
 The thesis says only that a parameter set with a smaller cost is handed to the real system
 "with a smoothed transition" after the ISE of the simulated and the real output are compared,
 and that no unstable set reaches the plant because each is tested on the simulator first
-(SPEC §8.1). Everything below is INFERRED (SPEC §8.2, open question Q7), in the Simplex
+(docs/model.md §8.1). Everything below is INFERRED (docs/model.md §8.2, open question Q7), in the
+Simplex
 pattern: the gains in use are the *trusted baseline*; a candidate is a *complex controller*
 that may take over only through a *decision module*, and is watched while it acts.
 
@@ -78,7 +79,8 @@ EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "
 
 @dataclass(frozen=True)
 class SwitchSettings:
-    """Settings of the switch and its monitor (times in s) [INFERRED, SPEC §8.2 defaults where
+    """Settings of the switch and its monitor (times in s) [INFERRED, docs/model.md §8.2 defaults
+    where
     it gives them: hysteresis 5 %, dwell 1 s, blend 0.2 s, 20 % saturation].
 
     Parameters

@@ -1,5 +1,5 @@
 """Off-line tuning of a controller on the simulator (the intelligent controller's search,
-SPEC §4, §8.3): :func:`tune` minimises the closed-loop cost of a window over the gains with
+docs/model.md §4, §8.3): :func:`tune` minimises the closed-loop cost of a window over the gains with
 PSO, BFO or BF-PSO (:func:`hydrolab.optim.minimize`), every swarm evaluated in one kernel call.
 
 References

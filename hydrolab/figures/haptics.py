@@ -1,5 +1,5 @@
 """Figures of the haptic teleoperation chapter (thesis Figs. 41–45 and the high-frequency test;
-SPEC §12, §13).
+docs/model.md §12, §13).
 
 Each function takes :mod:`hydrolab.haptics` objects (a :class:`~hydrolab.haptics.PhantomSpec`, a
 :class:`~hydrolab.haptics.TeleopResult`) and returns a :class:`matplotlib.figure.Figure`; nothing
@@ -44,7 +44,8 @@ def fig41_workspace(spec, *, n: int = 4000, seed: int = 0) -> Figure:
     axs[0].annotate("", xy=(80, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="C3"))
     axs[0].text(82, 4, "slider axis", color="C3", fontsize=8)
     axs[0].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"Cartesian device space of the {spec.name} (values unverified, SPEC §12.1)")
+    fig.suptitle(f"Cartesian device space of the {spec.name} "
+                 "(values unverified, docs/model.md §12.1)")
     fig.tight_layout()
     return fig
 

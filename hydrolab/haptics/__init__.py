@@ -1,9 +1,10 @@
-"""Haptic teleoperation: PHANTOM master, contact environments, the bilateral loop (SPEC §12).
+"""Haptic teleoperation: PHANTOM master, contact environments, the bilateral loop (docs/model.md
+§12).
 
 Layers: imports errors, _rng, _version, io, plant, control and calibration only (DESIGN.md).
 
 * :mod:`~hydrolab.haptics.device` — :class:`HapticDevice` protocol (OpenHaptics HDAPI tick in
-  SI units), :class:`SimulatedPhantom` (Premium 1.5 6DOF, SPEC §12.1, unverified figures),
+  SI units), :class:`SimulatedPhantom` (Premium 1.5 6DOF, docs/model.md §12.1, unverified figures),
   :class:`ScriptedOperator`, the import-guarded :class:`OpenHapticsDevice`;
 * :mod:`~hydrolab.haptics.contact` — :class:`TestBall` (Hunt–Crossley, the Table 10 stand-in),
   :class:`StiffWall`, :class:`FreeSpace`;

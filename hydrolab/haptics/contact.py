@@ -1,4 +1,4 @@
-"""Environments of the slave: the test ball, a stiff wall, free space (SPEC §12.4).
+"""Environments of the slave: the test ball, a stiff wall, free space (docs/model.md §12.4).
 
 Each environment gives the contact force on the slider along its axis (N, ``F ≤ 0``: the
 object pushes the slider back, never pulls) as a Hunt–Crossley law
@@ -13,8 +13,9 @@ negative) plus the moments of the contact point's small offset, as in the dynami
 :mod:`hydrolab.calibration.dynamic` (whose offset is reused).
 
 The parameters of the thesis's ball (Table 10 "The ball specifications") were not found
-(SPEC Q11). :class:`TestBall` is their stand-in, in one place: a solid rubber ball ∅ 65 mm
-(SPEC §12.4) pressed against a rigid plate — Hertz gives ``n = 3/2`` and
+(docs/model.md §15 Q11). :class:`TestBall` is their stand-in, in one place: a solid rubber ball ∅ 65
+mm
+(docs/model.md §12.4) pressed against a rigid plate — Hertz gives ``n = 3/2`` and
 ``k = (4/3) E* √R``, ``E* = E/(1 − ν²)`` — with the Hunt–Crossley damping tied to a coefficient
 of restitution ``e`` at an impact speed ``v_i`` by ``λ = α k``, ``α = 3(1 − e)/(2 v_i)``. Every
 number is INFERRED. It is softer than the ball of the calibration dynamic test
@@ -131,7 +132,7 @@ class TestBall(_Contact):
     Parameters
     ----------
     diameter : float
-        m; ∅ 65 mm (SPEC §12.4).
+        m; ∅ 65 mm (docs/model.md §12.4).
     youngs_modulus : float
         Pa; 6 MPa (a soft solid rubber, Shore A ≈ 50).
     poisson : float

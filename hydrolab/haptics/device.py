@@ -1,5 +1,5 @@
 """The haptic master: a device protocol in OpenHaptics terms, a simulated PHANTOM Premium 1.5
-6DOF, scripted operators and an optional adapter to real hardware (SPEC §12.1–12.2).
+6DOF, scripted operators and an optional adapter to real hardware (docs/model.md §12.1–12.2).
 
 OpenHaptics' HDAPI runs a *servo loop* at 1 kHz; inside each tick a callback brackets its calls
 with ``hdBeginFrame``/``hdEndFrame``, reads ``HD_CURRENT_POSITION`` (mm),
@@ -12,7 +12,8 @@ converts at its boundary (HDAPI millimetres → metres), so nothing above it see
 Coulomb friction, held by a *scripted operator* — a hand impedance (spring–damper) pulled along a
 position profile (:class:`ScriptedOperator`) — and pushed by the commanded force after the
 device's force saturation and a continuous-force thermal limit (an I²t model). Its figures are
-those of SPEC §12.1, from memory of the SensAble sheet, **unverified** (``SPEC_UNVERIFIED``).
+those of docs/model.md §12.1, from memory of the SensAble sheet, **unverified**
+(``SPEC_UNVERIFIED``).
 The per-tick arithmetic lives in compiled functions (:func:`device_tick`) shared with the
 lock-step teleoperation kernel of :mod:`hydrolab.haptics.teleop`, so the protocol path and the
 fast path compute the same numbers.
@@ -23,7 +24,7 @@ installed; it is import-guarded and exercised only against a fake of that module
 References
 ----------
 .. [1] SensAble Technologies, *OpenHaptics Toolkit Programmer's Guide* (HDAPI servo loop,
-       frames, ``HD_CURRENT_POSITION`` in mm, ``HD_CURRENT_FORCE`` in N); S12 of SPEC §0.2.
+       frames, ``HD_CURRENT_POSITION`` in mm, ``HD_CURRENT_FORCE`` in N); S12 of docs/model.md §0.2.
 .. [2] M. C. Çavuşoğlu, D. Feygin, F. Tendick, "A critical study of the mechanical and
        electrical properties of the PHANToM haptic interface and improvements for high
        performance control", *Presence* 11(6), 555–568, 2002 (kinematics of the model 1.5).
@@ -51,7 +52,7 @@ __all__ = [
     "forward_kinematics", "inverse_kinematics", "device_tick",
 ]
 
-#: Every PHANTOM figure here is SPEC §12.1 "as remembered", not read off a datasheet (Q10).
+#: Every PHANTOM figure here is docs/model.md §12.1 "as remembered", not read off a datasheet (Q10).
 SPEC_UNVERIFIED = True
 
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -79,7 +80,8 @@ def _pos(name, v, *, allow_zero=False):
 class PhantomSpec:
     """Mechanical and electrical figures of a PHANTOM (defaults: Premium 1.5 6DOF, Table 4).
 
-    All values SI. Sources: SPEC §12.1 [INFERRED from memory of the SensAble sheet, unverified]
+    All values SI. Sources: docs/model.md §12.1 [INFERRED from memory of the SensAble sheet,
+    unverified]
     unless marked otherwise.
 
     Parameters
@@ -188,7 +190,7 @@ class PhantomSpec:
         return -self.thermal_time_constant * math.log(1.0 - (self.continuous_force / f) ** 2)
 
     def table(self) -> list[tuple[str, str]]:
-        """Table 4 rows (quantity, value) — the values are unverified (SPEC §12.1)."""
+        """Table 4 rows (quantity, value) — the values are unverified (docs/model.md §12.1)."""
         w = self.workspace
         r = [math.degrees(a) for a in self.rotation_range]
         return [
@@ -209,7 +211,7 @@ class PhantomSpec:
         ]
 
 
-#: The Premium 1.5 6DOF of the thesis (Fig. 40, Table 4), SPEC §12.1 values (unverified).
+#: The Premium 1.5 6DOF of the thesis (Fig. 40, Table 4), docs/model.md §12.1 values (unverified).
 PHANTOM_PREMIUM_15_6DOF = PhantomSpec()
 
 
@@ -348,7 +350,8 @@ OPERATOR_KINDS = ("contact", "sweep", "step", "hold", "contact-sweep")
 
 @dataclasses.dataclass(frozen=True)
 class ScriptedOperator:
-    """A scripted operator: a hand impedance pulled along a position profile (SPEC §12.2, §12.4).
+    """A scripted operator: a hand impedance pulled along a position profile (docs/model.md §12.2,
+    §12.4).
 
     The hand holds the stylus with a spring ``hand_stiffness`` and damper ``hand_damping``
     [INFERRED: 300 N/m, 3 N·s/m, a relaxed grasp in Hogan's impedance picture] whose other end
@@ -463,7 +466,8 @@ class ScriptedOperator:
 # ------------------------------------------------------------------------------------------
 @runtime_checkable
 class HapticDevice(Protocol):
-    """One servo tick of a haptic device, in SI units (OpenHaptics HDAPI terms, SPEC §12.2).
+    """One servo tick of a haptic device, in SI units (OpenHaptics HDAPI terms, docs/model.md
+    §12.2).
 
     A tick is ``begin_frame()``; reads of :meth:`position` (m), :meth:`velocity` (m/s),
     :meth:`joint_angles` and :meth:`gimbal_angles` (rad); one :meth:`set_force` (N, device

@@ -1,7 +1,7 @@
-"""Metrics and the result object of a teleoperation run (SPEC §12.3–12.4).
+"""Metrics and the result object of a teleoperation run (docs/model.md §12.3–12.4).
 
 The metrics are those of the thesis's claim "asymptotically exact tracking of position and
-contact force" (SPEC §1, §12.3), measured rather than assumed:
+contact force" (docs/model.md §1, §12.3), measured rather than assumed:
 
 * position tracking: ``e_x = x_ref − x_p`` (slave loop) and the end-to-end mapping error
   ``e_map = x_0 + K_x (x_m − x_m0) − x_p`` (includes the delay, deadband and rate limit);

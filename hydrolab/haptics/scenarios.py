@@ -1,4 +1,5 @@
-"""Named teleoperation scenarios (SPEC §12.4) and :func:`teleoperate`, the one entry point of the
+"""Named teleoperation scenarios (docs/model.md §12.4) and :func:`teleoperate`, the one entry point
+of the
 CLI and the notebooks.
 
 * ``ball-contact`` — §7.7 haptic test (force disturbance; Figs. 43–45): the operator moves the

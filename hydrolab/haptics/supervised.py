@@ -1,4 +1,5 @@
-"""The teleoperation slave under the intelligent switch of :mod:`hydrolab.control` (SPEC §8.2,
+"""The teleoperation slave under the intelligent switch of :mod:`hydrolab.control` (docs/model.md
+§8.2,
 §12.3; issue 6 item 3: "the hydraulic side under the controller and switch").
 
 :class:`SwitchSupervisor` is the ``supervisor(t, rec)`` of
@@ -103,7 +104,7 @@ class TeleopSwitchSettings:
     Parameters
     ----------
     switch : SwitchSettings
-        Switch and monitor (SPEC §8.2 defaults); its ``blend`` is the hand-over blend.
+        Switch and monitor (docs/model.md §8.2 defaults); its ``blend`` is the hand-over blend.
     search : SearchSettings
         Search rounds: optimizer, budget, lead (0.2 s), round gap, window (1 s). Default a
         budget of 48 window simulations per round (half the co-simulation's: a teleoperation

@@ -1,5 +1,5 @@
 """The bilateral teleoperation loop at 1 kHz: PHANTOM master, hydraulic slave, F/T sensor
-force reflection, passivity observer (SPEC §12.3; thesis §7.4–7.8, Fig. 43).
+force reflection, passivity observer (docs/model.md §12.3; thesis §7.4–7.8, Fig. 43).
 
 One tick ``k`` (``t_k = k·h``, ``h`` = 1 ms), in this order, for every loop the same:
 
@@ -128,12 +128,12 @@ def _num(name, v, *, lo=None, strict=True, hi=None):
 
 @dataclasses.dataclass(frozen=True)
 class TeleopSettings:
-    """Settings of the bilateral loop (SPEC §12.3) [INFERRED values unless noted].
+    """Settings of the bilateral loop (docs/model.md §12.3) [INFERRED values unless noted].
 
     Parameters
     ----------
     position_scale : float
-        ``K_x`` (m of slider per m of stylus); 2.5 (SPEC §12.3: 2.5–5).
+        ``K_x`` (m of slider per m of stylus); 2.5 (docs/model.md §12.3: 2.5–5).
     force_scale : float
         ``K_f`` (N on the hand per N of contact); 5·10⁻⁴, so that 2.8 kN — the largest force of
         the cylinder at 3.5 MPa (``ps·A1``) — maps to the PHANTOM's continuous 1.4 N.
@@ -145,7 +145,7 @@ class TeleopSettings:
         Backlash deadband on the stylus position (m, master side); 0.03 mm — one encoder count,
         so the reference does not chatter on quantisation.
     force_clip : float
-        Hard clip of the commanded force (N); the PHANTOM peak force 8.5 N (SPEC §12.3).
+        Hard clip of the commanded force (N); the PHANTOM peak force 8.5 N (docs/model.md §12.3).
     virtual_damping : float
         ``b`` (N·s/m) of the master-side damping ``−b v̂_m``; 2.
     force_cutoff_hz : float
@@ -167,9 +167,9 @@ class TeleopSettings:
         ``E_obs`` below ``−tol`` (J) counts as energy injected (sensor and encoder noise make
         tiny excursions of a passive loop); 1 mJ.
     blend : float
-        Seconds over which a gain hand-over by a supervisor is blended (SPEC §8.2 step 5).
+        Seconds over which a gain hand-over by a supervisor is blended (docs/model.md §8.2 step 5).
     dt : float
-        Tick (s); 1 ms (the 1 kHz of HDAPI, the slider loop and the sensor, SPEC §12.3).
+        Tick (s); 1 ms (the 1 kHz of HDAPI, the slider loop and the sensor, docs/model.md §12.3).
     """
 
     position_scale: float = 2.5
@@ -500,7 +500,8 @@ class _Loop:
                 self.rec)
 
     def hand_over(self, gains, blend_ticks=None, start=None):
-        """Start blending the controller gains to ``gains`` (bumpless, SPEC §8.2 step 5)."""
+        """Start blending the controller gains to ``gains`` (bumpless, docs/model.md §8.2 step
+        5)."""
         gnew = Gains(self.spec.kind, tuple(np.asarray(
             gains.values if isinstance(gains, Gains) else gains, float).ravel())).as_array()
         self.gfrom[:] = self.g if start is None else np.asarray(start, float).ravel()

@@ -1,4 +1,4 @@
-"""Bayesian identification of the servo parameters from experiment logs (SPEC §3, issue 3).
+"""Bayesian identification of the servo parameters from experiment logs (docs/model.md §3, issue 3).
 
 Typical use::
 

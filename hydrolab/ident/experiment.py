@@ -12,7 +12,7 @@ import numpy as np
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.io.logs import ExperimentLog, read_log
 
-#: Channels that can be observed (SPEC §3.2: y = [xp, p1, p2, us]).
+#: Channels that can be observed (docs/model.md §3.2: y = [xp, p1, p2, us]).
 CHANNELS = ("xp", "p1", "p2", "us")
 
 

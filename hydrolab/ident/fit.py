@@ -1,6 +1,7 @@
 """Least-squares fit with batched finite-difference Jacobians, Laplace covariance, chain starts.
 
-The fit is the usual start of an mcmcstat run (SPEC §3.2, §3.4): minimise the channel-weighted
+The fit is the usual start of an mcmcstat run (docs/model.md §3.2, §3.4): minimise the
+channel-weighted
 sum of squares, estimate the error variances from the residuals, and use ``(J^T W J)^-1`` as
 the initial proposal covariance (it is handed to :func:`hydrolab.mcmc.sample` as a
 :class:`~hydrolab.mcmc.LaplaceInit`). Each Jacobian is one call of the batch simulator with

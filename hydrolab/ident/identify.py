@@ -1,6 +1,6 @@
 """``identify()``: Bayesian identification of the servo parameters from experiment logs.
 
-Pipeline (SPEC §3): logs -> :class:`~hydrolab.ident.likelihood.HydraulicLikelihood` (one
+Pipeline (docs/model.md §3): logs -> :class:`~hydrolab.ident.likelihood.HydraulicLikelihood` (one
 sum of squares per channel) -> weighted least-squares fit with batched Jacobians
 (:func:`~hydrolab.ident.fit.least_squares_fit`: start, error variances, Laplace proposal
 covariance) -> over-dispersed chain starts -> :func:`hydrolab.mcmc.sample` (AM/DRAM chains with

@@ -6,11 +6,12 @@ replayed on the simulator with its own mass, supply and tank pressure and initia
 
 ``SS_c(theta) = sum_e sum_k (y_{e,k,c} - yhat_{e,k,c}(theta))^2``
 
-for each observed channel ``c`` (SPEC §3.2: one error variance per channel, shared by the
+for each observed channel ``c`` (docs/model.md §3.2: one error variance per channel, shared by the
 experiments because they are measured by the same sensors). A diverging simulation gives
 ``SS = inf`` (the sampler rejects it as ``-inf``) and is counted, never raised.
 
-Initial state (SPEC decision: from the log's first row, ``vp = dus = z = 0``):
+Initial state (project decision (docs/model.md §14): from the log's first row, ``vp = dus = z =
+0``):
 
 * ``"first-row"`` — ``xp, p1, p2, us`` of the first row; that row is then the initial condition,
   not an observation, and is left out of the sums of squares.

@@ -1,6 +1,7 @@
 """Priors of the identification: free parameters, uniform bounds, optional Gaussian terms.
 
-SPEC §3.2: uniform within bounds (hard limits) by default, optionally a Gaussian ``N(mu, s^2)``
+docs/model.md §3.2: uniform within bounds (hard limits) by default, optionally a Gaussian ``N(mu,
+s^2)``
 adding ``((theta - mu)/s)^2`` to ``-2 log posterior``. Parameters not sampled are *fixed* at the
 values of a base :class:`~hydrolab.plant.params.ServoParams` (default Table 2). ``m``, ``ps`` and
 ``pt`` are never free: each experiment log carries its own.
@@ -151,7 +152,7 @@ def make_priors(free=TABLE2_PRINTED, *, base: ServoParams | None = None, bounds=
         Uniform prior; default :func:`~hydrolab.plant.params.default_bounds` around ``base``
         (1/5 to 5 times the value; ``k`` in (0.5, 1.5), ``zeta`` in (0.05, 2)). [INFERRED]
     gaussian : dict name -> (mean, sd), optional
-        Gaussian prior terms (SPEC §3.2, optional).
+        Gaussian prior terms (docs/model.md §3.2, optional).
     start : dict name -> value, optional
         Start of the fit; default the ``base`` value.
     transform : dict name -> str, optional

@@ -1,4 +1,4 @@
-"""ATI ``.cal`` calibration files: read and write (SPEC §9.3).
+"""ATI ``.cal`` calibration files: read and write (docs/model.md §9.3).
 
 An ATI ``.cal`` file is XML::
 
@@ -26,7 +26,7 @@ References
 ----------
 ATI Industrial Automation, *F/T Transducer Installation and Operation Manual* and the ATIDAQ C
 library ``ftconfig.c`` (tool transforms); public file ``amirhadi3/forcesensor-Calib``
-``calibration/FT24092.cal`` (SPEC source S9).
+``calibration/FT24092.cal`` (docs/model.md §0.2, source S9).
 """
 
 from __future__ import annotations
@@ -120,7 +120,8 @@ def _skew(p) -> np.ndarray:
 
 
 def tool_transform_matrix(transform, *, dist_to_torque_length: float = 1.0) -> np.ndarray:
-    """The 6×6 wrench transform ``T`` of a BasicTransform: ``UserAxis = T · B`` (SPEC §9.3).
+    """The 6×6 wrench transform ``T`` of a BasicTransform: ``UserAxis = T · B`` (docs/model.md
+    §9.3).
 
     For a translation ``D = (Dx, Dy, Dz)`` of the reference point, the wrench about the new point is
     ``F' = F``, ``M' = M + p × F`` with ``p = −D``, i.e. ``T = [[I, 0], [[p]×, I]]`` [FOUND: S9,
@@ -269,7 +270,8 @@ class CalFile:
         return tool_transform_matrix(vals, dist_to_torque_length=d_len)
 
     def user_axis_from_axis(self) -> np.ndarray:
-        """UserAxis recomputed from the Axis rows, their scale and BasicTransform (SPEC §9.3).
+        """UserAxis recomputed from the Axis rows, their scale and BasicTransform (docs/model.md
+        §9.3).
 
         Raises
         ------

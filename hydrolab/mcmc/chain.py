@@ -1,4 +1,4 @@
-"""One AM/DRAM chain: its state and the sampler loop (mcmcstat ``mcmcrun.m``, SPEC §3.4).
+"""One AM/DRAM chain: its state and the sampler loop (mcmcstat ``mcmcrun.m``, docs/model.md §3.4).
 
 The loop runs in *blocks* of iterations over which the proposal factor ``R`` is constant:
 a block ends at every adaptation point (each ``adapt_interval`` rows), every
@@ -159,7 +159,7 @@ def advance(st: ChainState, post: Posterior, settings: DRAMSettings, callback=No
 
 
 def _adapt(st: ChainState, settings: DRAMSettings, scale: float):
-    """mcmcstat adaptation step at an adaptation point (SPEC §3.4 items 6-7)."""
+    """mcmcstat adaptation step at an adaptation point (docs/model.md §3.4 items 6-7)."""
     if st.i < settings.burnin_time:
         rate = st.rej_since / max(st.n_since, 1)
         if rate > 0.95:

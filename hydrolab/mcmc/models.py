@@ -45,7 +45,7 @@ class LogDensityModel:
 
 @dataclass(frozen=True, eq=False)
 class SumOfSquaresModel:
-    """Gaussian error model with one variance per observed channel (SPEC §3.2).
+    """Gaussian error model with one variance per observed channel (docs/model.md §3.2).
 
     ``-2 log L(theta | sigma2) = sum_c SS_c(theta) / sigma2_c`` (+ constants), with
     ``SS_c(theta) = sum_k (y_kc - yhat_kc(theta))^2``.

@@ -1,4 +1,4 @@
-"""Frozen, validated settings of the samplers (defaults are mcmcstat's, SPEC §3.4)."""
+"""Frozen, validated settings of the samplers (defaults are mcmcstat's, docs/model.md §3.4)."""
 
 from __future__ import annotations
 

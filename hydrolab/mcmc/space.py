@@ -8,7 +8,7 @@ The samplers move in an *internal* coordinate ``u`` and report draws on the *nat
 * ``"log"``   — ``theta = scale * exp(u)`` (for positive quantities spanning decades, e.g. a
   1e-13 m^3/(s Pa) leakage next to a 1e3 N friction). The density of ``u`` then carries the
   log-Jacobian ``log|d theta/d u| = log(theta)``, added to the target so that the draws of
-  ``theta`` follow the posterior defined on the natural scale (SPEC §3.2, last item).
+  ``theta`` follow the posterior defined on the natural scale (docs/model.md §3.2, last item).
 
 Bounds and Gaussian priors are always stated on the natural scale.
 """

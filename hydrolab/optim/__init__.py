@@ -1,4 +1,4 @@
-"""Generic optimisation engines: PSO, Passino's BFO and BF-PSO (SPEC §5-7).
+"""Generic optimisation engines: PSO, Passino's BFO and BF-PSO (docs/model.md §5-7).
 
 The engines see only a batch cost ``cost(X) -> (n,)`` over a whole population and a box; they
 know nothing of the plant or the controller (DESIGN.md habit 2). Use :func:`minimize`.

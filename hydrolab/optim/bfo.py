@@ -1,4 +1,4 @@
-"""Bacterial foraging optimisation (Passino 2002; SPEC §6), batched over the population.
+"""Bacterial foraging optimisation (Passino 2002; docs/model.md §6), batched over the population.
 
 Loop nesting as in Passino's program: elimination-dispersal ``Ned`` > reproduction ``Nre`` >
 chemotaxis ``Nc``; every chemotactic step tumbles all bacteria (random unit direction, step
@@ -42,7 +42,7 @@ DEFAULT_C_FRACTION = 0.01
 class BFOOptions:
     """Options of :func:`run_bfo` (``minimize(..., method="bfo", **options)``).
 
-    Defaults are Passino's (SPEC §6) except ``C``.
+    Defaults are Passino's (docs/model.md §6) except ``C``.
 
     Parameters
     ----------
@@ -115,7 +115,7 @@ def swarming_term(X, P, opts: BFOOptions) -> np.ndarray:
     """Passino's cell-to-cell term ``Jcc(theta, P)`` for each row of ``X`` against ``P``.
 
     ``Jcc = sum_i [-d_attract exp(-w_attract |theta - theta_i|^2)
-    + h_repellant exp(-w_repellant |theta - theta_i|^2)]`` (SPEC §6).
+    + h_repellant exp(-w_repellant |theta - theta_i|^2)]`` (docs/model.md §6).
     """
     d2 = np.sum((X[:, None, :] - P[None, :, :]) ** 2, axis=2)
     return np.sum(

@@ -1,7 +1,8 @@
 """Bacterial foraging oriented by particle swarm optimisation (BF-PSO; Korani et al. 2008).
 
-The clean specification of SPEC §7.4 is the default; :meth:`BFPSOOptions.script` gives the
-script-faithful variant of Korani/Mansour's MATLAB program (SPEC §7.1-7.2) without its defects
+The clean specification of docs/model.md §7.4 is the default; :meth:`BFPSOOptions.script` gives the
+script-faithful variant of Korani/Mansour's MATLAB program (docs/model.md §7.1-7.2) without its
+defects
 (§7.3: dispersal into the init box, global best over the whole run, bound clipping, velocity and
 direction permuted with their bacteria at reproduction).
 
@@ -19,7 +20,7 @@ References
 ----------
 .. [1] W. M. Korani, H. T. Dorrah, H. M. Emara, "Bacterial foraging oriented by particle swarm
        optimization strategy for PID tuning", Proc. GECCO 2008 (and the MATLAB script of W.
-       Mansour/Korani, SPEC source S1).
+       Mansour/Korani, docs/model.md §0.2, source S1).
 .. [2] K. M. Passino, "Biomimicry of bacterial foraging for distributed optimization and
        control", IEEE Control Systems Magazine 22(3), 52-67, 2002.
 .. [3] J. Kennedy, R. Eberhart, "Particle swarm optimization", Proc. IEEE ICNN, 1995.
@@ -41,7 +42,7 @@ from hydrolab.optim.chemotaxis import chemotactic_step
 from hydrolab.optim.run import Run
 
 #: Scale of the initial velocity and direction in box widths when ``scale_to_box``
-#: (SPEC §7.4: ``0.3 N(0, I) (ub - lb) / 50``).
+#: (docs/model.md §7.4: ``0.3 N(0, I) (ub - lb) / 50``).
 BOX_SCALE = 1.0 / 50.0
 
 
@@ -49,7 +50,8 @@ BOX_SCALE = 1.0 / 50.0
 class BFPSOOptions:
     """Options of :func:`run_bfpso` (``minimize(..., method="bfpso", **options)``).
 
-    The defaults are INFERRED (SPEC §7.4 leaves them open): S1's values (``S=10, Nc=10, Ns=4,
+    The defaults are INFERRED (docs/model.md §7.4 leaves them open): S1's values (``S=10, Nc=10,
+    Ns=4,
     Ped=0.25, w=0.9, c1=1.2, c2=0.5``) suit its 2-D PID problem but, in 10-D, converge
     prematurely (median 4.4 on Ackley, 20 on Rastrigin at 20 000 evaluations). The defaults
     below come from a random search over ``S, Nc, Ns, Ped, C, w, c1, c2`` scored jointly on
@@ -81,7 +83,7 @@ class BFPSOOptions:
         S1: 0.9, 1.2, 0.5.
     normalize_delta : bool
         Use ``Delta / |Delta|`` (Passino) instead of the raw velocity (Korani script,
-        default False; SPEC Q12 and the CHECKED comparison in §7.4).
+        default False; docs/model.md §15 Q12 and the CHECKED comparison in §7.4).
     redraw_R : bool
         Redraw ``r1, r2 ~ U(0, 1)`` at every velocity update (default True) or draw them once at
         the start (S1, ``False``).
@@ -97,7 +99,7 @@ class BFPSOOptions:
     vmax : float, optional
         Velocity clamp as a fraction of the box width (``None``: no clamp, as S1).
     boundary : {"clip", "reflect", "random"}
-        Bound handling (S1 has none; SPEC §7.3 asks for clipping). Default ``"clip"``.
+        Bound handling (S1 has none; docs/model.md §7.3 asks for clipping). Default ``"clip"``.
     """
 
     S: int = 24
@@ -141,7 +143,8 @@ class BFPSOOptions:
 
     @classmethod
     def script(cls, **changes) -> BFPSOOptions:
-        """The script-faithful variant (SPEC §7.1-7.2, S1 defaults), with ``changes`` applied.
+        """The script-faithful variant (docs/model.md §7.1-7.2, S1 defaults), with ``changes``
+        applied.
 
         S = 10, Nc = 10, Ns = 4, Nre = 4, Ned = 2, Ped = 0.25, C = 0.5, w = 0.9, c1 = 1.2,
         c2 = 0.5, un-normalised Delta, R1/R2 drawn once, start-of-step re-evaluation, absolute

@@ -60,7 +60,7 @@ class Box:
             ``"clip"`` puts a violating coordinate on the bound; ``"reflect"`` mirrors it at the
             bound (folded back into the box if it overshoots by more than a width); ``"random"``
             re-inserts it inside the violated bound by a random 0-30 % of the box width (the rule
-            of the derived Mansour/Korani PSO script, SPEC §5 step 4).
+            of the derived Mansour/Korani PSO script, docs/model.md §5 step 4).
         rng : numpy.random.Generator
             Needed by ``"random"``.
 

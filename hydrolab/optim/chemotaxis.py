@@ -2,7 +2,8 @@
 
 Shared by BFO (random unit tumble directions) and BF-PSO (PSO velocity as the direction).
 
-Passino's loop (SPEC §6, step 1) runs bacterium after bacterium; here every bacterium tumbles in
+Passino's loop (docs/model.md §6, step 1) runs bacterium after bacterium; here every bacterium
+tumbles in
 one cost batch, then every bacterium still swimming takes its next swim step in one batch, and so
 on for at most ``Ns`` swim batches. For bacteria that do not interact the maths is unchanged:
 each bacterium's path depends only on its own costs and its own direction, so the same direction

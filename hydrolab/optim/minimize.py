@@ -41,7 +41,8 @@ def method_options(method: str, **options):
     method : {"bfpso", "pso", "bfo"}
         Method name.
     **options
-        Fields of the method's options class; for ``"bfpso"`` also ``variant="clean"`` (SPEC
+        Fields of the method's options class; for ``"bfpso"`` also ``variant="clean"``
+        (docs/model.md
         §7.4, default) or ``"script"`` (:meth:`BFPSOOptions.script`), other options applied on
         top.
 
@@ -120,8 +121,9 @@ def minimize(cost, bounds, method="bfpso", *, max_evals=None, seed=None, callbac
         One finite pair per variable, ``low < high`` (as in scipy). No point outside the box is
         ever evaluated.
     method : {"bfpso", "pso", "bfo"}
-        BF-PSO (Korani et al. 2008; SPEC §7.4), global-best PSO (SPEC §5) or Passino's BFO
-        (SPEC §6).
+        BF-PSO (Korani et al. 2008; docs/model.md §7.4), global-best PSO (docs/model.md §5) or
+        Passino's BFO
+        (docs/model.md §6).
     max_evals : int, optional
         Exact budget: at most this many cost evaluations (the last batch is truncated).
     seed : None, int, SeedSequence or Generator

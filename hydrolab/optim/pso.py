@@ -1,5 +1,5 @@
 """Particle swarm optimisation: inertia weight (constant or linearly decreasing) or Clerc
-constriction, velocity clamp scaled to the box, bound handling (SPEC §5).
+constriction, velocity clamp scaled to the box, bound handling (docs/model.md §5).
 
 References
 ----------
@@ -40,9 +40,9 @@ class PSOOptions:
         Inertia weight, or its starting value when ``w_end`` is set. Default 0.9 [2]_.
     w_end : float, optional
         Final inertia of the linear decrease from ``w`` over ``n_iter`` iterations; ``None``
-        keeps ``w`` constant. Default 0.4 (Shi-Eberhart 0.9 -> 0.4, SPEC §5 [INFERRED]).
+        keeps ``w`` constant. Default 0.4 (Shi-Eberhart 0.9 -> 0.4, docs/model.md §5 [INFERRED]).
     c1, c2 : float
-        Cognitive and social acceleration. Default 2.0 each (SPEC §5 [INFERRED]).
+        Cognitive and social acceleration. Default 2.0 each (docs/model.md §5 [INFERRED]).
     constriction : bool
         Clerc-Kennedy constriction [3]_: ``v <- chi (v + c1 r1 (p - x) + c2 r2 (g - x))`` with
         ``chi = 2 / |2 - phi - sqrt(phi^2 - 4 phi)|``, ``phi = c1 + c2 > 4`` (e.g. 2.05 each);
@@ -51,7 +51,7 @@ class PSOOptions:
         Velocity clamp as a fraction of the box width per dimension (``|v_d| <= vmax (ub_d -
         lb_d)``); ``None`` for no clamp. Default 0.2 [INFERRED].
     v0 : float
-        Initial velocities ``U(-v0, v0) (ub - lb)``. Default 0.1 ("small random", SPEC §5).
+        Initial velocities ``U(-v0, v0) (ub - lb)``. Default 0.1 ("small random", docs/model.md §5).
     boundary : {"clip", "reflect", "random"}
         Bound handling (see :meth:`hydrolab.optim.box.Box.enforce`). Default ``"clip"``.
     """
@@ -103,7 +103,7 @@ def pso_iterations(opts: PSOOptions, max_evals) -> int:
 
 
 def run_pso(run: Run, box: Box, opts: PSOOptions, rng: np.random.Generator, x0=None):
-    """Global-best PSO on ``run``'s cost (SPEC §5); one cost batch per iteration.
+    """Global-best PSO on ``run``'s cost (docs/model.md §5); one cost batch per iteration.
 
     ``V <- w V + c1 R1 o (P_local - X) + c2 R2 o (P_global - X)``, ``X <- X + V``, with ``R1``,
     ``R2`` ~ U(0, 1) redrawn element-wise every iteration; personal and global bests are

@@ -1,4 +1,4 @@
-"""Least-squares quadratic model of evaluated (x, J) pairs (SPEC §8.3).
+"""Least-squares quadratic model of evaluated (x, J) pairs (docs/model.md §8.3).
 
 ``f(X) ~ a + C^T X + 1/2 X^T D X`` with ``D`` symmetric; the stationary point is
 ``X* = -D^{-1} C``, a minimum when ``D`` is positive definite. Used to estimate the optimum and
@@ -98,7 +98,7 @@ def fit_quadratic(X, J, *, n_best=None) -> QuadraticFit:
 
     References
     ----------
-    SPEC §8.3; thesis notation list (``f(X)``, ``C``, ``D``, ``[J_i]``).
+    docs/model.md §8.3; thesis notation list (``f(X)``, ``C``, ``D``, ``[J_i]``).
     """
     X = np.asarray(X, dtype=float)
     J = np.asarray(J, dtype=float)

@@ -11,7 +11,8 @@ Integration scheme (one sample of length ``h`` with the valve command held, zero
   and the hydraulic natural frequency): ``n_sub = ceil(h·λ/c)`` with ``c = substep_factor``.
   In ordinary operation that is one RK4 step per 1 ms sample; a sample in which the spool
   signal crosses zero (Eq. 6 switches edges: a kink) gets at least :data:`N_CROSS`.
-* End stops (SPEC §2.2 item 10) are inelastic: a sub-step that crosses ``0`` or ``L`` lands on
+* End stops (docs/model.md §2.2 item 10) are inelastic: a sub-step that crosses ``0`` or ``L`` lands
+on
   the stop with ``vp = 0``; while the net force pushes outward the piston stays there.
 
 The parameter vector ``P`` is :meth:`ServoParams.to_vector` (canonical order); ``O`` is
@@ -141,7 +142,7 @@ def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
     csu = P[CS] * us * (gs * v1 * v2) * inv
     q1 = csu * d1 * r2
     q2 = csu * d2 * r1
-    # leakage, Eqs. 7-8 or the four-edge option (SPEC §2.3)
+    # leakage, Eqs. 7-8 or the four-edge option (docs/model.md §2.3)
     qli = P[LI] * (p2 - p1)
     if O[O_FOUR_EDGE] == 0.0:
         qin1 = qli - P[LL1] * (p1 - pt)

@@ -1,8 +1,8 @@
-"""Pure-numpy reference model of the test bed: one function per equation of SPEC §2.2.
+"""Pure-numpy reference model of the test bed: one function per equation of docs/model.md §2.2.
 
 This module is the readable statement of the physics, and the independent reference the numba
 kernels (:mod:`hydrolab.plant.kernels`) are tested against. All functions broadcast over numpy
-arrays. State vector ``x = [xp, vp, p1, p2, us, dus, z]`` (SPEC §2.1).
+arrays. State vector ``x = [xp, vp, p1, p2, us, dus, z]`` (docs/model.md §2.1).
 
 References
 ----------
@@ -20,7 +20,7 @@ from hydrolab.plant.options import ModelOptions
 from hydrolab.plant.params import ServoParams
 
 STATE_NAMES = ("xp", "vp", "p1", "p2", "us", "dus", "z")
-U_MAX = 10.0  #: valve command saturation, V (SPEC §4.3)
+U_MAX = 10.0  #: valve command saturation, V (docs/model.md §4.3)
 
 
 def saturate(u):
@@ -79,7 +79,7 @@ def valve_flows(us, p1, p2, ps, pt, p: ServoParams, opts: ModelOptions):
 
 
 def leakage_flows(us, p1, p2, ps, pt, p: ServoParams, opts: ModelOptions):
-    """Eqs. 7-8 (and the four-edge option, SPEC §2.3): net leakage into chambers 1 and 2.
+    """Eqs. 7-8 (and the four-edge option, docs/model.md §2.3): net leakage into chambers 1 and 2.
 
     Returns ``(qin1, qin2)``: with the printed model ``qin1 = QLi − QL1`` and
     ``qin2 = −QLi − QL2`` where ``QLi = Li (p2 − p1)``, ``QLj = lj (pj − pt)``.
@@ -116,7 +116,7 @@ def net_force(x, p: ServoParams, f_ext=0.0):
 
 def rhs(x, u, p: ServoParams, opts: ModelOptions | None = None, *, ps=None, pt=None, f_ext=0.0,
         m=None):
-    """Time derivative of the state, Eqs. 1-11 plus the end stops (SPEC §2.2 item 10).
+    """Time derivative of the state, Eqs. 1-11 plus the end stops (docs/model.md §2.2 item 10).
 
     Parameters
     ----------

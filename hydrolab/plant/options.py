@@ -33,7 +33,7 @@ class ModelOptions:
     leakage : {"printed", "four-edge"}
         ``"printed"`` (default) is Eqs. 7-8 as printed: internal leakage ``Li`` and external
         leakages ``l1``, ``l2``. ``"four-edge"`` adds the reconstructed laminar edge leakages
-        ``li * f(us, usi) * Δpi`` of SPEC §2.3 on the four valve edges (P→A, A→T, P→B, B→T)
+        ``li * f(us, usi) * Δpi`` of docs/model.md §2.3 on the four valve edges (P→A, A→T, P→B, B→T)
         with ``l1..l4`` and ``us1..us4`` and replaces Eq. 8. [INFERRED]
     leak_width : float
         Width ``Uw`` (V) of the clipped linear ramp ``f = max(0, 1 - |us - usi|/Uw)`` of the
@@ -55,7 +55,7 @@ class ModelOptions:
     p2_sign : {"physical", "printed"}
         Sign of the ``A2·vp`` term in Eq. 9 for chamber 2. ``"physical"`` (+A2·vp, default:
         with V2 = A2(L - xp) + v02 a positive velocity compresses chamber 2); ``"printed"``
-        (-A2·vp) only for regression against old results (SPEC §2.2 item 7, Q4).
+        (-A2·vp) only for regression against old results (docs/model.md §2.2 item 7, Q4).
     """
 
     leakage: str = "printed"

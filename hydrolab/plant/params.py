@@ -1,4 +1,4 @@
-"""Physical parameters of the servo system: Tables 1-2 of the thesis (SPEC §2.4).
+"""Physical parameters of the servo system: Tables 1-2 of the thesis (docs/model.md §2.4).
 
 :class:`ServoParams` is a frozen, validated dataclass in SI units whose field names are the
 project's canonical parameter names (used in files, on the command line and in posteriors).
@@ -41,8 +41,8 @@ PARAM_INFO: dict[str, tuple[str, str, str]] = {
     "kv": ("N s m^-1", "viscous friction coefficient (Eq. 3)", "Table 2"),
     "l1": ("m^3 s^-1 Pa^-1", "external leakage, chamber 1 (Eq. 8)", "Table 2"),
     "l2": ("m^3 s^-1 Pa^-1", "external leakage, chamber 2 (Eq. 8)", "Table 2"),
-    "l3": ("m^3 s^-1 Pa^-1", "edge leakage P->B (four-edge option, SPEC §2.3)", "Table 2"),
-    "l4": ("m^3 s^-1 Pa^-1", "edge leakage B->T (four-edge option, SPEC §2.3)", "Table 2"),
+    "l3": ("m^3 s^-1 Pa^-1", "edge leakage P->B (four-edge option, docs/model.md §2.3)", "Table 2"),
+    "l4": ("m^3 s^-1 Pa^-1", "edge leakage B->T (four-edge option, docs/model.md §2.3)", "Table 2"),
     "Li": ("m^3 s^-1 Pa^-1", "internal cross-piston leakage (Eq. 7)", "Table 2"),
     "us1": ("V", "max-leakage opening, edge P->A (four-edge option)", "Table 2"),
     "us2": ("V", "max-leakage opening, edge A->T (four-edge option)", "Table 2"),
@@ -74,7 +74,7 @@ _SIGNED = {"us1", "us2", "us3", "us4"}
 
 @dataclass(frozen=True)
 class ServoParams:
-    """Physical parameters of the servo-valve + cylinder test bed, SI units (SPEC §2.4).
+    """Physical parameters of the servo-valve + cylinder test bed, SI units (docs/model.md §2.4).
 
     Defaults are the thesis values: Table 1 (system specifications) and Table 2 (MCMC-identified
     parameters after Liu et al.). Each field's unit and meaning is in :data:`PARAM_INFO`;
@@ -224,7 +224,7 @@ class ServoParams:
 
     def save(self, path, *, header: str | None = None) -> None:
         """Write a TOML parameter file (atomically), one commented line per parameter."""
-        out = ["# hydrolab servo parameters, SI units (SPEC §2.4)"]
+        out = ["# hydrolab servo parameters, SI units (docs/model.md §2.4)"]
         if header:
             out += [f"# {h}" for h in header.splitlines()]
         out.append("[params]")

@@ -1,4 +1,4 @@
-"""Replay an experiment log on the simulator (SPEC §2.5: ``validate(case)``)."""
+"""Replay an experiment log on the simulator (docs/model.md §2.5: ``validate(case)``)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ CHANNELS = ("xp", "p1", "p2", "us")
 
 def initial_state_from(columns, params: ServoParams) -> np.ndarray:
     """State at the first row from ``xp, p1, p2, us`` when present, with ``vp = dus = z = 0``
-    (SPEC decision); the equilibrium at mid-stroke for what is absent."""
+    (a project decision, docs/model.md §14); the equilibrium at mid-stroke for what is absent."""
     x = equilibrium_state(params)
     if "xp" in columns:
         x[0] = float(np.clip(columns["xp"][0], 0.0, params.L))

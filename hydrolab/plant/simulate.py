@@ -75,7 +75,7 @@ class SimResult:
         """Time (s) with a chamber pressure below zero.
 
         Negative absolute pressures are outside the model's validity (cavitation is not
-        modelled; Eq. 10 clamps the pressure at 0, SPEC §2.2 item 8). A run with a non-zero
+        modelled; Eq. 10 clamps the pressure at 0, docs/model.md §2.2 item 8). A run with a non-zero
         value has left the validated regime.
         """
         return float(np.count_nonzero((self.p1 < 0) | (self.p2 < 0))) * self.dt

@@ -385,7 +385,8 @@ class NamedExperiment:
 
 
 #: The named experiments of ``hydrolab testbed --experiment``: the three validation cases of
-#: Fig. 2 (SPEC §2.5: mass and supply pressure FOUND; the input programs INFERRED — the thesis
+#: Fig. 2 (docs/model.md §2.5: mass and supply pressure FOUND; the input programs INFERRED — the
+#: thesis
 #: says only "different valve inputs") and two identification/teaching experiments.
 EXPERIMENTS: dict[str, NamedExperiment] = {
     e.name: e

@@ -1,4 +1,5 @@
-"""Designs (SPEC §9.4–9.5): CCD run counts, alpha, stable run IDs, seeded order, envelope."""
+"""Designs (docs/model.md §9.4–9.5): CCD run counts, alpha, stable run IDs, seeded order,
+envelope."""
 
 from __future__ import annotations
 

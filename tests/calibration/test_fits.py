@@ -1,4 +1,5 @@
-"""Fits (SPEC §9.4–9.5): exact recovery, response surface algebra, lack of fit, engine pinning."""
+"""Fits (docs/model.md §9.4–9.5): exact recovery, response surface algebra, lack of fit, engine
+pinning."""
 
 from __future__ import annotations
 

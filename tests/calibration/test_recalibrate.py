@@ -1,4 +1,5 @@
-"""Online re-calibration (SPEC §9.5, §10.3): exact recovery, the ridge closed form, the CCD loop,
+"""Online re-calibration (docs/model.md §9.5, §10.3): exact recovery, the ridge closed form, the CCD
+loop,
 gravity loadings, and the §10.3 acceptance test."""
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def test_ccd_loop_log_and_sensitivity(pair):
 
 @pytest.mark.parametrize("method", ["ccd", "ridge"])
 def test_spec_10_3_acceptance(pair, method):
-    """SPEC §10.3: RMS validation error ~2 % FS -> < 0.5 % FS with a few loadings."""
+    """docs/model.md §10.3: RMS validation error ~2 % FS -> < 0.5 % FS with a few loadings."""
     base, true = pair
     val = true.session(scale_into_envelope(random_design(60, seed=3), base.ranges).physical,
                        seed=4)

@@ -1,4 +1,4 @@
-"""Sensor model, synthetic Omega160 and the compound-load envelope (SPEC §9.2–9.4, §10)."""
+"""Sensor model, synthetic Omega160 and the compound-load envelope (docs/model.md §9.2–9.4, §10)."""
 
 from __future__ import annotations
 

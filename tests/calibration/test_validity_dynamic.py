@@ -1,4 +1,5 @@
-"""Validity tests (SPEC §9.6): noise control, resolution, Fig. 30, repetition, dynamic test."""
+"""Validity tests (docs/model.md §9.6): noise control, resolution, Fig. 30, repetition, dynamic
+test."""
 
 from __future__ import annotations
 

@@ -38,7 +38,7 @@ def test_same_seed_same_result_and_json_round_trip(pid_result, tmp_path):
 
 
 def test_step_p_controller_optimum_is_interior():
-    # SPEC §4.3 CHECKED: for a 0.1 m step the ISE is flat at high Kp because the valve
+    # docs/model.md §4.3 CHECKED: for a 0.1 m step the ISE is flat at high Kp because the valve
     # saturates; with the saturation share limited to 20 % the optimum stays well inside the box
     prob = TuningProblem(spec=ControllerSpec("p"), reference=Reference("step", size=0.05),
                          duration=1.0)

@@ -1,4 +1,4 @@
-"""ATI .cal read/write (SPEC §9.3): FT24092 transform algebra, round trip, hostile XML."""
+"""ATI .cal read/write (docs/model.md §9.3): FT24092 transform algebra, round trip, hostile XML."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 from hydrolab.errors import DataError, SecurityError
 from hydrolab.io.atical import CalFile, parse_cal, read_cal, tool_transform_matrix, write_cal
 
-#: UserAxis rows of the public Nano43 FT24092 (SI-36-0.5; N and N·mm), printed in SPEC §9.3.
+#: UserAxis rows of the public Nano43 FT24092 (SI-36-0.5; N and N·mm), printed in docs/model.md
+#: §9.3.
 FT24092_USER = np.array([
     [-0.00628, -0.03499, -0.15230, 4.52008, 0.14031, -4.48990],
     [0.11145, -4.97963, -0.05986, 2.62152, -0.13104, 2.67607],
@@ -49,7 +50,8 @@ def test_ft24092_axis_scale_transform_reproduce_user_axis(tmp_path):
 
 
 def test_transform_algebra_is_moment_about_the_tool_point():
-    # UserAxis·v = (F, M − D × F) with (F, M) = B·v: the p = −D of SPEC §9.3 (CHECKED there)
+    # UserAxis·v = (F, M − D × F) with (F, M) = B·v: the p = −D of docs/model.md §9.3 (CHECKED
+    # there)
     D = np.array([1.5, -2.0, DZ_MM])
     T = tool_transform_matrix((*D, 0, 0, 0))
     B = np.linalg.solve(T, FT24092_USER)

@@ -1,4 +1,4 @@
-"""AM and DRAM on targets with known moments (SPEC §14: AM covariance within 10 %)."""
+"""AM and DRAM on targets with known moments (docs/model.md §14: AM covariance within 10 %)."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_am_covariance_2d_within_10_percent():
                  seed=7, progress=False)
     # the final proposal covariance is (2.4^2/d) times the chain covariance (Haario 2001)
     adapted = res.proposal_cov[0] / (2.4**2 / 2)
-    # 30000 AM draws, ESS ~ 5000: SE of a covariance entry ~ 2 %; 10 % is SPEC §14's band
+    # 30000 AM draws, ESS ~ 5000: SE of a covariance entry ~ 2 %; 10 % is docs/model.md §14's band
     rel = np.abs(adapted - cov) / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
     assert np.max(rel) < 0.10, adapted
 

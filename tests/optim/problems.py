@@ -8,12 +8,12 @@ SHIFT = np.array([3.0, -2.0])
 
 
 def shifted_sphere(X):
-    """2-D sphere with its minimum 0 at (3, -2); box [-10, 10]^2 (SPEC §7.4 check)."""
+    """2-D sphere with its minimum 0 at (3, -2); box [-10, 10]^2 (docs/model.md §7.4 check)."""
     return np.sum((X - SHIFT) ** 2, axis=1)
 
 
 def rosenbrock(X):
-    """2-D Rosenbrock, minimum 0 at (1, 1); box [-2, 2]^2 (SPEC §7.4 check)."""
+    """2-D Rosenbrock, minimum 0 at (1, 1); box [-2, 2]^2 (docs/model.md §7.4 check)."""
     return 100.0 * (X[:, 1] - X[:, 0] ** 2) ** 2 + (1.0 - X[:, 0]) ** 2
 
 

@@ -11,7 +11,7 @@ from tests.optim.problems import SPHERE_BOX, rosenbrock
 
 
 def _sequential(theta, step, Ns, f, box):
-    """Passino's loop (SPEC §6 step 1, without Jcc), bacterium after bacterium."""
+    """Passino's loop (docs/model.md §6 step 1, without Jcc), bacterium after bacterium."""
     theta = theta.copy()
     n = 0
     for i in range(len(theta)):

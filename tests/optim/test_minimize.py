@@ -21,19 +21,20 @@ def _median_fun(f, box, method, seeds, **kw):
 
 
 def test_bfpso_script_variant_sphere_matches_spec_check():
-    # SPEC §7.4 CHECKED: S1 defaults, un-normalised Delta, median 2.5e-19 on the shifted sphere.
+    # docs/model.md §7.4 CHECKED: S1 defaults, un-normalised Delta, median 2.5e-19 on the shifted
+    # sphere.
     med = _median_fun(shifted_sphere, SPHERE_BOX, "bfpso", range(10), variant="script")
     assert med < 1e-16
 
 
 def test_bfpso_script_variant_rosenbrock_matches_spec_check():
-    # SPEC §7.4 CHECKED: median 1.5e-8 on Rosenbrock [-2, 2]^2.
+    # docs/model.md §7.4 CHECKED: median 1.5e-8 on Rosenbrock [-2, 2]^2.
     med = _median_fun(rosenbrock, ROSEN_BOX, "bfpso", range(10), variant="script")
     assert med < 1e-5
 
 
 def test_bfpso_normalized_delta_is_worse_as_spec_reports():
-    # SPEC §7.4 CHECKED: unit-length Delta gives 3.7e-4 (sphere) vs 2.5e-19 un-normalised.
+    # docs/model.md §7.4 CHECKED: unit-length Delta gives 3.7e-4 (sphere) vs 2.5e-19 un-normalised.
     med = _median_fun(shifted_sphere, SPHERE_BOX, "bfpso", range(10), variant="script",
                       normalize_delta=True)
     assert 1e-6 < med < 1e-2

@@ -1,4 +1,4 @@
-"""fit_quadratic: exact on quadratic data, curvature, Newton step, errors (SPEC §8.3)."""
+"""fit_quadratic: exact on quadratic data, curvature, Newton step, errors (docs/model.md §8.3)."""
 
 from __future__ import annotations
 

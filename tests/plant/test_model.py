@@ -69,12 +69,12 @@ def test_valve_step_response_is_exact_second_order():
     # sampled at 10 µs near a peak of curvature ω² ≈ 2.3e5 /s²: the sampled maximum is
     # within ½·ω²·(dt/2)² ≈ 3e-6 of the true peak
     assert overshoot == pytest.approx(math.exp(-math.pi * z / math.sqrt(1 - z * z)), abs=1e-5)
-    assert overshoot == pytest.approx(0.1204, abs=5e-4)  # SPEC §14: ≈ 12 %
+    assert overshoot == pytest.approx(0.1204, abs=5e-4)  # docs/model.md §14: ≈ 12 %
 
 
 def test_lugre_steady_state_friction_curve():
     """Integrate the bristle state (kernel equations) at constant velocity; the friction
-    settles on Fc + (Fs − Fc) exp(−(v/vs)²) + kv v (SPEC §14)."""
+    settles on Fc + (Fs − Fc) exp(−(v/vs)²) + kv v (docs/model.md §14)."""
     P = P0.to_vector()
     O = kernels.pack_options(ModelOptions())
     for v in [1e-3, 0.01, 0.05, 0.1624, 0.3, 1.0, -0.2]:

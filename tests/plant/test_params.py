@@ -18,7 +18,7 @@ def test_thesis_values_and_canonical_names():
         "us4 vs zeta sigma0 sigma1 wn".split())
     assert (p.A1, p.m, p.ps, p.cs, p.sigma0, p.wn, p.us2) == (8.04e-4, 210, 14e6, 3.021e-8,
                                                                1521, 481.3, -0.6993)
-    # SPEC §2.2 item 8 [CHECKED]: β(14 MPa) ≈ 7.9e8 Pa, β(0) ≈ 1.5e8 Pa with log10
+    # docs/model.md §2.2 item 8 [CHECKED]: β(14 MPa) ≈ 7.9e8 Pa, β(0) ≈ 1.5e8 Pa with log10
     assert p.bulk_modulus(14e6) == pytest.approx(7.9e8, rel=0.01)
     assert p.bulk_modulus(0.0) == pytest.approx(1.48e8, rel=0.01)
 
