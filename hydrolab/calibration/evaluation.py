@@ -1,5 +1,5 @@
 """How many loadings each calibration method needs — the measurement behind Table 9 and Table 11
-(SPEC §9.5–9.6, §10.3; issue 5 item 6).
+(docs/model.md §9.5–9.6, §10.3; issue 5 item 6).
 
 For each of ``n_sensors`` synthetic Omega160 sensors whose true matrix drifted by a random 1–5 %
 away from the prior (factory) matrix, every method calibrates from the first ``n`` loadings of a
@@ -8,9 +8,15 @@ and is scored on an *independent* validation set (random combined loads inside t
 another noise stream): the largest |error| per axis in % FS. The loadings a method needs is the
 smallest ``n`` that brings every axis within ``tol_pct_fs``.
 
-Methods: ``ccd`` and ``ridge`` (online, from the prior, n = 1..``max_online``) and
-``traditional`` (no prior, n = 7..``max_traditional``: seven coefficients per axis need at least
-seven loadings plus the tare).
+Methods: ``auto``, ``ccd`` and ``ridge`` (online, from the prior, n = 1..``max_online``;
+``auto`` is :func:`~hydrolab.calibration.recalibrate.recalibrate`'s default, weighted least
+squares in the drift model it chooses), ``traditional`` (combined-load regression without a
+prior on the same standard sequence, n = 7..``max_traditional``: seven coefficients per axis
+need at least seven loadings plus the tare) and ``axes`` — the traditional calibration as
+laboratories do it, one axis at a time with several load levels, loaded and unloaded
+(:mod:`~hydrolab.calibration.axes_protocol`), over the protocols of ``axes_sweep`` (6 to 60
+loadings); its sessions are drawn from a stream spawned from ``seed``, so adding it leaves the
+other methods' numbers unchanged.
 """
 
 from __future__ import annotations
@@ -20,7 +26,9 @@ import dataclasses
 import numpy as np
 
 from hydrolab._rng import as_generator
+from hydrolab.calibration.axes_protocol import SWEEP, axes_protocol, axes_protocol_loadings
 from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
+from hydrolab.calibration.drift import UnderdeterminedError
 from hydrolab.calibration.fits import error_report, fit_traditional
 from hydrolab.calibration.recalibrate import RecalibrationSettings, recalibrate
 from hydrolab.calibration.sensor import SensorModel, drifted, synthetic_omega160
@@ -28,7 +36,8 @@ from hydrolab.errors import ParameterError
 
 __all__ = ["EvaluationSettings", "EvaluationResult", "evaluate_methods", "table11"]
 
-ONLINE_METHODS = ("ccd", "ridge")
+ONLINE_METHODS = ("auto", "ccd", "ridge")
+METHODS = ONLINE_METHODS + ("traditional", "axes")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +67,12 @@ class EvaluationSettings:
         Omega160 range set.
     fill : float
         Fraction of the compound envelope the standard loadings use.
+    axes_sweep : tuple of (signs, levels, unload)
+        The one-axis-at-a-time protocols tried for ``axes``
+        (:data:`~hydrolab.calibration.axes_protocol.SWEEP`); must be in increasing order of
+        loadings.
+    axes_fill : float
+        Top load level of ``axes`` as a fraction of each single-axis range.
     """
 
     n_sensors: int = 20
@@ -71,6 +86,8 @@ class EvaluationSettings:
     noise_std: float = 1e-3
     calibration: str = "SI-1500-240"
     fill: float = 0.8
+    axes_sweep: tuple = SWEEP
+    axes_fill: float = 0.9
 
     def __post_init__(self):
         if not (isinstance(self.n_sensors, int) and self.n_sensors >= 1):
@@ -83,6 +100,10 @@ class EvaluationSettings:
             raise ParameterError(f"max_online must be in 1..12, got {self.max_online!r}")
         if not (isinstance(self.max_traditional, int) and self.max_traditional >= 7):
             raise ParameterError(f"max_traditional must be >= 7, got {self.max_traditional!r}")
+        n_ax = [axes_protocol_loadings(lv, signs=sg, unload=u) for sg, lv, u in self.axes_sweep]
+        if not n_ax or any(b <= a for a, b in zip(n_ax, n_ax[1:], strict=False)):
+            raise ParameterError(f"axes_sweep must be non-empty and strictly increasing in "
+                                 f"loadings, got {self.axes_sweep} ({n_ax} loadings)")
         if not self.tol_pct_fs > 0:
             raise ParameterError(f"tol_pct_fs must be > 0, got {self.tol_pct_fs}")
 
@@ -156,7 +177,7 @@ class EvaluationResult:
                  f"{st.noise_std * 1e3:g} mV",
                  f"  {'method':<12} {'tried':>7} {'met':>6} {'min':>5} {'median':>7} {'max':>5}"
                  f" {'final err med/max %FS':>22}"]
-        for m in ("ccd", "ridge", "traditional"):
+        for m in METHODS:
             if m not in self.errors:
                 continue
             need = self.needed(m)
@@ -176,6 +197,36 @@ class EvaluationResult:
                      f"{np.median(self.prior_error.max(1)):.3f}, max "
                      f"{np.max(self.prior_error.max(1)):.3f} % FS")
         return "\n".join(lines)
+
+    def needed_range(self, method: str) -> tuple:
+        """(min, median, max) of the loadings ``method`` needs over the sensors that met the
+        tolerance, and how many met it: ``(lo, med, hi, n_met, n_sensors)``; NaNs if none."""
+        need = self.needed(method)
+        met = need[np.isfinite(need)]
+        if met.size == 0:
+            return (np.nan, np.nan, np.nan, 0, need.size)
+        return (float(met.min()), float(np.median(met)), float(met.max()), int(met.size),
+                need.size)
+
+    def table9_rows(self):
+        """Table 9 as (header, rows): per method the loadings tried, how many sensors met the
+        tolerance, min/median/max loadings needed and the final worst-axis error (% FS)."""
+        header = ["method", "loadings tried", "sensors within tol.", "min", "median", "max",
+                  "final error median / max (% FS)"]
+        rows = []
+        for m in METHODS:
+            if m not in self.errors:
+                continue
+            lo, med, hi, k, n = self.needed_range(m)
+            L = self.loadings[m]
+            fe = self.final_error(m)
+            tried = ", ".join(str(int(x)) for x in L) if m == "axes" else f"{L[0]}–{L[-1]}"
+
+            def f(x):
+                return "–" if not np.isfinite(x) else f"{x:g}"
+            rows.append([m, tried, f"{k}/{n}", f(lo), f(med), f(hi),
+                         f"{np.median(fe):.3f} / {np.max(fe):.3f}"])
+        return header, rows
 
     def accuracy_table(self, method: str = "traditional") -> str:
         """Worst-axis error (median / max over sensors) against the number of loadings."""
@@ -199,7 +250,9 @@ def evaluate_methods(settings: EvaluationSettings | None = None, *, seed=0,
     seed : int or Generator
         One stream for the sensors, drifts, validation sets and noise.
     methods : sequence of str
-        Any of ``"ccd"``, ``"ridge"``, ``"traditional"``.
+        Any of ``"auto"``, ``"ccd"``, ``"ridge"``, ``"traditional"``, ``"axes"``. An online
+        method given too few loadings for its drift model (``UnderdeterminedError``) scores
+        ``inf`` at that number.
     progress : callable, optional
         Called with the index of each finished sensor.
 
@@ -208,16 +261,20 @@ def evaluate_methods(settings: EvaluationSettings | None = None, *, seed=0,
     EvaluationResult
     """
     st = settings or EvaluationSettings()
-    unknown = set(methods) - {"ccd", "ridge", "traditional"}
+    unknown = set(methods) - set(METHODS)
     if unknown:
         raise ParameterError(f"unknown method(s) {sorted(unknown)}")
     rng = as_generator(seed)
+    aux = rng.spawn(1)[0]      # the axes sessions' stream: leaves rng's sequence as before
     rs = RecalibrationSettings(noise_std=st.noise_std,
                                load_std_pct_fs=max(st.load_error_pct_fs, 1e-3),
                                drift_prior_pct=max(st.drift_pct[1] * 0.6, 0.5))
     n_max = max(st.max_online, st.max_traditional)
     L_online = np.arange(1, st.max_online + 1)
     L_trad = np.arange(7, st.max_traditional + 1)
+    L_axes = np.array([axes_protocol_loadings(lv, signs=sg, unload=u)
+                       for sg, lv, u in st.axes_sweep])
+    L_of = {"traditional": L_trad, "axes": L_axes}
     errors = {m: [] for m in methods}
     drift = []
     prior_err = []
@@ -234,27 +291,45 @@ def evaluate_methods(settings: EvaluationSettings | None = None, *, seed=0,
         prior_err.append(error_report(base.matrix, val, ranges=base.ranges).max_pct_fs)
         for m in methods:
             row = []
-            for n in (L_trad if m == "traditional" else L_online):
+            if m == "axes":
+                for sg, lv, u in st.axes_sweep:
+                    loads, ids = axes_protocol(lv, base.ranges, signs=sg, unload=u,
+                                               fill=st.axes_fill)
+                    ses = true.session(loads, seed=aux, run_ids=ids,
+                                       load_error_pct_fs=st.load_error_pct_fs)
+                    C = fit_traditional(ses, ranges=base.ranges).matrix
+                    row.append(error_report(C, val, ranges=base.ranges).max_pct_fs)
+                errors[m].append(row)
+                continue
+            for n in L_of.get(m, L_online):
                 sub = cal.first_loadings(int(n))
                 if m == "traditional":
-                    fit = fit_traditional(sub, ranges=base.ranges)
-                    C = fit.matrix
+                    C = fit_traditional(sub, ranges=base.ranges).matrix
                 else:
-                    C = recalibrate(base.matrix, sub, m, ranges=base.ranges, settings=rs).matrix
+                    try:
+                        C = recalibrate(base.matrix, sub, m, ranges=base.ranges,
+                                        settings=rs).matrix
+                    except UnderdeterminedError:
+                        row.append(np.full(6, np.inf))
+                        continue
                 row.append(error_report(C, val, ranges=base.ranges).max_pct_fs)
             errors[m].append(row)
         if progress is not None:
             progress(s)
-    loadings = {m: (L_trad if m == "traditional" else L_online) for m in methods}
+    loadings = {m: L_of.get(m, L_online) for m in methods}
     return EvaluationResult(settings=st, drift_pct=np.array(drift),
                             prior_error=np.array(prior_err), loadings=loadings,
                             errors={m: np.array(v) for m, v in errors.items()})
 
 
-def table11(result: EvaluationResult, online: str = "ridge") -> str:
+def table11(result: EvaluationResult, online: str = "ridge",
+            traditional: str = "traditional") -> str:
     """Table 11, proposed vs traditional methods; the loadings rows come from ``result``.
 
-    The qualitative rows (dismantling, on-line capability) are the thesis's claims (SPEC §13,
+    ``traditional`` names the method of ``result`` that stands for the traditional calibration:
+    ``"axes"`` (one axis at a time, as laboratories do it) or ``"traditional"`` (combined loads).
+
+    The qualitative rows (dismantling, on-line capability) are the thesis's claims (docs/model.md §13,
     INFERRED row set); the numbers are measured.
     """
     def rng_txt(m):
@@ -269,16 +344,16 @@ def table11(result: EvaluationResult, online: str = "ridge") -> str:
         return txt
 
     fe_on = result.final_error(online)
-    fe_tr = result.final_error("traditional") if "traditional" in result.errors else None
+    fe_tr = result.final_error(traditional) if traditional in result.errors else None
     rows = [("dismantling / removal needed", "no (in place)", "yes"),
             ("loadings per cycle (measured)", rng_txt(online),
-             rng_txt("traditional") if fe_tr is not None else "n/a"),
+             rng_txt(traditional) if fe_tr is not None else "n/a"),
             ("prior matrix needed", "yes (factory or last)", "no"),
             ("on-line capability", "yes", "no"),
             ("final worst-axis error, median % FS", f"{np.median(fe_on):.3f}",
              f"{np.median(fe_tr):.3f}" if fe_tr is not None else "n/a")]
     w = max(len(r[0]) for r in rows)
-    lines = [f"Table 11: proposed ({online}) vs traditional calibration",
+    lines = [f"Table 11: proposed ({online}) vs traditional ({traditional}) calibration",
              f"  {'':<{w}}  {'proposed':<24} traditional"]
     lines += [f"  {a:<{w}}  {b:<24} {c}" for a, b, c in rows]
     return "\n".join(lines)
