@@ -15,7 +15,7 @@ from hydrolab.io.atical import AXES
 __all__ = ["fig20_loading_graph", "fig26_raw_outputs", "fig27_noise_control",
            "fig29_sensitivity", "fig30_after_calibration", "fig32_dynamic_output",
            "fig33_dynamic_inputs", "fig34_dynamic_error", "fig35_repetition",
-           "fig_accuracy_vs_loadings", "fig_matrices", "fig_real_sensors"]
+           "fig_accuracy_vs_loadings", "fig_matrices", "fig_real_sensors", "fig_table9_loadings"]
 
 
 def fig20_loading_graph(ranges: SensorRanges, loads=None, *, title=None) -> Figure:
@@ -270,5 +270,35 @@ def fig_real_sensors(results, *, tol_pct_fs: float = 1.0,
     ax.set_title(title + "\n(bars: median; black: max; red: predicted 95 %, median)",
                  fontsize=9)
     ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def fig_table9_loadings(evaluation, *, thesis=None, title=None) -> Figure:
+    """Loadings each method needs to bring every axis within tolerance (Table 9), one dot per
+    sensor, beside the thesis's ranges (``thesis``: method -> (lo, hi), drawn as bands)."""
+    tol = evaluation.settings.tol_pct_fs
+    methods = list(evaluation.errors)
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.subplots()
+    rng = np.random.default_rng(0)                 # jitter only, for overlapping dots
+    for k, m in enumerate(methods):
+        need = evaluation.needed(m)
+        ok = np.isfinite(need)
+        y = k + rng.uniform(-0.15, 0.15, need.size)
+        ax.plot(need[ok], y[ok], "o", color=f"C{k}", ms=5, alpha=0.8)
+        if (~ok).any():
+            ax.plot(np.full((~ok).sum(), evaluation.loadings[m][-1]), y[~ok], "x", color="k")
+        if thesis and m in thesis:
+            lo, hi = thesis[m]
+            ax.fill_betweenx([k - 0.35, k + 0.35], lo, hi, color=f"C{k}", alpha=0.15,
+                             label=f"thesis: {m} {lo}–{hi}")
+    ax.set_yticks(range(len(methods)), methods)
+    ax.set_xlabel(f"loadings needed for every axis within {tol:g} % FS")
+    ax.grid(alpha=0.3, axis="x")
+    if thesis:
+        ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title or f"Table 9: loadings needed ({evaluation.settings.n_sensors} drifted "
+                          "sensors; × = not met)")
     fig.tight_layout()
     return fig

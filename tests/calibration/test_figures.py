@@ -63,3 +63,14 @@ def test_all_figures(stuff):
     for f in made:
         FigureCanvasAgg(f)
         _draw(f)
+
+
+def test_table9_figure_plots_the_needed_loadings():
+    st = EvaluationSettings(n_sensors=2, max_online=4, max_traditional=8, n_validation=15)
+    ev = evaluate_methods(st, seed=1, methods=("ridge", "axes"))
+    fig = figs.fig_table9_loadings(ev, thesis={"ridge": (2, 6), "axes": (12, 20)})
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
+    for line, m in zip(ax.lines, ("ridge", "axes"), strict=True):
+        np.testing.assert_array_equal(np.sort(line.get_xdata()), np.sort(ev.needed(m)))
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["ridge", "axes"]
