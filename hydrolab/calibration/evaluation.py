@@ -329,8 +329,8 @@ def table11(result: EvaluationResult, online: str = "ridge",
     ``traditional`` names the method of ``result`` that stands for the traditional calibration:
     ``"axes"`` (one axis at a time, as laboratories do it) or ``"traditional"`` (combined loads).
 
-    The qualitative rows (dismantling, on-line capability) are the thesis's claims (docs/model.md §13,
-    INFERRED row set); the numbers are measured.
+    The qualitative rows (dismantling, on-line capability) are the thesis's claims
+    (docs/model.md §13, INFERRED row set); the numbers are measured.
     """
     def rng_txt(m):
         need = result.needed(m)
