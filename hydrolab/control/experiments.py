@@ -5,6 +5,8 @@ figures of :mod:`hydrolab.figures.control` draw them; the notebooks call them).
   into its ±10 V limit [INFERRED: amplitudes and gains; the thesis shows only the plots].
 * :func:`convergence_study` — Figs. 9-11, Table 3: the same tuning problem by BF-PSO, PSO
   and BFO with their full histories; :func:`table3` lists the converged parameters.
+* :func:`convergence_race` — evaluations to a common target cost per method over seeds
+  (the "BF-PSO converges faster than PSO" claim).
 * :func:`cost_grid` — the cost surface over two gains (the contours behind Fig. 10).
 * :func:`disturbance_metrics` — SPEC §11 metrics of a disturbance run: windowed ISE before
   and after, time for the switch to recover the pre-disturbance ISE, max |e|, switches.
@@ -114,3 +116,123 @@ def disturbance_metrics(result, t_disturbance: float, window: float = 1.0) -> di
                             and e.t >= t_disturbance),
             "reverts": sum(1 for e in result.events if e.kind == "revert"
                            and e.t >= t_disturbance)}
+
+
+def convergence_race(problem: TuningProblem | None = None, methods=("bfpso", "pso"), *,
+                     seeds=(0, 1, 2), max_evals: int = 600, target_factor: float = 1.1,
+                     known: dict | None = None) -> dict:
+    """Evaluations each method needs to reach a common target cost, over several seeds (the
+    thesis's claim that BF-PSO converges faster than PSO, §4 / Fig. 11).
+
+    Every ``(method, seed)`` run is :func:`convergence_study`'s (same problem, budget, box not
+    widened). The target is ``target_factor`` times the lowest final cost of all runs [a
+    choice: the thesis states no target]; a run that never reaches it counts as ``inf``.
+
+    Parameters
+    ----------
+    known : dict, optional
+        ``{seed: {method: TuningResult}}`` already computed (for example the notebook's
+        seed-0 study), reused instead of rerun.
+
+    Returns
+    -------
+    dict
+        ``target`` (cost), ``evals[method]`` (list per seed, ``inf`` if not reached),
+        ``median_evals[method]``, ``reached[method]`` (count), ``median_cost[method]`` (median
+        final cost), ``seeds`` and ``max_evals``.
+    """
+    if not (isinstance(target_factor, (int, float)) and target_factor >= 1.0):
+        raise ParameterError("target_factor must be a number >= 1")
+    problem = TuningProblem() if problem is None else problem
+    known = {} if known is None else known
+    runs = {}
+    for s in seeds:
+        have = known.get(s, {})
+        todo = tuple(m for m in methods if m not in have)
+        got = convergence_study(problem, todo, max_evals=max_evals, seed=s) if todo else {}
+        runs[s] = {m: (have[m] if m in have else got[m]) for m in methods}
+    best = {(s, m): np.minimum.accumulate(runs[s][m].optimize.history.J)
+            for s in seeds for m in methods}
+    target = target_factor * min(float(b[-1]) for b in best.values())
+    evals = {m: [] for m in methods}
+    for (_s, m), b in best.items():
+        hit = np.flatnonzero(b <= target)
+        evals[m].append(float(hit[0] + 1) if hit.size else float("inf"))
+    return {"target": target, "evals": evals, "seeds": tuple(seeds), "max_evals": max_evals,
+            "median_evals": {m: float(np.median(v)) for m, v in evals.items()},
+            "reached": {m: int(np.isfinite(v).sum()) for m, v in evals.items()},
+            "median_cost": {m: float(np.median([best[(s, m)][-1] for s in seeds]))
+                            for m in methods}}
+
+
+def unsafe_handovers(result) -> int:
+    """Hand-overs of a co-simulation whose new gains break the safety limits on the hidden
+    truth (1 s closed-loop window from the true state at the hand-over, noise-free).
+
+    An after-the-fact check with the hidden truth, which the monitor never sees.
+    """
+    from hydrolab.control.limits import SafetyLimits
+    from hydrolab.control.loop import METRIC_NAMES
+
+    sc = result.scenario
+    dt = sc.spec.dt
+    n_w = int(round(1.0 / dt))
+    n = 0
+    for ho in result.handovers:
+        ref = sc.reference.sample(dt * np.arange(ho.k, ho.k + n_w))
+        lr = closed_loop(sc.spec, ho.theta_new, ref, n=n_w, params=sc.truth,
+                         x0=ho.true_state, c0=ho.controller_state)
+        met = np.array([lr.metrics[k] for k in METRIC_NAMES])
+        n += int(not (lr.success and SafetyLimits().feasible(met, sc.truth.ps, sc.truth.L)))
+    return n
+
+
+def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float = 2.0) -> dict:
+    """Audit of the switch's hand-overs over several co-simulations, against the hidden truth
+    (the claim "the switch only hands over gains that are better and stable", §7.1-7.3).
+
+    Parameters
+    ----------
+    runs : dict
+        ``{name: CosimResult}`` under the switch.
+    baselines : dict, optional
+        ``{name: CosimResult}`` of the same scenario, seed and noise with the gains held fixed
+        (the offline-tuned controller); gives the realised ISE ratio switch / fixed.
+    t_from : float
+        Start of the ISE comparison (s).
+
+    Returns
+    -------
+    dict
+        Totals ``handovers``, ``reverts``, ``commits``, ``refused``, ``unsafe``
+        (:func:`unsafe_handovers`), ``worse`` (hand-overs whose new gains do worse on the truth
+        than the old ones over the probation window, :func:`~hydrolab.control.cosim.
+        counterfactual`), ``unstable_runs`` (runs whose real piston left the stroke
+        ``[0, L]`` or diverged), ``realised_over_predicted`` (list over revert/commit
+        events of realised / predicted window ISE) and ``ise_ratio``
+        (``{name: switch / fixed}``, realised ISE from
+        ``t_from``).
+    """
+    from hydrolab.control.cosim import counterfactual
+
+    out = {"handovers": 0, "reverts": 0, "commits": 0, "refused": 0, "unsafe": 0, "worse": 0,
+           "unstable_runs": 0, "realised_over_predicted": [], "ise_ratio": {}}
+    for name, r in runs.items():
+        out["handovers"] += r.count("switch")
+        out["reverts"] += r.count("revert")
+        out["commits"] += r.count("commit")
+        out["refused"] += r.count("reject")
+        out["unsafe"] += unsafe_handovers(r)
+        for ho in r.handovers:
+            j_new, j_old = counterfactual(r, ho)
+            out["worse"] += int(j_new > j_old)
+        xp = r.columns["xp_true"]
+        out["unstable_runs"] += int(not np.all(np.isfinite(xp)) or xp.min() < 0.0
+                                    or xp.max() > r.scenario.truth.L)
+        out["realised_over_predicted"] += [e.realised_ise / e.predicted_ise for e in r.events
+                                           if e.kind in ("revert", "commit")
+                                           and e.predicted_ise > 0]
+        if baselines and name in baselines:
+            out["ise_ratio"][name] = (r.ise_between(t_from, 1e9)
+                                      / baselines[name].ise_between(t_from, 1e9))
+    return out
