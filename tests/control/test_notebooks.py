@@ -21,3 +21,17 @@ def test_notebook_runs_fast_and_is_stored_without_outputs(name):
     images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.outputs
                  if "image/png" in o.get("data", {}))
     assert images >= (6 if name.startswith("03") else 4)
+    recs = [o["metadata"]["hydrolab"] for c in nb.cells if c.cell_type == "code"
+            for o in c.outputs if "hydrolab" in o.get("metadata", {})]
+    ids = {r["id"] for r in recs if r["kind"] != "claim"}
+    claims = {r["id"]: r for r in recs if r["kind"] == "claim"}
+    if name.startswith("03"):
+        assert ids == {"Fig. 9", "Fig. 10", "Fig. 11", "Fig. 12", "Fig. 13", "Fig. 14", "Table 3"}
+        assert set(claims) == {"bfpso-faster-than-pso"}
+        fig9 = next(r for r in recs if r["id"] == "Fig. 9")
+        assert "PSO" in fig9["caption"] and "BF-PSO" not in fig9["caption"]  # drawn from PSO
+    else:
+        assert ids == {"Fig. 37", "Fig. 38", "Fig. 39"}
+        assert set(claims) == {"switch-better-stable", "no-unstable-set"}
+    for c in claims.values():  # every verdict carries its measured figure
+        assert c["verdict"] in ("confirmed", "contradicted") and c["measured"]
