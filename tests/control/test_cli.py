@@ -36,7 +36,7 @@ def test_tune_reference_file(tmp_path):
     (["tune", "--reference", "sine:0.7,1"], "end stops"),
     (["tune", "--controller", "pidd"], "invalid choice"),
     (["tune", "--reference", "nofile.csv"], "nofile.csv"),
-    (["tune", "--seed", "x"], "invalid int"),
+    (["tune", "--seed", "x"], "expected a non-negative integer"),
     (["cosim", "--scenario", "nope"], "unknown scenario"),
     (["cosim", "--scenario", "nominal", "--duration", "0"], "duration"),
     (["cosim"], "--scenario"),
