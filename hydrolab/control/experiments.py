@@ -1,4 +1,4 @@
-"""The experiments of SPEC §4.3, §8.3 and §11 as functions returning result objects (the
+"""The experiments of docs/model.md §4.3, §8.3 and §11 as functions returning result objects (the
 figures of :mod:`hydrolab.figures.control` draw them; the notebooks call them).
 
 * :func:`valve_saturation` — Figs. 12-14: a step and a sine under gains that drive the valve
@@ -8,7 +8,7 @@ figures of :mod:`hydrolab.figures.control` draw them; the notebooks call them).
 * :func:`convergence_race` — evaluations to a common target cost per method over seeds
   (the "BF-PSO converges faster than PSO" claim).
 * :func:`cost_grid` — the cost surface over two gains (the contours behind Fig. 10).
-* :func:`disturbance_metrics` — SPEC §11 metrics of a disturbance run: windowed ISE before
+* :func:`disturbance_metrics` — docs/model.md §11 metrics of a disturbance run: windowed ISE before
   and after, time for the switch to recover the pre-disturbance ISE, max |e|, switches.
 """
 
@@ -29,7 +29,7 @@ def valve_saturation(*, step_size: float = 0.1, sine_amplitude: float = 0.1,
     """Step and sine responses whose valve command saturates (Figs. 12-14).
 
     With ``Kp = 300 V/m`` a 0.1 m step asks for 30 V: the valve sits at +10 V during the
-    flow-limited slew (SPEC §4.3 CHECKED); a 0.1 m, 1 Hz sine needs a piston speed of
+    flow-limited slew (docs/model.md §4.3 CHECKED); a 0.1 m, 1 Hz sine needs a piston speed of
     0.63 m/s, close to the flow limit, so the command touches the limit near the speed peaks.
     Returns ``{"step": LoopResult, "sine": LoopResult}``.
     """
@@ -51,7 +51,7 @@ def convergence_study(problem: TuningProblem | None = None, methods=("bfpso", "p
 def table3(results: dict[str, TuningResult]) -> list[dict]:
     """Table 3 "Control parameters based on optimization convergence": one row per method
     with the converged gains, the cost and the evaluations used (values INFERRED — the
-    thesis's own numbers were not found, SPEC §13)."""
+    thesis's own numbers were not found, docs/model.md §13)."""
     rows = []
     for m, r in results.items():
         row = {"method": m, **{k: float(v) for k, v in r.gains.as_dict().items()},
@@ -93,7 +93,7 @@ def cost_grid(problem: TuningProblem, gains, i: int = 0, j: int = 1, n: int = 25
 
 
 def disturbance_metrics(result, t_disturbance: float, window: float = 1.0) -> dict:
-    """SPEC §11 metrics of a co-simulation with a disturbance at ``t_disturbance``.
+    """docs/model.md §11 metrics of a co-simulation with a disturbance at ``t_disturbance``.
 
     ``ise_before``: realised window ISE just before the disturbance; ``ise_after_peak``: the
     largest window ISE after it; ``recovery_time``: time from the disturbance until the window

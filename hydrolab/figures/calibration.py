@@ -1,4 +1,4 @@
-"""Figures of the F/T sensor calibration chapter (thesis Figs. 20, 26–30, 32–36; SPEC §13).
+"""Figures of the F/T sensor calibration chapter (thesis Figs. 20, 26–30, 32–36; docs/model.md §13).
 
 Each function takes result objects of :mod:`hydrolab.calibration` and returns a
 :class:`matplotlib.figure.Figure`; nothing here computes calibration numerics.
@@ -20,7 +20,7 @@ __all__ = ["fig20_loading_graph", "fig26_raw_outputs", "fig27_noise_control",
 
 def fig20_loading_graph(ranges: SensorRanges, loads=None, *, title=None) -> Figure:
     """Complex loading graph (Fig. 20; with Omega160 ranges Fig. 28): the two compound envelopes
-    of ATI's rule with the loads of a design drawn inside (SPEC §9.4)."""
+    of ATI's rule with the loads of a design drawn inside (docs/model.md §9.4)."""
     fig = Figure(figsize=(10, 4.2))
     axes = fig.subplots(1, 2)
     for ax, which, xl, yl in ((axes[0], "fxy-tz", "|Fxy| (N)", "Tz (N·m)"),

@@ -1,5 +1,5 @@
 """Figures of the control chapters: Figs. 9-14 (optimisation convergence, valve saturation)
-and Figs. 37-39 (stability under pressure and mass disturbances), SPEC §13.
+and Figs. 37-39 (stability under pressure and mass disturbances), docs/model.md §13.
 
 Each function takes result objects of :mod:`hydrolab.control` and returns a
 :class:`matplotlib.figure.Figure`; nothing here computes control numerics.
