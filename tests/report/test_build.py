@@ -24,7 +24,7 @@ from hydrolab.report.offline import remote_references
 
 #: notebooks whose declarations the lead adds after the helpers editing them land (issue 15);
 #: remove a name from here once its notebook calls hydrolab.report.figure/table/claim.
-WIRED_LATER = {"02_identification"}
+WIRED_LATER: set[str] = set()
 
 _MINI = '''from matplotlib.figure import Figure
 from hydrolab import report
