@@ -37,11 +37,13 @@ FULL ?= 0
 REGENERATE ?= 1
 STEP := $(BIN)/python -m hydrolab.report.steps reports/steps.json
 ifeq ($(FULL),1)
-IDENT_RUN := --chains 4 --draws 20000 --tune 20000
+IDENT_RUN := --chains 4 --draws 20000
 TUNE_RUN  := --max-evals 3000
 REPORT_RUN := --full
 else
-IDENT_RUN := --chains 2 --draws 1500 --tune 1500 --no-progress
+# imh (the default sampler) stops when R-hat <= 1.01 and bulk ESS >= 400; --draws is its cap
+# (exit 3 if not met). Measured: converged after 704 draws per chain, 97 s (2 cores, shared).
+IDENT_RUN := --chains 4 --draws 5000 --no-progress
 TUNE_RUN  := --max-evals 300
 REPORT_RUN := $(if $(filter 1,$(HYDROLAB_FAST)),--fast)
 endif
