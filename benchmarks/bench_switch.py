@@ -21,29 +21,13 @@ import time
 
 import numpy as np
 
-from hydrolab.control.closedloop import closed_loop
 from hydrolab.control.cosim import SCENARIOS, cosimulate, offline_tuned
-from hydrolab.control.experiments import disturbance_metrics
-from hydrolab.control.limits import SafetyLimits
-from hydrolab.control.loop import METRIC_NAMES
+from hydrolab.control.experiments import disturbance_metrics, unsafe_handovers
 
 ISSUE_PID = (120.0, 5000.0, 0.3)
 P_BASELINE = (60.0, 0.0, 0.0)
 ORDER = ("nominal", "pressure-disturbance", "mass-disturbance", "wrong-model",
          "friction-increase", "sensor-bias", "reference-change", "adversarial")
-
-
-def unsafe_handovers(r) -> int:
-    """Hand-overs whose gains break the safety limits on the hidden truth (1 s window)."""
-    sc = r.scenario
-    n = 0
-    for ho in r.handovers:
-        lr = closed_loop(sc.spec, ho.theta_new, sc.reference.sample(
-            sc.spec.dt * np.arange(ho.k, ho.k + 1000)), n=1000, params=sc.truth,
-            x0=ho.true_state, c0=ho.controller_state)
-        met = np.array([lr.metrics[k] for k in METRIC_NAMES])
-        n += int(not SafetyLimits().feasible(met, sc.truth.ps, sc.truth.L))
-    return n
 
 
 def estimate_error(r, t_d):

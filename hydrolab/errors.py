@@ -50,10 +50,6 @@ class SimulationError(HydrolabError, RuntimeError):
     """A simulation failed numerically (non-finite state, pressures far out of range)."""
 
 
-class ConvergenceError(HydrolabError, RuntimeError):
-    """An iterative method did not converge where convergence was required."""
-
-
 class SecurityError(HydrolabError, ValueError):
     """An input file tried something unsafe (XML entity expansion, external entities)."""
 

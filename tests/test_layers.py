@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "hydrolab"
 
-BASE = {"errors", "_rng", "_version", "_files"}
+BASE = {"errors", "_rng", "_version", "_files", "_checks", "_atomic", "_json", "_imports"}
 ENGINES = {"io", "mcmc", "optim"}
 WORKFLOWS = {"ident", "control", "calibration", "haptics"}
 
@@ -19,6 +19,10 @@ ALLOWED = {
     "_rng": set(),
     "_version": set(),
     "_files": {"errors"},
+    "_checks": {"errors"},
+    "_atomic": set(),
+    "_json": set(),
+    "_imports": set(),
     "io": BASE,
     "mcmc": BASE,
     "optim": BASE,

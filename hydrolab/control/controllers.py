@@ -20,11 +20,11 @@ limit cycle beyond Kp ≈ 800 V/m; integral action up to 5000 V/(m s) pays on th
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from hydrolab._checks import check_positive
 from hydrolab.control import law
 from hydrolab.errors import ParameterError
 
@@ -40,12 +40,6 @@ KINDS: dict[str, tuple[int, tuple[str, ...], tuple[str, ...], tuple[tuple[float,
 }
 ANTIWINDUP = {"none": law.AW_NONE, "clamp": law.AW_CLAMP, "backcalc": law.AW_BACKCALC}
 DERIVATIVE_ON = ("error", "measurement")
-
-
-def _positive(name, v):
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v <= 0:
-        raise ParameterError(f"{name} must be a positive finite number, got {v!r}")
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -98,7 +92,7 @@ class ControllerSpec:
             raise ParameterError(f"derivative_on must be 'error' or 'measurement', "
                                  f"got {self.derivative_on!r}")
         for name in ("dt", "u_max", "derivative_filter", "tracking_time"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         if self.dt > 0.1:
             raise ParameterError(f"dt = {self.dt} s is too coarse (expected <= 0.1 s)")
 

@@ -26,11 +26,11 @@ References
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from hydrolab._json import jsonable
 from hydrolab.control import law
 from hydrolab.control.closedloop import param_matrix, rest_state, valve_cache
 from hydrolab.control.controllers import Controller, ControllerSpec
@@ -382,7 +382,7 @@ class CosimResult:
                 "controller": json.dumps(s.spec.to_dict()),
                 "baseline": json.dumps(s.baseline if isinstance(s.baseline, str)
                                        else list(s.baseline)),
-                "search": json.dumps(_jsonable(asdict(s.search))),
+                "search": json.dumps(jsonable(asdict(s.search))),
                 "disturbances": json.dumps([asdict(d) for d in s.disturbances]),
                 "truth": json.dumps(s.truth.to_dict()), "simulator": json.dumps(s.sim.to_dict()),
                 "events": json.dumps([e.to_dict() for e in self.events]),
@@ -410,15 +410,6 @@ class CosimResult:
 def _fmt(v):
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed: int | None = None,

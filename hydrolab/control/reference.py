@@ -8,22 +8,15 @@ mid-stroke, 0.5 m) [INFERRED: the thesis shows the responses, not the signal def
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._checks import check_real
 from hydrolab.errors import DataError, ParameterError
 
 KINDS = ("step", "sine", "ramp", "samples")
-
-
-def _finite(name, v):
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-        raise ParameterError(f"reference {name} must be a finite number, got {v!r}")
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -64,7 +57,7 @@ class Reference:
             raise ParameterError(f"reference kind must be one of {', '.join(KINDS)}, "
                                  f"got {self.kind!r}")
         for name in ("size", "amplitude", "frequency", "rate", "span", "t_step", "offset"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, check_real(f"reference {name}", getattr(self, name)))
         if self.frequency < 0 or self.rate <= 0 or self.span <= 0 or self.t_step < 0:
             raise ParameterError("reference frequency and t_step must be >= 0, rate and span > 0")
         if self.kind == "samples":

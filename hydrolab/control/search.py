@@ -17,11 +17,11 @@ word, decides (docs/model.md §11, §7.1 stability claim).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from hydrolab._checks import check_bool, check_choice, check_int, check_real
 from hydrolab.control import law, loop
 from hydrolab.control.boxes import (
     GAIN_MARGIN,
@@ -90,9 +90,7 @@ class GateSettings:
     def __post_init__(self):
         for name in ("diverge_factor", "diverge_tol", "recovery", "recovery_factor",
                      "recovery_tol", "probe_step"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"GateSettings.{name} must be a number >= 0, got {v!r}")
+            check_real(f"GateSettings.{name}", getattr(self, name), low=0)
 
 
 @dataclass(frozen=True)
@@ -144,21 +142,13 @@ class SearchSettings:
     stable: bool = True
 
     def __post_init__(self):
-        if self.method not in ("bfpso", "pso", "bfo"):
-            raise ParameterError(f"search method must be bfpso, pso or bfo, got {self.method!r}")
-        if not (isinstance(self.budget, int) and self.budget >= 2):
-            raise ParameterError(f"search budget must be an int >= 2, got {self.budget!r}")
-        for name in ("lead", "round_gap", "window"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"SearchSettings.{name} must be >= 0, got {v!r}")
-        if self.window <= 0.01:
-            raise ParameterError("SearchSettings.window must exceed 10 ms")
-        if not (isinstance(self.refine, (int, float)) and math.isfinite(self.refine)
-                and self.refine > 0):
-            raise ParameterError(f"SearchSettings.refine must be > 0, got {self.refine!r}")
-        if not isinstance(self.stable, bool):
-            raise ParameterError("SearchSettings.stable must be True or False")
+        check_choice("SearchSettings.method", self.method, ("bfpso", "pso", "bfo"))
+        check_int("SearchSettings.budget", self.budget, minimum=2)
+        for name in ("lead", "round_gap"):
+            check_real(f"SearchSettings.{name}", getattr(self, name), low=0)
+        check_real("SearchSettings.window", self.window, low=0.01, low_open=True)
+        check_real("SearchSettings.refine", self.refine, low=0, low_open=True)
+        check_bool("SearchSettings.stable", self.stable)
 
 
 @dataclass

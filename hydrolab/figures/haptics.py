@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from hydrolab._rng import as_generator
 from hydrolab.haptics.device import forward_kinematics, inverse_kinematics
 
 __all__ = ["fig41_workspace", "fig42_joint_space", "fig43_interaction", "fig44_contact",
@@ -26,7 +27,7 @@ def fig41_workspace(spec, *, n: int = 4000, seed: int = 0) -> Figure:
     """Cartesian device space (Fig. 41): the force-feedback workspace box (Table 4) in the three
     planes of the HDAPI frame, with the tip positions the arm reaches (random joint angles
     through the kinematic model) and the slider-mapped x axis."""
-    rng = np.random.default_rng(seed)
+    rng = as_generator(seed)
     q = np.column_stack([rng.uniform(-1.2, 1.2, n), rng.uniform(-0.9, 1.0, n),
                          rng.uniform(-0.8, 1.2, n)])
     p = forward_kinematics(q, spec.link_lengths) * 1e3

@@ -12,23 +12,16 @@ import warnings
 import numpy as np
 from matplotlib.figure import Figure
 
+from hydrolab._imports import arviz
 from hydrolab.ident.summary import correlations, free_names
 
 _UNITS = {"xp": (1e3, "xp (mm)"), "p1": (1e-6, "p1 (MPa)"), "p2": (1e-6, "p2 (MPa)"),
           "us": (1.0, "us (V)")}
 
 
-def _arviz():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz
-
-    return arviz
-
-
 def trace(idata, names=None) -> Figure:
     """Trace and marginal density per chain of each free parameter (arviz ``plot_trace``)."""
-    az = _arviz()
+    az = arviz()
     names = free_names(idata) if names is None else list(names)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

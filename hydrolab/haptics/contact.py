@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from hydrolab._checks import check_real
 from hydrolab.calibration.dynamic import BallContact
 from hydrolab.errors import ParameterError
 
@@ -48,14 +49,6 @@ __all__ = ["TestBall", "StiffWall", "FreeSpace", "ENVIRONMENTS", "get_environmen
 
 #: Contact point in the sensor frame (m), the dynamic test's choice (x, y ≠ 0 give Tx, Ty).
 SENSOR_OFFSET = tuple(BallContact().offset)
-
-
-def _num(name, v, *, lo=None, strict=True):
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    if not ok or (lo is not None and (v <= lo if strict else v < lo)):
-        bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
-        raise ParameterError(f"{name} must be a finite number{bound}, got {v!r}")
-    return float(v)
 
 
 def hunt_crossley_force(xp, vp, x_c: float, k: float, n: float, lam: float) -> np.ndarray:
@@ -161,11 +154,11 @@ class TestBall(_Contact):
     _lam: float | None = None
 
     def __post_init__(self):
-        _num("TestBall.diameter", self.diameter, lo=0)
-        _num("TestBall.youngs_modulus", self.youngs_modulus, lo=0)
-        _num("TestBall.impact_speed", self.impact_speed, lo=0)
-        _num("TestBall.gap", self.gap, lo=0, strict=False)
-        _num("TestBall.n", self.n, lo=1, strict=False)
+        check_real("TestBall.diameter", self.diameter, low=0, low_open=True)
+        check_real("TestBall.youngs_modulus", self.youngs_modulus, low=0, low_open=True)
+        check_real("TestBall.impact_speed", self.impact_speed, low=0, low_open=True)
+        check_real("TestBall.gap", self.gap, low=0)
+        check_real("TestBall.n", self.n, low=1)
         if not (isinstance(self.poisson, (int, float)) and 0 <= self.poisson < 0.5):
             raise ParameterError(f"TestBall.poisson must lie in [0, 0.5), got {self.poisson!r}")
         if not (isinstance(self.restitution, (int, float)) and 0 < self.restitution <= 1):
@@ -240,9 +233,9 @@ class StiffWall(_Contact):
     name: str = "stiff wall"
 
     def __post_init__(self):
-        _num("StiffWall.stiffness", self.stiffness, lo=0)
-        _num("StiffWall.alpha", self.alpha, lo=0, strict=False)
-        _num("StiffWall.gap", self.gap, lo=0, strict=False)
+        check_real("StiffWall.stiffness", self.stiffness, low=0, low_open=True)
+        check_real("StiffWall.alpha", self.alpha, low=0)
+        check_real("StiffWall.gap", self.gap, low=0)
         if self.n != 1.0:
             raise ParameterError("StiffWall.n must be 1")
 

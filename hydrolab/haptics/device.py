@@ -44,6 +44,7 @@ from typing import Protocol, runtime_checkable
 import numba as nb
 import numpy as np
 
+from hydrolab._checks import check_positive
 from hydrolab.errors import HydrolabError, ParameterError
 
 __all__ = [
@@ -66,14 +67,6 @@ N_DP = 15
 # flag, force output in the last tick (3)
 S_X, S_V, S_Q, S_LIM, S_F = 0, 3, 6, 7, 8
 N_DS = 11
-
-
-def _pos(name, v, *, allow_zero=False):
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    if not ok or v < 0 or (v == 0 and not allow_zero):
-        raise ParameterError(f"{name} must be a {'non-negative' if allow_zero else 'positive'} "
-                             f"finite number, got {v!r}")
-    return float(v)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,10 +144,11 @@ class PhantomSpec:
         object.__setattr__(self, "link_lengths", ll)
         for name in ("resolution", "peak_force", "continuous_force", "stiffness",
                      "apparent_mass", "friction_velocity", "thermal_time_constant"):
-            object.__setattr__(self, name, _pos(f"PhantomSpec.{name}", getattr(self, name)))
+            value = check_positive(f"PhantomSpec.{name}", getattr(self, name))
+            object.__setattr__(self, name, value)
         for name in ("friction", "damping"):
-            object.__setattr__(self, name, _pos(f"PhantomSpec.{name}", getattr(self, name),
-                                                allow_zero=True))
+            value = check_positive(f"PhantomSpec.{name}", getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, value)
         if self.continuous_force > self.peak_force:
             raise ParameterError("PhantomSpec.continuous_force must not exceed peak_force")
         if not 0 < self.thermal_release < 1:
@@ -403,10 +397,10 @@ class ScriptedOperator:
             raise ParameterError(f"operator amplitude must be a finite number within ±0.2 m, "
                                  f"got {a!r}")
         for name in ("t_start", "hold"):
-            _pos(f"operator {name}", getattr(self, name), allow_zero=True)
+            check_positive(f"operator {name}", getattr(self, name), allow_zero=True)
         for name in ("ramp", "f0", "f1", "hand_stiffness"):
-            _pos(f"operator {name}", getattr(self, name))
-        _pos("operator hand_damping", self.hand_damping, allow_zero=True)
+            check_positive(f"operator {name}", getattr(self, name))
+        check_positive("operator hand_damping", self.hand_damping, allow_zero=True)
         if self.f1 < self.f0:
             raise ParameterError(f"operator sweep needs f1 >= f0, got {self.f0}, {self.f1}")
         sa = self.sweep_amplitude
@@ -525,11 +519,11 @@ class SimulatedPhantom:
         self.operator = ScriptedOperator(kind="hold") if operator is None else operator
         if not isinstance(self.operator, ScriptedOperator):
             raise ParameterError("operator must be a ScriptedOperator")
-        self.scheduler_rate = _pos("scheduler_rate", scheduler_rate)
+        self.scheduler_rate = check_positive("scheduler_rate", scheduler_rate)
         if not isinstance(substeps, int) or substeps < 1:
             raise ParameterError(f"substeps must be a positive int, got {substeps!r}")
         self.h = 1.0 / self.scheduler_rate
-        n = int(round(_pos("duration", duration) * self.scheduler_rate)) + 1
+        n = int(round(check_positive("duration", duration) * self.scheduler_rate)) + 1
         self._xh, self._vh = self.operator.profile(np.arange(n) * self.h)
         self.dp = self.spec.pack(substeps)
         self.reset()

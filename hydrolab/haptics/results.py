@@ -18,10 +18,10 @@ contact force" (docs/model.md §1, §12.3), measured rather than assumed:
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
+from hydrolab._json import jsonable
 from hydrolab._version import __version__
 from hydrolab.io.atomic import write_text_atomic
 from hydrolab.io.logs import ExperimentLog, write_log
@@ -236,7 +236,7 @@ class TeleopResult:
         meta["environment_model"] = json.dumps(self.meta.get("environment_model"))
         meta["operator"] = json.dumps(self.meta.get("operator"))
         # wall-clock figures vary run to run: kept out of the file (same seed, same bytes)
-        meta["metrics"] = json.dumps(_jsonable({k: v for k, v in self.metrics.items()
+        meta["metrics"] = json.dumps(jsonable({k: v for k, v in self.metrics.items()
                                                 if k not in WALL_CLOCK_KEYS}))
         meta["units"] = "SI: s, m, m/s, V, Pa, N, J"
         order = ["t", "u", "us", "xp", "p1", "p2", "ps", "pt", "xref", "F", "vp", "xm", "xh",
@@ -244,12 +244,12 @@ class TeleopResult:
                  "q_thermal", "limited", "g0", "g1", "g2", "g3", "g4", "g5"]
         sw = self.meta.get("switch")
         if sw:
-            meta["switch_settings"] = json.dumps(_jsonable(sw["settings"]))
+            meta["switch_settings"] = json.dumps(jsonable(sw["settings"]))
             meta["switch_baseline"] = json.dumps(sw["baseline"])
             meta["switch_rounds"] = sw["rounds"]
             meta["switch_counts"] = json.dumps(sw["counts"])
             meta["switch_event_codes"] = json.dumps(sw["event_codes"])
-            meta["switch_events"] = json.dumps(_jsonable(sw["events"]))
+            meta["switch_events"] = json.dumps(jsonable(sw["events"]))
             order += sorted(k for k in c if k.startswith("g_")) + ["event"]
         return ExperimentLog.from_arrays(meta=meta, **{k: c[k] for k in order})
 
@@ -258,26 +258,9 @@ class TeleopResult:
         write_log(self.to_log(), path)
 
     def metrics_json(self) -> str:
-        return json.dumps({"metrics": _jsonable(self.metrics), "meta": _jsonable(
+        return json.dumps({"metrics": jsonable(self.metrics), "meta": jsonable(
             {k: v for k, v in self.meta.items()})}, indent=2, sort_keys=True)
 
     def save_json(self, path) -> None:
         """Write metrics and provenance as JSON (atomically)."""
         write_text_atomic(path, self.metrics_json() + "\n")
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    return obj

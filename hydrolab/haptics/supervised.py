@@ -72,6 +72,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from hydrolab._json import jsonable
 from hydrolab.control.closedloop import param_matrix
 from hydrolab.control.costs import CostSettings
 from hydrolab.control.estimator import StateEstimator
@@ -166,8 +167,8 @@ class TeleopSwitchSettings:
 
     def to_dict(self) -> dict:
         """JSON-able description (parameter sets by their values)."""
-        d = {"switch": _jsonable(asdict(self.switch)), "search": _jsonable(asdict(self.search)),
-             "cost": _jsonable(asdict(self.cost)), "prediction": self.prediction,
+        d = {"switch": jsonable(asdict(self.switch)), "search": jsonable(asdict(self.search)),
+             "cost": jsonable(asdict(self.cost)), "prediction": self.prediction,
              "extrapolation_tau": self.extrapolation_tau,
              "velocity_window": self.velocity_window,
              "max_contact_force": self.max_contact_force, "adversary": self.adversary,
@@ -175,15 +176,6 @@ class TeleopSwitchSettings:
              "draws": [p.to_dict() for p in self.draws]}
         return d
 
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def predict_reference(xref, n: int, *, dt: float, mode: str = "extrapolate", tau: float = 0.25,

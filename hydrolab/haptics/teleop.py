@@ -64,6 +64,7 @@ import time
 import numba as nb
 import numpy as np
 
+from hydrolab._checks import check_real
 from hydrolab._rng import as_generator
 from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
 from hydrolab.control.controllers import ControllerSpec, Gains
@@ -111,19 +112,6 @@ COLUMNS = ("t", "xh", "xm", "xm_true", "xref", "xp_true", "xp", "vp", "v", "u", 
            "limited", "g0", "g1", "g2", "g3", "g4", "g5")
 _C = {name: i for i, name in enumerate(COLUMNS)}
 NCOL = len(COLUMNS)
-
-
-def _num(name, v, *, lo=None, strict=True, hi=None):
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    if not ok or (lo is not None and (v <= lo if strict else v < lo)) or (hi is not None
-                                                                           and v > hi):
-        rng = ""
-        if lo is not None:
-            rng += f" {'>' if strict else '>='} {lo:g}"
-        if hi is not None:
-            rng += f" and <= {hi:g}"
-        raise ParameterError(f"{name} must be a finite number{rng}, got {v!r}")
-    return float(v)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,20 +180,20 @@ class TeleopSettings:
     dt: float = 1e-3
 
     def __post_init__(self):
-        _num("position_scale", self.position_scale, lo=0)
-        _num("force_scale", self.force_scale, lo=0, strict=False)
-        _num("slave_start", self.slave_start, lo=0, hi=1.0)
-        _num("rate_limit", self.rate_limit, lo=0)
-        _num("deadband", self.deadband, lo=0, strict=False)
-        _num("force_clip", self.force_clip, lo=0)
-        _num("virtual_damping", self.virtual_damping, lo=0, strict=False)
-        _num("force_cutoff_hz", self.force_cutoff_hz, lo=0)
-        _num("velocity_tau", self.velocity_tau, lo=0)
-        _num("supply_pressure", self.supply_pressure, lo=0.5e6, strict=False, hi=50e6)
-        _num("stroke_margin", self.stroke_margin, lo=0, strict=False, hi=0.4)
-        _num("passivity_tolerance", self.passivity_tolerance, lo=0, strict=False)
-        _num("blend", self.blend, lo=0, strict=False)
-        _num("dt", self.dt, lo=0, hi=0.01)
+        check_real("position_scale", self.position_scale, low=0, low_open=True)
+        check_real("force_scale", self.force_scale, low=0)
+        check_real("slave_start", self.slave_start, low=0, low_open=True, high=1.0)
+        check_real("rate_limit", self.rate_limit, low=0, low_open=True)
+        check_real("deadband", self.deadband, low=0)
+        check_real("force_clip", self.force_clip, low=0, low_open=True)
+        check_real("virtual_damping", self.virtual_damping, low=0)
+        check_real("force_cutoff_hz", self.force_cutoff_hz, low=0, low_open=True)
+        check_real("velocity_tau", self.velocity_tau, low=0, low_open=True)
+        check_real("supply_pressure", self.supply_pressure, low=0.5e6, high=50e6)
+        check_real("stroke_margin", self.stroke_margin, low=0, high=0.4)
+        check_real("passivity_tolerance", self.passivity_tolerance, low=0)
+        check_real("blend", self.blend, low=0)
+        check_real("dt", self.dt, low=0, low_open=True, high=0.01)
         if not isinstance(self.controller, ControllerSpec):
             raise ParameterError("controller must be a ControllerSpec")
         if abs(self.controller.dt - self.dt) > 1e-12:
@@ -770,4 +758,3 @@ def _tick_loop(loop, device, realtime, hand, xh, late, comp, rec, args, fvec, cl
         loop.k = k + 1
     return {"tick_start_late": late, "compute": comp, "deadline_misses": misses,
             "wall_time": clock() - t0, "realtime": realtime}
-

@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._checks import check_int
 from hydrolab._files import read_with
+from hydrolab._imports import arviz
 from hydrolab._version import __version__
 from hydrolab.errors import CheckpointWarning, DataError, HydrolabWarning, ParameterError
 from hydrolab.ident.checks import predictive_check
@@ -58,20 +60,6 @@ SAMPLERS = ("imh", "dram", "am", "emcee")
 DEFAULT_TUNE = {"dram": 5000, "am": 5000, "emcee": 5000, "imh": 129}
 INIT_FILE = "ident_init.npz"
 INIT_FORMAT = 1
-
-
-def _arviz():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz
-
-    return arviz
-
-
-def _int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -150,14 +138,14 @@ class IdentConfig:
             raise ParameterError(f"supply must be one of {SUPPLY_MODES}, got {self.supply!r}")
         if self.sampler not in SAMPLERS:
             raise ParameterError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
-        _int("n_chains", self.n_chains, 1)
-        _int("n_draws", self.n_draws, 1)
+        check_int("n_chains", self.n_chains, minimum=1)
+        check_int("n_draws", self.n_draws, minimum=1)
         if self.n_tune is not None:
-            _int("n_tune", self.n_tune, 0)
-        _int("adapt_interval", self.adapt_interval, 1)
-        _int("n_predictive", self.n_predictive, 0)
-        _int("max_predictive_points", self.max_predictive_points, 2)
-        _int("fit_rounds", self.fit_rounds, 1)
+            check_int("n_tune", self.n_tune, minimum=0)
+        check_int("adapt_interval", self.adapt_interval, minimum=1)
+        check_int("n_predictive", self.n_predictive, minimum=0)
+        check_int("max_predictive_points", self.max_predictive_points, minimum=2)
+        check_int("fit_rounds", self.fit_rounds, minimum=1)
         if not (isinstance(self.start_spread, (int, float)) and math.isfinite(self.start_spread)
                 and self.start_spread >= 0):
             raise ParameterError(f"start_spread must be >= 0, got {self.start_spread!r}")
@@ -507,8 +495,8 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
             if scheduler is not None and executor is None:
                 executor, client = dask_executor(scheduler)
             if executor is None:
-                nw = default_workers(cfg.n_chains) if workers is None else _int(
-                    "workers", workers, 1)
+                nw = default_workers(cfg.n_chains) if workers is None else check_int(
+                    "workers", workers, minimum=1)
                 if nw == 1:
                     executor = InlineExecutor()
                 else:
@@ -600,7 +588,7 @@ def _check(result, lik: HydraulicLikelihood) -> dict:
 def to_inference_data(result, lik: HydraulicLikelihood, provenance: dict, *, pred_seed=None,
                       n_predictive=0, max_points=1000):
     """Assemble the InferenceData of an identification (see :func:`identify`)."""
-    az = _arviz()
+    az = arviz()
     idata = result.to_inference_data(warmup=True)
     obs, obs_dims, obs_coords = {}, {}, {}
     const, const_dims = {}, {}
@@ -638,7 +626,7 @@ def posterior_predictive(result, lik: HydraulicLikelihood, *, n_draws=100, seed=
     -------
     arviz.InferenceData with one group ``posterior_predictive`` (chain = 1, draw = n_draws)
     """
-    az = _arviz()
+    az = arviz()
     rng = np.random.Generator(np.random.PCG64(seed_sequence(seed)))
     post = result.posterior
     n_chains, n_kept, d = post.shape
@@ -681,7 +669,7 @@ def load(path):
     DataError
         If the file is missing or not a hydrolab identification posterior.
     """
-    az = _arviz()
+    az = arviz()
     path = Path(path)
     if not path.is_file():
         raise DataError("posterior file not found", path=path)

@@ -27,8 +27,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from hydrolab._checks import check_real
 from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.plant.params import PARAM_NAMES, ServoParams, check_names, default_bounds
@@ -41,15 +40,6 @@ TABLE2_PRINTED = ("a1", "a2", "a3", "cs", "Fc", "Fs", "k", "kv", "l1", "l2", "Li
                   "zeta", "sigma0", "sigma1", "wn")
 
 TRANSFORMS = ("auto", "log", "scale", "none")
-
-
-def _finite(name, what, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ParameterError(f"{what} of {name!r} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f"{what} of {name!r} must be finite, got {value}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -201,9 +191,9 @@ def make_priors(free=TABLE2_PRINTED, *, base: ServoParams | None = None, bounds=
         b = extra["bounds"].get(n, dflt[n])
         if not (isinstance(b, (list, tuple)) and len(b) == 2):
             raise ParameterError(f"bounds of {n!r} must be (lower, upper), got {b!r}")
-        lo.append(_finite(n, "lower bound", b[0]))
-        hi.append(_finite(n, "upper bound", b[1]))
-        x0.append(_finite(n, "start", extra["start"].get(n, getattr(base, n))))
+        lo.append(check_real(f"lower bound of {n!r}", b[0]))
+        hi.append(check_real(f"upper bound of {n!r}", b[1]))
+        x0.append(check_real(f"start of {n!r}", extra["start"].get(n, getattr(base, n))))
         g = extra["gaussian"].get(n)
         if g is None:
             mu.append(0.0)
@@ -211,8 +201,8 @@ def make_priors(free=TABLE2_PRINTED, *, base: ServoParams | None = None, bounds=
         else:
             if not (isinstance(g, (list, tuple)) and len(g) == 2):
                 raise ParameterError(f"Gaussian prior of {n!r} must be (mean, sd), got {g!r}")
-            mu.append(_finite(n, "Gaussian mean", g[0]))
-            sd.append(_finite(n, "Gaussian sd", g[1]))
+            mu.append(check_real(f"Gaussian mean of {n!r}", g[0]))
+            sd.append(check_real(f"Gaussian sd of {n!r}", g[1]))
         tr.append(str(extra["transform"].get(n, "auto")))
     return PriorSet(names=names, start=tuple(x0), lower=tuple(lo), upper=tuple(hi),
                     mean=tuple(mu), sd=tuple(sd), transform=tuple(tr), base=base)

@@ -20,12 +20,12 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import re
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._imports import arviz
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.ident.executors import dask_executor, process_executor
 from hydrolab.ident.identify import IdentConfig, identify, load, save
@@ -33,14 +33,6 @@ from hydrolab.ident.priors import PriorSet
 from hydrolab.plant.params import PARAM_INFO
 
 _NAME = re.compile(r"^[A-Za-z0-9_.+-]+$")
-
-
-def _arviz():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz
-
-    return arviz
 
 
 @dataclass(frozen=True)
@@ -292,7 +284,7 @@ def merge_study(paths, out=None):
     """
     import xarray as xr
 
-    az = _arviz()
+    az = arviz()
     if isinstance(paths, StudyResult):
         paths = [p for n, p in paths.paths.items() if n not in paths.failed]
     elif isinstance(paths, (str, Path)) and Path(paths).is_dir():
@@ -330,7 +322,7 @@ def merge_study(paths, out=None):
 
 def study_table(merged, hdi_prob: float = 0.94) -> str:
     """Text table: per parameter, the mean, sd and HDI of each task side by side."""
-    az = _arviz()
+    az = arviz()
     post = merged.posterior
     names = json.loads(post.attrs["names"])
     tasks = [str(t) for t in post.coords["task"].values]

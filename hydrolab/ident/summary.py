@@ -5,21 +5,13 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 
 import numpy as np
 
+from hydrolab._imports import arviz
 from hydrolab.errors import DataError
 from hydrolab.ident.checks import format_check
 from hydrolab.plant.params import PARAM_INFO, THESIS_VALUES
-
-
-def _arviz():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz
-
-    return arviz
 
 
 def _attrs(idata):
@@ -59,7 +51,7 @@ def summary_rows(idata, hdi_prob: float = 0.94, *, include_x0: bool = False) -> 
 
     R-hat is the rank-normalised split R-hat, ESS bulk/tail as in arviz (Vehtari et al. 2021).
     """
-    az = _arviz()
+    az = arviz()
     attrs, names, prov = _attrs(idata)
     post = idata.posterior
     tot = max(int(attrs.get("total_evals", 1)), 1)

@@ -27,16 +27,15 @@ message saying which chain, which file and what was done, for the caller to repo
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._atomic import atomic_path
 from hydrolab._files import read_bytes
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.mcmc.chain import ChainState
@@ -49,15 +48,6 @@ _ROWS = {"chain": "f", "lp_chain": "f", "stage": "iu", "evals": "iu", "s2_chain"
          "ss_chain": "f"}
 
 
-def _fsync_dir(directory) -> None:
-    with contextlib.suppress(OSError):  # not every platform can open a directory
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def write_npz_atomic(path, arrays: dict, *, keep_previous: bool = False) -> None:
     """Write ``arrays`` to ``path`` (``.npz``) atomically and durably.
 
@@ -65,41 +55,21 @@ def write_npz_atomic(path, arrays: dict, *, keep_previous: bool = False) -> None
     atomically; ``path`` itself is present throughout).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    with atomic_path(path, "", durable=True) as tmp:
+        with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
         if keep_previous and path.exists():
             _keep_previous(path)
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def _keep_previous(path: Path) -> None:
     """Make the current ``path`` the previous generation, leaving ``path`` in place."""
-    prev = previous_path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{prev.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.unlink(tmp)
-    try:
+    with atomic_path(previous_path(path), "", durable=True) as tmp:
+        tmp.unlink()
         try:
             os.link(path, tmp)
-        except OSError:  # no hard links here: copy (durably)
+        except OSError:  # no hard links here: copy
             shutil.copyfile(path, tmp)
-            with open(tmp, "rb") as fh:
-                os.fsync(fh.fileno())
-        os.replace(tmp, prev)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def read_npz(path, what: str = "checkpoint") -> dict:

@@ -3,24 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
-from pathlib import Path
 
 import numpy as np
 
+from hydrolab._atomic import atomic_path
 from hydrolab._files import read_with
-
-
-def _arviz():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz
-
-    return arviz
+from hydrolab._imports import arviz
 
 
 def _version() -> str:
@@ -123,18 +113,18 @@ class MCMCResult:
 
     # ------------------------------------------------------------ diagnostics
     def _dataset(self):
-        az = _arviz()
+        az = arviz()
         return az.convert_to_dataset({n: self.posterior[..., i] for i, n in enumerate(self.names)})
 
     def rhat(self) -> dict:
         """Rank-normalised split R-hat per parameter (Vehtari et al. 2021, via arviz)."""
-        az = _arviz()
+        az = arviz()
         ds = az.rhat(self._dataset(), method="rank")
         return {n: float(ds[n]) for n in self.names}
 
     def ess(self, method: str = "bulk") -> dict:
         """Effective sample size per parameter: ``method`` ``"bulk"`` or ``"tail"`` (arviz)."""
-        az = _arviz()
+        az = arviz()
         ds = az.ess(self._dataset(), method=method)
         return {n: float(ds[n]) for n in self.names}
 
@@ -145,7 +135,7 @@ class MCMCResult:
 
     def summary(self, hdi_prob: float = 0.94) -> str:
         """Text table: mean, sd, HDI, R-hat, bulk/tail ESS and ESS per 1000 evaluations."""
-        az = _arviz()
+        az = arviz()
         post = self.posterior
         rhat, bulk, tail = self.rhat(), self.ess("bulk"), self.ess("tail")
         per = self.ess_per_1000_evals()
@@ -191,7 +181,7 @@ class MCMCResult:
         ``attrs`` hold the provenance (:attr:`info`, totals, sampler, hydrolab version) as
         JSON strings and numbers (netCDF attributes).
         """
-        az = _arviz()
+        az = arviz()
 
         def groups(sl):
             post = {n: self.draws[:, sl, i] for i, n in enumerate(self.names)}
@@ -234,17 +224,8 @@ class MCMCResult:
 
     def save(self, path) -> None:
         """Write the run (warm-up included) as a netCDF file (atomically)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".nc.tmp", dir=path.parent)
-        os.close(fd)
-        try:
-            self.to_inference_data(warmup=True).to_netcdf(tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_path(path, ".nc") as tmp:
+            self.to_inference_data(warmup=True).to_netcdf(str(tmp))
 
     @classmethod
     def load(cls, path) -> MCMCResult:
@@ -255,7 +236,7 @@ class MCMCResult:
         DataError
             If the file is not a hydrolab MCMC netCDF.
         """
-        az = _arviz()
+        az = arviz()
         return read_with(lambda: cls.from_inference_data(az.from_netcdf(str(path))), path,
                          "hydrolab MCMC result (netCDF)")
 

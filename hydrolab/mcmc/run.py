@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import json
 import multiprocessing
 import os
 import pickle
@@ -14,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._json import as_read_back
 from hydrolab.errors import CheckpointWarning, DataError, ParameterError
 from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.chain import BLOCK_ROWS, advance, initial_state
@@ -51,10 +51,6 @@ def _model_description(model) -> dict:
                 "n0": list(model.n0), "s20": list(model.s20),
                 "channel_names": list(model.channel_names)}
     return {"kind": "log_density"}
-
-
-def _jsonable(obj):
-    return json.loads(json.dumps(obj))
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,7 +278,7 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
                             "the original seed") from None
         seed = np.random.SeedSequence(int(entropy))
     ss = seed_sequence(seed)
-    fingerprint = _jsonable({
+    fingerprint = as_read_back({
         "format": ckpt.FORMAT_VERSION, "block_rows": BLOCK_ROWS, "sampler": sampler,
         "settings": settings.to_dict(), "space": space.to_dict(),
         "model": _model_description(model), "n_total": n_total, "n_tune": int(n_tune),
@@ -366,7 +362,7 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
         sigma2=stack["sigma2"] if is_ss else None, ss=stack["ss"] if is_ss else None,
         n_accept=stack["n_accept"], n_evals=np.array([o["n_evals"] for o in outs]),
         init_evals=int(init_evals), proposal_cov=stack["cov"], elapsed=stack["elapsed"],
-        sampler=sampler, chains_independent=independent, info=_jsonable(info),
+        sampler=sampler, chains_independent=independent, info=as_read_back(info),
         channel_names=model.channel_names if is_ss else (),
     )
 
@@ -406,7 +402,7 @@ def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings
     _cholesky(cov, d)
     u_starts = (np.tile(space.u0, (n_chains, 1)) if starts is None
                 else space.to_internal(starts))
-    fingerprint = _jsonable({
+    fingerprint = as_read_back({
         "format": ckpt.FORMAT_VERSION, "sampler": "imh", "settings": settings.to_dict(),
         "space": space.to_dict(), "model": _model_description(model),
         "n_tune": n_tune, "n_draws": n_draws, "n_chains": n_chains,
@@ -445,5 +441,5 @@ def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings
         ss=out["ss"], n_accept=out["n_accept"][:, None], n_evals=out["n_evals"],
         init_evals=int(init_evals), proposal_cov=np.repeat(out["cov"][None], K, axis=0),
         elapsed=np.full(K, out["elapsed"]), sampler="imh", chains_independent=True,
-        info=_jsonable(info), channel_names=model.channel_names, success=bool(conv),
+        info=as_read_back(info), channel_names=model.channel_names, success=bool(conv),
         message=msg)

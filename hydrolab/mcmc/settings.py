@@ -6,6 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from hydrolab._checks import check_int
 from hydrolab.errors import ParameterError
 
 METHODS = ("dram", "am", "dr", "mh")
@@ -72,10 +73,10 @@ class DRAMSettings:
     def __post_init__(self):
         if self.method not in METHODS:
             raise ParameterError(f"method must be one of {METHODS}, got {self.method!r}")
-        _int("adapt_interval", self.adapt_interval, 1)
+        check_int("adapt_interval", self.adapt_interval, minimum=1)
         if self.n_try is None:
             object.__setattr__(self, "n_try", 2 if self.method in ("dram", "dr") else 1)
-        _int("n_try", self.n_try, 1)
+        check_int("n_try", self.n_try, minimum=1)
         if self.method in ("am", "mh") and self.n_try != 1:
             raise ParameterError(f"n_try must be 1 for method {self.method!r}, got {self.n_try}")
         if self.method in ("dram", "dr") and self.n_try < 2:
@@ -91,12 +92,12 @@ class DRAMSettings:
         if not (math.isfinite(self.qcov_adjust) and self.qcov_adjust > 0):
             raise ParameterError(f"qcov_adjust must be > 0, got {self.qcov_adjust!r}")
         if self.adapt_end is not None:
-            _int("adapt_end", self.adapt_end, 0)
-        _int("burnin_time", self.burnin_time, 0)
+            check_int("adapt_end", self.adapt_end, minimum=0)
+        check_int("burnin_time", self.burnin_time, minimum=0)
         if not (math.isfinite(self.burnin_scale) and self.burnin_scale > 1):
             raise ParameterError(f"burnin_scale must be > 1, got {self.burnin_scale!r}")
         if self.init_weight is not None:
-            _int("init_weight", self.init_weight, 0)
+            check_int("init_weight", self.init_weight, minimum=0)
 
     def scale_for(self, d: int) -> float:
         """The factor applied to the Cholesky factor: ``adapt_scale`` or ``2.4/sqrt(d)``."""
@@ -145,7 +146,7 @@ class EmceeSettings:
 
     def __post_init__(self):
         if self.n_walkers is not None:
-            _int("n_walkers", self.n_walkers, 4)
+            check_int("n_walkers", self.n_walkers, minimum=4)
             if self.n_walkers % 2:
                 raise ParameterError(f"n_walkers must be even, got {self.n_walkers}")
         if self.moves not in ("stretch", "de", "de-snooker"):
@@ -167,11 +168,6 @@ class EmceeSettings:
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""
         return dataclasses.asdict(self)
-
-
-def _int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -244,7 +240,7 @@ class IMHSettings:
     stop_on_convergence: bool = True
 
     def __post_init__(self):
-        _int("lanes", self.lanes, 1)
+        check_int("lanes", self.lanes, minimum=1)
         for name, lo in (("tail_weight", 0.0), ("tail_df", 0.0), ("tail_scale", 0.0),
                          ("ess_target", 0.0)):
             v = getattr(self, name)
@@ -257,10 +253,10 @@ class IMHSettings:
         if not (math.isfinite(self.rhat_target) and self.rhat_target > 1):
             raise ParameterError(f"rhat_target must be > 1, got {self.rhat_target!r}")
         if self.adapt_weight is not None:
-            _int("adapt_weight", self.adapt_weight, 0)
-        _int("check_every", self.check_every, 1)
-        _int("min_draws", self.min_draws, 1)
-        _int("rw_steps", self.rw_steps, 0)
+            check_int("adapt_weight", self.adapt_weight, minimum=0)
+        check_int("check_every", self.check_every, minimum=1)
+        check_int("min_draws", self.min_draws, minimum=1)
+        check_int("rw_steps", self.rw_steps, minimum=0)
         if self.rw_steps > 1:
             raise ParameterError("rw_steps must be 0 or 1 (a random-walk step is proposed from "
                                  "the state at the start of the generation, so only the first "

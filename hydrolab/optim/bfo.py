@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._checks import check_bool, check_choice, check_int, check_real, check_step
 from hydrolab.optim.box import BOUNDARY_RULES, Box
-from hydrolab.optim.checks import check_bool, check_choice, check_int, check_real, check_step
 from hydrolab.optim.chemotaxis import chemotactic_step
 from hydrolab.optim.run import Run
 

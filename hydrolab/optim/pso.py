@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._checks import check_bool, check_choice, check_int, check_real
 from hydrolab.errors import ParameterError
 from hydrolab.optim.box import BOUNDARY_RULES, Box
-from hydrolab.optim.checks import check_bool, check_choice, check_int, check_real
 from hydrolab.optim.run import Run
 
 #: Iterations when neither ``n_iter`` nor ``max_evals`` is given.

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolab._files import read_text
+from hydrolab._json import jsonable
 from hydrolab.errors import DataError
 
 FORMAT = "hydrolab-optimize-result"
@@ -211,7 +212,7 @@ class OptimizeResult:
             "method": self.method,
             "n_nonfinite": int(self.n_nonfinite),
             "bounds": self.bounds.tolist(),
-            "options": _jsonable(self.options),
+            "options": jsonable(self.options),
             "seed": self.seed,
             "history": None if self.history is None else self.history.to_dict(),
         }
@@ -275,17 +276,3 @@ class OptimizeResult:
             return cls.from_dict(d)
         except DataError as exc:
             raise DataError(exc.bare_message, path=path) from None
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if np.isfinite(v) else None
-    return v

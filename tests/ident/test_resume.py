@@ -3,12 +3,7 @@ identify() with the same seed."""
 
 from __future__ import annotations
 
-import json
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,27 +19,16 @@ ARGS = ["--free", "cs,zeta,wn", "--chains", "2", "--draws", "4000", "--tune", "2
         "--allow-unconverged"]
 
 
-def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files):
+def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_midway,
+                                              checkpoint_meta):
     ck, out = tmp_path / "ck", tmp_path / "post.nc"
-    cmd = [sys.executable, str(HERE / "_kill_cli.py"), "identify", str(log_files[0]),
-           "--out", str(out), "--checkpoint", str(ck), "--checkpoint-interval", "0", *ARGS]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE.parents[1]), *sys.path]))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 120
-        while not (ck / "chain_000.npz").exists():
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline
-            time.sleep(0.02)
-        time.sleep(0.5)  # inside chain 0, between two checkpoints
-        assert proc.poll() is None, "the run finished before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL and not out.exists()
-    meta = json.loads(str(np.load(ck / "chain_000.npz")["meta"][()]))
+    cmd = [sys.executable, HERE / "_kill_cli.py", "identify", log_files[0], "--out", out,
+           "--checkpoint", ck, "--checkpoint-interval", "0", *ARGS]
+    # killed inside chain 0, between two checkpoints
+    sigkill_midway(cmd, (ck / "chain_000.npz").exists, path=[HERE.parents[1]], timeout=120,
+                   settle=0.5)
+    assert not out.exists()
+    meta = checkpoint_meta(ck / "chain_000.npz")
     assert 0 < meta["i"] < meta["n_total"]  # killed mid-chain
     # resume through the CLI (without --seed: the stored one is used)
     args = [a for a in ARGS]
@@ -66,34 +50,20 @@ IMH_ARGS = ["--free", "cs,zeta,wn", "--chains", "4", "--draws", "3000", "--seed"
             "--no-progress", "--allow-unconverged"]
 
 
-def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files):
+def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_midway,
+                                                  checkpoint_meta):
     """The default sampler: killed after some convergence checks, resumed through the CLI."""
     ck, out = tmp_path / "ck", tmp_path / "post.nc"
-    cmd = [sys.executable, str(HERE / "_kill_cli.py"), "identify", str(log_files[0]),
-           "--out", str(out), "--checkpoint", str(ck), "--checkpoint-interval", "0",
-           *IMH_ARGS]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE.parents[1]), *sys.path]))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 300
-        while True:
-            assert proc.poll() is None, "the run ended before it could be killed"
-            assert time.monotonic() < deadline
-            try:
-                meta = json.loads(str(np.load(ck / "run.npz")["meta"][()]))
-                if meta["checks"]:
-                    break
-            except (OSError, ValueError, KeyError):
-                pass
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL and not out.exists()
-    meta = json.loads(str(np.load(ck / "run.npz")["meta"][()]))
-    assert not meta["done"]
+    cmd = [sys.executable, HERE / "_kill_cli.py", "identify", log_files[0], "--out", out,
+           "--checkpoint", ck, "--checkpoint-interval", "0", *IMH_ARGS]
+
+    def ready():
+        meta = checkpoint_meta(ck / "run.npz")
+        return meta is not None and bool(meta["checks"])
+
+    sigkill_midway(cmd, ready, path=[HERE.parents[1]], timeout=300)
+    assert not out.exists()
+    assert not checkpoint_meta(ck / "run.npz")["done"]
     args = [a for a in IMH_ARGS]
     i = args.index("--seed")
     del args[i:i + 2]

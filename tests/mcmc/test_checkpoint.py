@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import json
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,13 +15,7 @@ from hydrolab.mcmc.toy import correlated_gaussian
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import _kill_run  # noqa: E402
-
-
-def _same(a, b):
-    for name in ("draws", "lp", "dr_stage", "evals", "sigma2", "ss", "n_accept", "n_evals",
-                 "proposal_cov"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert np.array_equal(x, y), name
+from _resume import CrashAfter, same_run  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -34,42 +23,17 @@ def reference():
     return _kill_run.run(None, slow=False, resume=False)
 
 
-def test_sigkill_and_resume_is_bit_identical(tmp_path, reference):
+def test_sigkill_and_resume_is_bit_identical(tmp_path, reference, sigkill_midway,
+                                             checkpoint_meta):
     ckdir = tmp_path / "ck"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), *sys.path]))
-    proc = subprocess.Popen([sys.executable, str(HERE / "_kill_run.py"), str(ckdir)], env=env)
-    try:
-        deadline = time.monotonic() + 60
-        while not (ckdir / "chain_000.npz").exists():
-            assert proc.poll() is None, "the run ended before its first checkpoint"
-            assert time.monotonic() < deadline
-            time.sleep(0.02)
-        time.sleep(0.3)  # somewhere in the middle of chain 0, between two checkpoints
-        assert proc.poll() is None, "the run finished before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL
+    # killed somewhere in the middle of chain 0, between two checkpoints
+    sigkill_midway([sys.executable, HERE / "_kill_run.py", ckdir],
+                   (ckdir / "chain_000.npz").exists, path=[HERE], settle=0.3)
     # the kill really happened mid-run: chain 0's checkpoint is partial
-    meta = json.loads(str(np.load(ckdir / "chain_000.npz")["meta"][()]))
+    meta = checkpoint_meta(ckdir / "chain_000.npz")
     assert 0 < meta["i"] < meta["n_total"]
     resumed = _kill_run.run(ckdir, slow=False, resume=True)
-    _same(resumed, reference)
-
-
-class CrashAfter:
-    """A target that raises after ``n`` calls (an interruption inside a block)."""
-
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, x):
-        self.calls += 1
-        if self.calls > self.n:
-            raise KeyboardInterrupt
-        return self.target(x)
+    same_run(resumed, reference)
 
 
 def test_in_process_interruption_and_resume(tmp_path):
@@ -84,11 +48,11 @@ def test_in_process_interruption_and_resume(tmp_path):
     with pytest.raises(ParameterError, match="resume=True"):
         sample(LogDensityModel(t), space, checkpoint_dir=tmp_path, **kw)
     res = sample(LogDensityModel(t), space, checkpoint_dir=tmp_path, resume=True, **kw)
-    _same(res, ref)
+    same_run(res, ref)
     # resuming a finished run returns it again without new model calls
     again = sample(LogDensityModel(CrashAfter(t, 0)), space, checkpoint_dir=tmp_path,
                    resume=True, **kw)
-    _same(again, ref)
+    same_run(again, ref)
 
 
 def test_checkpoint_of_another_run_is_refused(tmp_path):
@@ -107,7 +71,7 @@ def test_parallel_equals_sequential():
     kw = dict(n_draws=1500, n_tune=500, n_chains=2, seed=77, progress=False)
     seq = sample(LogDensityModel(t), space, workers=1, **kw)
     par = sample(LogDensityModel(t), space, workers=2, **kw)
-    _same(seq, par)
+    same_run(seq, par)
     assert not np.array_equal(seq.draws[0], seq.draws[1])  # chains are independent streams
 
 
@@ -119,4 +83,4 @@ def test_custom_executor():
     kw = dict(n_draws=500, n_tune=100, n_chains=2, seed=3, progress=False)
     with ThreadPoolExecutor(2) as ex:
         a = sample(LogDensityModel(t), space, executor=ex, **kw)
-    _same(a, sample(LogDensityModel(t), space, workers=1, **kw))
+    same_run(a, sample(LogDensityModel(t), space, workers=1, **kw))

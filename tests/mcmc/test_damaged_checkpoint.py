@@ -8,30 +8,12 @@ import warnings
 
 import numpy as np
 import pytest
+from _resume import CrashAfter, same_run
 
 from hydrolab.errors import CheckpointWarning, DataError, ParameterError
 from hydrolab.mcmc import LogDensityModel, ParameterSpace, sample
 from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.toy import correlated_gaussian
-
-
-def _same(a, b):
-    for name in ("draws", "lp", "dr_stage", "evals", "sigma2", "ss", "n_accept", "n_evals",
-                 "proposal_cov"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
-
-
-class CrashAfter:
-    """A target that raises after ``n`` calls (an interruption inside a block)."""
-
-    def __init__(self, target, n):
-        self.target, self.n, self.calls = target, n, 0
-
-    def __call__(self, x):
-        self.calls += 1
-        if self.calls > self.n:
-            raise KeyboardInterrupt
-        return self.target(x)
 
 TARGET = correlated_gaussian(3, 0.6)
 SPACE = ParameterSpace(names=("a", "b", "c"), x0=[0.1, -0.2, 0.3])
@@ -87,7 +69,7 @@ def test_damaged_latest_generation_falls_back_to_the_previous(tmp_path, referenc
         raw = np.random.default_rng(1).bytes(len(raw))
     cur.write_bytes(bytes(raw))
     res, notes = _resume(tmp_path)
-    _same(res, reference)  # bit for bit, as if never interrupted
+    same_run(res, reference)  # bit for bit, as if never interrupted
     assert len(notes) == 1, notes
     note = notes[0]
     assert note.startswith("chain 0:") and str(cur) in note
@@ -102,7 +84,7 @@ def test_both_generations_damaged_restarts_that_chain(tmp_path, reference):
     prev = ckpt.previous_path(cur)
     prev.write_bytes(b"PK\x03\x04" + b"\x00" * 50)
     res, notes = _resume(tmp_path)
-    _same(res, reference)
+    same_run(res, reference)
     assert len(notes) == 1 and notes[0].startswith("chain 0:")
     assert str(cur) in notes[0] and str(prev) in notes[0] and "restarting chain 0" in notes[0]
 
@@ -110,7 +92,7 @@ def test_both_generations_damaged_restarts_that_chain(tmp_path, reference):
 def test_sound_checkpoints_resume_without_a_note(tmp_path, reference):
     _interrupted(tmp_path)
     res, notes = _resume(tmp_path)
-    _same(res, reference)
+    same_run(res, reference)
     assert notes == [] and "checkpoint_repairs" not in res.info
 
 
@@ -119,7 +101,7 @@ def test_damaged_run_description_is_recomputed(tmp_path, reference):
     run = ckpt.run_path(tmp_path)
     run.write_bytes(run.read_bytes()[:-40])
     res, notes = _resume(tmp_path)
-    _same(res, reference)
+    same_run(res, reference)
     assert len(notes) == 1 and str(run) in notes[0] and "recomputing" in notes[0]
 
 

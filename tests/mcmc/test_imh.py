@@ -5,11 +5,7 @@ bit-identical resume after an interruption and after SIGKILL."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +18,7 @@ from hydrolab.mcmc.toy import LinearRegressionSS
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import _kill_run  # noqa: E402
+from _resume import RUN_ARRAYS, CrashAfter, same_run  # noqa: E402
 
 
 class BatchSS:
@@ -100,22 +97,10 @@ def test_seed_determinism_and_cap():
     assert cap.posterior.shape[1] == 136
 
 
-class CrashAfter:
-    """A batch function that raises after ``n`` calls."""
-
-    def __init__(self, inner, n):
-        self.inner, self.n, self.calls = inner, n, 0
-
-    def __call__(self, thetas):
-        self.calls += 1
-        if self.calls > self.n:
-            raise KeyboardInterrupt
-        return np.array([self.inner(t) for t in thetas])
-
-
-def _same(a, b):
-    for name in ("draws", "lp", "dr_stage", "evals", "sigma2", "ss", "n_accept", "n_evals"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+def same_imh(a, b):
+    """Bit-for-bit equality of two IMH runs (the arrays this file compared before, without
+    proposal_cov)."""
+    same_run(a, b, RUN_ARRAYS[:-1])
 
 
 def _gibbs(batch, directory=None, resume=False):
@@ -139,7 +124,7 @@ def test_interruption_and_resume_bit_identical(tmp_path):
     n_gen = (ref.draws.shape[1] - 1) // 8
     assert n_gen > 16  # so that the crash below is mid-run, after some checkpoints
     with pytest.raises(KeyboardInterrupt):
-        _gibbs(CrashAfter(inner, n_gen // 2), tmp_path)
+        _gibbs(CrashAfter(inner, n_gen // 2, batch=True), tmp_path)
     meta = json.loads(str(np.load(tmp_path / "run.npz")["meta"][()]))
     assert 1 < meta["i"] and not meta["done"]
     with pytest.raises(ParameterError, match="resume=True"):
@@ -148,34 +133,17 @@ def test_interruption_and_resume_bit_identical(tmp_path):
     run = tmp_path / "run.npz"
     run.write_bytes(run.read_bytes()[: run.stat().st_size // 2])
     with pytest.warns(CheckpointWarning, match="previous checkpoint generation"):
-        _same(_gibbs(BatchSS(inner), tmp_path, resume=True), ref)
+        same_imh(_gibbs(BatchSS(inner), tmp_path, resume=True), ref)
 
 
-def test_sigkill_and_resume_is_bit_identical(tmp_path):
+def test_sigkill_and_resume_is_bit_identical(tmp_path, sigkill_midway, checkpoint_meta):
     ck = tmp_path / "ck"
     ref = _kill_run.run_imh(None, slow=False, resume=False)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), *sys.path]))
-    proc = subprocess.Popen([sys.executable, str(HERE / "_kill_run.py"), str(ck), "imh"],
-                            env=env)
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            assert proc.poll() is None, "the run ended before it could be killed"
-            assert time.monotonic() < deadline
-            p = ck / "run.npz"
-            if p.exists():
-                try:
-                    if json.loads(str(np.load(p)["meta"][()]))["i"] > 200:
-                        break
-                except (OSError, ValueError, KeyError):
-                    pass
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL
-    meta = json.loads(str(np.load(ck / "run.npz")["meta"][()]))
-    assert not meta["done"]
-    _same(_kill_run.run_imh(ck, slow=False, resume=True), ref)
+
+    def ready():
+        meta = checkpoint_meta(ck / "run.npz")
+        return meta is not None and meta["i"] > 200
+
+    sigkill_midway([sys.executable, HERE / "_kill_run.py", ck, "imh"], ready, path=[HERE])
+    assert not checkpoint_meta(ck / "run.npz")["done"]
+    same_imh(_kill_run.run_imh(ck, slow=False, resume=True), ref)

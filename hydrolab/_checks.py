@@ -1,11 +1,13 @@
-"""Argument checks used by the option dataclasses of the engines.
+"""Argument checks shared by every package: the one home of "must be a positive number".
 
-Each check raises :class:`hydrolab.errors.ParameterError` naming the option, the value and what
-was expected (DESIGN.md habit 6).
+Each check raises :class:`hydrolab.errors.ParameterError` naming the argument, the value and
+what was expected (DESIGN.md habit 6), and returns the value converted to the builtin type, so a
+dataclass's ``__post_init__`` or a public function can write ``x = check_real("x", x, low=0)``.
 """
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -13,42 +15,57 @@ import numpy as np
 from hydrolab.errors import ParameterError
 
 
+def _fmt(v) -> str:
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
 def check_int(name, value, *, minimum=1, optional=False):
-    """``value`` is an int ``>= minimum`` (or ``None`` when ``optional``)."""
+    """``value`` is an integer ``>= minimum`` (or ``None`` when ``optional``); returns ``int``."""
     if value is None and optional:
-        return
+        return None
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         extra = " or None" if optional else ""
-        raise ParameterError(f"{name} must be an int >= {minimum}{extra}, got {value!r}")
+        raise ParameterError(f"{name} must be an integer >= {minimum}{extra}, got {value!r}")
+    return int(value)
 
 
 def check_real(name, value, *, low=None, high=None, low_open=False, optional=False):
-    """``value`` is a finite real number in the given (closed unless ``low_open``) range."""
+    """``value`` is a finite real number in the given range (closed, or open below when
+    ``low_open``), or ``None`` when ``optional``; returns ``float``."""
     if value is None and optional:
-        return
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and np.isfinite(value)
+        return None
+    ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
+          and math.isfinite(value))
     if ok and low is not None:
         ok = value > low if low_open else value >= low
     if ok and high is not None:
         ok = value <= high
     if not ok:
-        lo = "" if low is None else (f" > {low}" if low_open else f" >= {low}")
-        hi = "" if high is None else f" <= {high}"
+        lo = "" if low is None else (f" > {_fmt(low)}" if low_open else f" >= {_fmt(low)}")
+        hi = "" if high is None else f"{' and' if lo else ''} <= {_fmt(high)}"
         extra = " or None" if optional else ""
         raise ParameterError(f"{name} must be a finite number{lo}{hi}{extra}, got {value!r}")
+    return float(value)
+
+
+def check_positive(name, value, *, allow_zero=False):
+    """``value`` is a finite number ``> 0`` (``>= 0`` with ``allow_zero``); returns ``float``."""
+    return check_real(name, value, low=0.0, low_open=not allow_zero)
 
 
 def check_bool(name, value):
-    """``value`` is a bool."""
+    """``value`` is a bool; returns ``bool``."""
     if not isinstance(value, (bool, np.bool_)):
         raise ParameterError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def check_choice(name, value, choices):
-    """``value`` is one of ``choices``."""
+    """``value`` is one of ``choices``; returns it."""
     if value not in choices:
         allowed = ", ".join(map(repr, choices))
         raise ParameterError(f"{name} must be one of {allowed}; got {value!r}")
+    return value
 
 
 def check_step(name, value):
