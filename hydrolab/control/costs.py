@@ -12,12 +12,11 @@ live in saturation. The compiled kernels compute the same sums
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._checks import check_real
 from hydrolab.control import loop
 from hydrolab.errors import ParameterError
 
@@ -70,12 +69,6 @@ def saturation_share(v, u_max: float) -> float:
     return float(np.mean(np.abs(v) >= u_max)) if v.size else 0.0
 
 
-def _nonneg(name, v):
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v < 0:
-        raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
-    return float(v)
-
-
 @dataclass(frozen=True)
 class CostSettings:
     """The cost ``J = β·C + α·overshoot + λ·saturation penalty`` of a closed-loop window.
@@ -107,7 +100,7 @@ class CostSettings:
             raise ParameterError(f"criterion must be one of {', '.join(CRITERIA)}, "
                                  f"got {self.criterion!r}")
         for name in ("weight", "overshoot_weight", "saturation_weight"):
-            object.__setattr__(self, name, _nonneg(name, getattr(self, name)))
+            object.__setattr__(self, name, check_real(name, getattr(self, name), low=0))
 
     @classmethod
     def script(cls) -> CostSettings:

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from hydrolab._checks import check_positive
 from hydrolab.errors import ParameterError
 from hydrolab.plant.params import ServoParams
 
@@ -42,8 +43,7 @@ class StateEstimator:
         if z_mode not in Z_MODES:
             raise ParameterError(f"z_mode must be 'estimate' or 'zero', got {z_mode!r}")
         for name, v in (("dt", dt), ("tau_v", tau_v), ("tau_us", tau_us), ("tau_ps", tau_ps)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"{name} must be a positive number, got {v!r}")
+            check_positive(name, v)
         self.params, self.dt = params, float(dt)
         self.tau_v, self.tau_us, self.tau_ps, self.z_mode = tau_v, tau_us, tau_ps, z_mode
         self._x = np.zeros(7)

@@ -72,6 +72,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from hydrolab._checks import check_bool, check_real
 from hydrolab._json import jsonable
 from hydrolab.control.closedloop import param_matrix
 from hydrolab.control.costs import CostSettings
@@ -90,12 +91,6 @@ __all__ = ["TeleopSwitchSettings", "SwitchSupervisor", "PREDICTIONS", "predict_r
 
 PREDICTIONS = ("extrapolate", "hold")
 _C = {name: i for i, name in enumerate(teleop.COLUMNS)}
-
-
-def _nonneg(name, v):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-        raise ParameterError(f"TeleopSwitchSettings.{name} must be a number >= 0, got {v!r}")
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -157,13 +152,11 @@ class TeleopSwitchSettings:
         if self.prediction not in PREDICTIONS:
             raise ParameterError(f"prediction must be one of {', '.join(PREDICTIONS)}, got "
                                  f"{self.prediction!r}")
-        _nonneg("extrapolation_tau", self.extrapolation_tau)
-        if _nonneg("velocity_window", self.velocity_window) < 2e-3:
-            raise ParameterError("TeleopSwitchSettings.velocity_window must be >= 2 ms")
-        if self.max_contact_force is not None:
-            _nonneg("max_contact_force", self.max_contact_force)
-        if not isinstance(self.adversary, bool):
-            raise ParameterError("TeleopSwitchSettings.adversary must be a bool")
+        check_real("TeleopSwitchSettings.extrapolation_tau", self.extrapolation_tau, low=0)
+        check_real("TeleopSwitchSettings.velocity_window", self.velocity_window, low=2e-3)
+        check_real("TeleopSwitchSettings.max_contact_force", self.max_contact_force, low=0,
+                   optional=True)
+        check_bool("TeleopSwitchSettings.adversary", self.adversary)
 
     def to_dict(self) -> dict:
         """JSON-able description (parameter sets by their values)."""

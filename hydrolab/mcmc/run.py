@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._checks import check_int
 from hydrolab._json import as_read_back
 from hydrolab.errors import CheckpointWarning, DataError, ParameterError
 from hydrolab.mcmc import checkpoint as ckpt
@@ -229,11 +230,9 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         raise ParameterError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     for name, value, minimum in (("n_draws", n_draws, 1), ("n_tune", n_tune, 0),
                                  ("n_chains", n_chains, 1)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-            raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise ParameterError(f"workers must be a positive integer, got {workers!r}")
-    if checkpoint_interval < 0:
+        check_int(name, value, minimum=minimum)
+    check_int("workers", workers, minimum=1, optional=True)
+    if checkpoint_interval < 0:  # may be inf (never between blocks)
         raise ParameterError(f"checkpoint_interval must be >= 0, got {checkpoint_interval!r}")
     post = Posterior(model, space)
     d = space.dim

@@ -6,7 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from hydrolab._checks import check_int
+from hydrolab._checks import check_int, check_real
 from hydrolab.errors import ParameterError
 
 METHODS = ("dram", "am", "dr", "mh")
@@ -243,9 +243,7 @@ class IMHSettings:
         check_int("lanes", self.lanes, minimum=1)
         for name, lo in (("tail_weight", 0.0), ("tail_df", 0.0), ("tail_scale", 0.0),
                          ("ess_target", 0.0)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= lo):
-                raise ParameterError(f"{name} must be a finite number >= {lo}, got {v!r}")
+            check_real(name, getattr(self, name), low=lo)
         if not self.tail_weight < 1:
             raise ParameterError(f"tail_weight must be < 1, got {self.tail_weight!r}")
         if self.tail_df <= 0 or self.tail_scale <= 0:

@@ -7,6 +7,7 @@ import numbers
 
 import numpy as np
 
+from hydrolab._checks import check_int
 from hydrolab._rng import as_generator
 from hydrolab.errors import ParameterError
 from hydrolab.optim.bfo import BFOOptions, run_bfo
@@ -173,10 +174,7 @@ def minimize(cost, bounds, method="bfpso", *, max_evals=None, seed=None, callbac
     box = as_box(bounds)
     if not isinstance(method, str):
         raise ParameterError(f"method must be a string, got {method!r}")
-    if max_evals is not None and (
-        isinstance(max_evals, bool) or not isinstance(max_evals, numbers.Integral) or max_evals < 1
-    ):
-        raise ParameterError(f"max_evals must be a positive int or None, got {max_evals!r}")
+    check_int("max_evals", max_evals, minimum=1, optional=True)
     if callback is not None and not callable(callback):
         raise ParameterError(f"callback must be callable or None, got {type(callback).__name__}")
     stop_kw = {k: options.pop(k) for k in _STOP_FIELDS if k in options}

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolab._checks import check_int, check_real
 from hydrolab.errors import ParameterError
 from hydrolab.optim.box import Box
 
@@ -60,18 +61,9 @@ class StopOptions:
     f_target: float | None = None
 
     def __post_init__(self):
-        if self.stall_iter is not None and (
-            isinstance(self.stall_iter, bool)
-            or not isinstance(self.stall_iter, (int, np.integer))
-            or self.stall_iter < 1
-        ):
-            raise ParameterError(
-                f"stall_iter must be a positive int or None, got {self.stall_iter!r}"
-            )
+        check_int("stall_iter", self.stall_iter, minimum=1, optional=True)
         for name in ("ftol", "fatol"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v >= 0):
-                raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
+            check_real(name, getattr(self, name), low=0)
         if self.f_target is not None and not (
             isinstance(self.f_target, (int, float, np.floating)) and not np.isnan(self.f_target)
         ):

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from hydrolab._checks import check_positive
 from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 
@@ -69,10 +69,7 @@ class ModelOptions:
         if self.p2_sign not in P2_SIGNS:
             raise ParameterError(f"p2_sign must be one of {P2_SIGNS}, got {self.p2_sign!r}")
         for name in ("leak_width", "dp_lam"):
-            v = getattr(self, name)
-            bad = isinstance(v, bool) or not isinstance(v, (int, float))
-            if bad or not math.isfinite(v) or v <= 0:
-                raise ParameterError(f"{name} must be a positive finite number, got {v!r}")
+            check_positive(name, getattr(self, name))
 
     def to_array(self) -> np.ndarray:
         """Pack for the numba kernels: [four_edge, leak_width, dp_lam, p2_sign]."""

@@ -32,7 +32,7 @@ def test_json_round_trip_and_the_test_bed_form():
 
 @pytest.mark.parametrize("text, match", [
     ("{not json", "not a valid set of model options"),
-    ('{"dp_lam": -1}', "dp_lam must be a positive"),
+    ('{"dp_lam": -1}', "dp_lam must be a finite number > 0"),
     ('{"orifice": "x"}', "unknown model option 'orifice'"),
     ('[1, 2]', "must be a table"),
 ])
