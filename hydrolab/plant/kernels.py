@@ -174,16 +174,8 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     (tests/plant/test_printed_law.py);
     ``βmax`` the bulk modulus at the failure limit and ``ωh`` the hydraulic natural frequency
     bound at the end positions (both cached per parameter set). The common case of one
-    sub-step is decided without square roots.
-
-    A sample in which the spool signal changes sign (start and end of the exact valve
-    solution) by a swing of more than :data:`US_CROSS` gets at least :data:`N_CROSS`
-    sub-steps: Eq. 6 switches the open edges at ``us = 0``, the flows have a kink there and
-    one RK4 step across it is only first-order accurate (measured on a 6 s multi-sine with
-    3.5 V steps through zero, 238 kg / 12 MPa, against the independent printed-law
-    reference: max |Δp2| 1.3 kPa with one step, 85 Pa with 4, for ~2 % more sub-steps).
-    The swing threshold keeps a spool resting at zero (ADC-quantum wiggles of a replayed
-    first row) on one sub-step.
+    sub-step is decided without square roots. A spool zero crossing inside the sample adds
+    to this count (:func:`crossing_substeps`).
     """
     c = O[O_SUBF]
     bmax = cache[8]
@@ -199,13 +191,8 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     e2 = min(abs(ps - p2), abs(p2 - pt))
     leak = P[LI] + P[LL1] + P[LL2] + P[LL3] + P[LL4]
     cu = P[CS] * usmax
-    # a spool crossing zero inside the sample switches the open edges (Eq. 6): the flows have
-    # a kink there, and one RK4 step over it loses its order
-    e = x[4] - target
-    us_end = target + cache[4] * e + cache[5] * x[5]
-    ncross = N_CROSS if x[4] * us_end < 0.0 and abs(us_end - x[4]) > US_CROSS else 1
     g = c / h - wh  # allowed orifice eigenvalue for one sub-step
-    if g > 0.0 and ncross == 1:
+    if g > 0.0:
         r1 = g * v1 / bmax - leak
         r2 = g * v2 / bmax - leak
         if r1 > 0.0 and r2 > 0.0 and cu * cu <= r1 * r1 * (4.0 * e1 + lam) \
@@ -213,9 +200,30 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
             return 1
     g1 = bmax / v1 * (cu / math.sqrt(4.0 * e1 + lam) + leak)
     g2 = bmax / v2 * (cu / math.sqrt(4.0 * e2 + lam) + leak)
-    n = max(int(math.ceil(h * (max(g1, g2) + wh) / c)), ncross)
+    n = int(math.ceil(h * (max(g1, g2) + wh) / c))
     maxsub = int(O[O_MAXSUB])
     return 1 if n < 1 else (maxsub if n > maxsub else n)
+
+
+@_jit_inline
+def crossing_substeps(us_start, us_end, needed, O):
+    """The sub-steps a sample needs once its spool signal is known at both ends: ``needed``
+    (:func:`substeps_needed`), raised to :data:`N_CROSS` (within ``O``'s cap) when the signal
+    changes sign by a swing of more than :data:`US_CROSS`.
+
+    Eq. 6 switches the open edges at ``us = 0``: the flows have a kink there and one RK4 step
+    across it is only first-order accurate (measured on a 6 s multi-sine with 3.5 V steps
+    through zero, 238 kg / 12 MPa, against the independent printed-law reference: max |Δp2|
+    1.3 kPa with one step, 85 Pa with 4, for ~2 % more sub-steps). The swing threshold keeps
+    a spool resting at zero (ADC-quantum wiggles of a replayed first row) on one sub-step.
+    ``us_end`` is the exact valve solution at the end of the sample, ``target + en`` as the
+    RK4 loop computes it, so the test costs nothing on the one-step path: :func:`step_fast`
+    applies it after its step and the rare crossing sample is redone out of line.
+    """
+    if us_start * us_end < 0.0 and abs(us_end - us_start) > US_CROSS and needed < N_CROSS:
+        maxsub = int(O[O_MAXSUB])
+        return N_CROSS if N_CROSS < maxsub else maxsub
+    return needed
 
 
 @_jit
@@ -247,6 +255,9 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
         u = -U_MAX
     target = P[KV_GAIN] * u
     nsub = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
+    # the spool at the sample's end, exactly as the one-step loop below computes it
+    e0 = x[4] - target
+    nsub = crossing_substeps(x[4], target + (cache[4] * e0 + cache[5] * x[5]), nsub, O)
     if nsub == 1:
         hs = h
         a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
@@ -330,6 +341,7 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
         u = -U_MAX
     target = P[KV_GAIN] * u
     needed = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
+    us_start = x[4]
     nsub = 1
     if nsub == 1:
         hs = h
@@ -386,6 +398,7 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     x[4] = target + e
     x[5] = de
     x[6] = z
+    needed = crossing_substeps(us_start, x[4], needed, O)
     tot = xp + vp + p1 + p2 + e + de + z
     if not math.isfinite(tot):
         return -STATUS_NONFINITE if needed == 1 else needed

@@ -112,7 +112,8 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub):
     ``B`` and ``N`` are flat row-major blocks: element ``(row, lane)`` at ``row * LANES +
     lane``. Reads the state and parameters from ``B`` (``ROWS`` rows), writes the new state to
     rows 0-6 of ``N``, the sub-steps the sample needs
-    (:func:`~hydrolab.plant.kernels.substeps_needed`) to row ``R_NEED`` and a failure code (0,
+    (:func:`~hydrolab.plant.kernels.substeps_needed`, raised by
+    :func:`~hydrolab.plant.kernels.crossing_substeps`) to row ``R_NEED`` and a failure code (0,
     ``STATUS_NONFINITE``, ``STATUS_PRESSURE``) of the one-step result to row ``R_CODE``.
     ``u`` is already clipped to ±U_MAX.
     """
@@ -146,7 +147,8 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub):
                 + B[(R_P + K.LL2) * LANES + j] + B[(R_P + K.LL3) * LANES + j]
                 + B[(R_P + K.LL4) * LANES + j])
         cu = B[(R_P + K.CS) * LANES + j] * usmax
-        # a spool crossing zero in the sample (kernels.substeps_needed): at least N_CROSS
+        # a spool crossing zero in the sample (kernels.crossing_substeps, here as a mask):
+        # at least N_CROSS
         us_end = target + (B[(R_C + 4) * LANES + j] * (us_now - target)
                            + B[(R_C + 5) * LANES + j] * de)
         cross = (us_now * us_end < 0.0) & (abs(us_end - us_now) > K.US_CROSS)
