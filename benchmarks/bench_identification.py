@@ -174,23 +174,50 @@ def end_to_end(args):
     return ok
 
 
+def _truth_vector(lik, tr, logs):
+    """The true ``theta`` of the likelihood: the physical truth, then each log's true initial
+    state (``xp, p1, p2, us`` at ``t0``, from the test bed's metadata)."""
+    import json
+
+    x0 = []
+    for lg in logs:
+        t0 = json.loads(lg.meta["true_x0"])
+        x0 += [t0[s] for s in ("xp", "p1", "p2", "us")]
+    return np.array([getattr(tr, n) for n in FREE] + x0)
+
+
 def sbc(n_datasets, args):
     """Simulation-based calibration of the 12 physical parameters with the default engine.
 
     Truth ~ prior (uniform +-15 % around Table 2 for each of the 12, the identification's own
-    bounds, so that every draw gives a well-behaved plant); data ~ the test bed's three
-    Fig. 2 programs, the first ``--sbc-samples`` samples of each; initial states estimated;
-    ``identify()`` with its defaults (the ``imh`` sampler, stop on convergence). Reports how
-    many 90 % central intervals cover the truth against the 99 % binomial band (Talts et al.
-    2018: calibrated posteriors cover at the nominal rate).
+    bounds and prior, so that every draw gives a well-behaved plant); data ~ the test bed's
+    three Fig. 2 programs, the first ``--sbc-samples`` samples of each (Gaussian sensor noise
+    and the test bed's quantisation, which the likelihood does not model: 1 µm on 5 µm noise,
+    0.4 kPa on 10 kPa, 0.3 mV on 2 mV); initial states estimated (their truth, rest with
+    ``vp = dus = z = 0``, is what the likelihood assumes); ``identify()`` with its defaults
+    (the ``imh`` sampler, stop on convergence).
+
+    Reports (Talts et al. 2018): how many 90 % central intervals cover the truth against the
+    99 % binomial band, and the uniformity of the ranks ``u = P(theta < truth | data)`` (the
+    posterior CDF at the truth, uniform when calibrated) by a chi-square test on 10 bins. Both
+    treat the 12 intervals of one dataset as independent, which they are not (the posterior
+    correlations): the band and the p-value are approximate. Per dataset it also prints
+    ``D = sum_c (SS_c(truth) - SS_c(fit)) / sigma2_c``, twice the log-likelihood by which the
+    least-squares fit beats the truth: about chi-square(24) when the fit found the global
+    optimum, negative when it stopped in a local one (then the independence sampler, centred
+    on the fit, would miss the posterior).
     """
-    from scipy.stats import binom
+    from scipy.stats import binom, chi2
+
+    from hydrolab.ident.identify import prepare_experiments
+    from hydrolab.ident.likelihood import HydraulicLikelihood
 
     th = ServoParams()
     bounds = {n: (0.85 * getattr(th, n), 1.15 * getattr(th, n)) for n in FREE}
     rng = np.random.default_rng(7)
     hits, n_int, evals, unconv = 0, 0, 0, 0
     per = {n: 0 for n in FREE}
+    ranks = []
     t0 = time.perf_counter()
     for j in range(n_datasets):
         tr = th.replace(**{n: rng.uniform(*bounds[n]) for n in FREE})
@@ -201,26 +228,44 @@ def sbc(n_datasets, args):
         idata = identify(logs, priors=pri, channels="xp,p1,p2,us", seed=j,
                          workers=args.workers, progress=False)
         evals += total_evals(idata)
-        unconv += not provenance(idata)["convergence"]["converged"]
+        prov = provenance(idata)
+        unconv += not prov["convergence"]["converged"]
         got = 0
+        missed = []
         for n in FREE:
             c = interval_contains(idata, n, getattr(tr, n), 0.90)
             hits += c
             got += c
             per[n] += c
             n_int += 1
-        print(f"  dataset {j}: {got}/{len(FREE)} covered, {time.perf_counter() - t0:.0f} s so "
-              "far", flush=True)
+            x = idata.posterior[n].values
+            ranks.append(float(np.mean(x < getattr(tr, n))))
+            if not c:
+                missed.append(f"{n} {(getattr(tr, n) - x.mean()) / x.std():+.1f} sd")
+        lik = HydraulicLikelihood(prepare_experiments(logs), pri, ("xp", "p1", "p2", "us"),
+                                  initial_state="estimate")
+        s2 = np.asarray(idata.posterior["sigma2"].values).reshape(-1, 4).mean(axis=0)
+        dev = float(np.sum((lik(_truth_vector(lik, tr, logs))
+                            - lik(np.array(prov["fit"]["theta"]))) / s2))
+        print(f"  dataset {j}: {got}/{len(FREE)} covered (missed: {', '.join(missed) or '-'}), "
+              f"D = {dev:.1f}, {prov['convergence']['message']}, "
+              f"{time.perf_counter() - t0:.0f} s so far", flush=True)
     lo, hi = binom.ppf(0.005, n_int, 0.9), binom.ppf(0.995, n_int, 0.9)
     wall = time.perf_counter() - t0
+    counts = np.histogram(ranks, bins=10, range=(0.0, 1.0))[0]
+    stat = float(np.sum((counts - len(ranks) / 10) ** 2 / (len(ranks) / 10)))
+    p_rank = float(chi2.sf(stat, 9))
     print(f"SBC: {n_datasets} datasets x {len(FREE)} parameters: {hits}/{n_int} 90 % intervals "
           f"cover the truth ({hits / max(n_int, 1):.3f}); 99 % binomial band [{lo:.0f}, "
           f"{hi:.0f}]; {wall:.0f} s (target <= 900 s); {evals} likelihood evaluations; "
           f"{unconv} run(s) unconverged")
+    print(f"ranks P(theta < truth | data), 10 bins: {counts.tolist()}; chi-square {stat:.1f} "
+          f"on 9 dof, p = {p_rank:.3f}")
     print("per parameter: " + ", ".join(f"{n} {v}/{n_datasets}" for n, v in per.items()))
     ok = lo <= hits <= hi and wall <= 900
     print("TARGETS MET" if ok else "TARGETS NOT MET")
-    return ok
+    return {"ok": ok, "hits": hits, "n": n_int, "band": (lo, hi), "wall": wall,
+            "rank_p": p_rank, "unconverged": unconv}
 
 
 def main():
@@ -244,7 +289,7 @@ def main():
     ap.add_argument("--sbc-samples", type=int, default=2000,
                     help="samples per log in the SBC datasets (default 2000 = 2 s)")
     args = ap.parse_args()
-    ok = sbc(args.sbc, args) if args.sbc else end_to_end(args)
+    ok = sbc(args.sbc, args)["ok"] if args.sbc else end_to_end(args)
     return 0 if ok else 1
 
 

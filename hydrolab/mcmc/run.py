@@ -368,6 +368,12 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
 
 
 
+#: Post-warm-up acceptance rate of the ``imh`` sampler below which an unconverged run's
+#: message points to the random-walk samplers [INFERRED: converged runs of the benchmark
+#: problem accept LOWACC_MEASURED; a misspecified model's runs accept well under it].
+LOW_ACCEPTANCE = 0.05
+
+
 def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings, init_cov,
                 residuals, starts, executor, checkpoint_dir, checkpoint_interval, resume,
                 progress):
@@ -427,6 +433,15 @@ def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings
            f"NOT CONVERGED: budget of {kept} draws per chain used up with max R-hat "
            f"{last[1]:.4f} (target <= {settings.rhat_target}) and min bulk ESS {last[2]:.0f} "
            f"(target >= {settings.ess_target:g})")
+    acc = float(out["acc"][:, out["tune_rows"]:].mean()) if kept > 0 else float("nan")
+    if not conv and acc < LOW_ACCEPTANCE:
+        # an independence proposal fitted at the least-squares optimum only works when the
+        # posterior is close to Gaussian there; a misspecified model (or a multimodal or
+        # strongly curved posterior) makes nearly every proposal fail
+        msg += (f"; acceptance rate {acc:.3f}: the posterior is far from the Gaussian "
+                "proposal (a model that cannot fit the data, or a strongly non-Gaussian "
+                "posterior), where a random-walk sampler copes better: try sampler='am' "
+                "(hydrolab identify --sampler am)")
     if not settings.stop_on_convergence:
         msg = f"fixed length {kept} draws per chain: max R-hat {last[1]:.4f}, min bulk ESS " \
               f"{last[2]:.0f} ({'targets met' if conv else 'TARGETS NOT MET'})"
