@@ -86,10 +86,13 @@ def run_one(sampler, seed, args, draws=None, tune=None):
     rows = {r["name"]: r for r in summary_rows(idata, include_x0=True)}
     par = [r for n, r in rows.items() if not n.startswith("sigma2")]
     worst = min(par, key=lambda r: r["ess_bulk"])
+    x0_ess = min(r["ess_bulk"] for r in par if r["name"].startswith("x0_"))
+    phys_ess = min(r["ess_bulk"] for r in par if not r["name"].startswith("x0_"))
     prov = provenance(idata)
     return {"sampler": sampler, "seed": seed, "wall": wall,
             "max_rhat": max(r["r_hat"] for r in par), "min_ess": worst["ess_bulk"],
             "worst": worst["name"], "evals": total_evals(idata),
+            "x0_ess": x0_ess, "phys_ess": phys_ess,
             "ess_per_1k": 1000.0 * worst["ess_bulk"] / total_evals(idata),
             "draws": int(idata.posterior.sizes["draw"]),
             "converged": prov["convergence"]["converged"],
@@ -156,6 +159,13 @@ def end_to_end(args):
               f"max R-hat {worst_r:.4f} (<= 1.01); worst min ESS {worst_e:.0f} (>= 400); "
               f"worst min ESS per 1000 evaluations {per:.2f}")
         ok &= med <= 90 and worst_r <= 1.01 and worst_e >= 400
+        # issue 13 item 2: the initial states must stop setting the chain length
+        for r in results:
+            who = ("initial states" if r["x0_ess"] < r["phys_ess"] else "physical parameters")
+            print(f"{r['sampler']} seed {r['seed']}: min bulk ESS of the 12 initial states "
+                  f"{r['x0_ess']:.0f}, of the 12 physical parameters {r['phys_ess']:.0f} "
+                  f"(the {who} set the chain length)")
+        ok &= all(r["x0_ess"] >= r["phys_ess"] for r, _ in new_runs)
         if ref is not None:
             ratio = per / ref[0]["ess_per_1k"]
             print(f"ESS per 1000 evaluations on the worst parameter: imh {per:.2f} vs am "
@@ -221,6 +231,8 @@ def sbc(n_datasets, args):
     t0 = time.perf_counter()
     for j in range(n_datasets):
         tr = th.replace(**{n: rng.uniform(*bounds[n]) for n in FREE})
+        if j < getattr(args, "sbc_first", 0):
+            continue  # the truths are drawn in order: dataset j is the same in every run
         logs = [get_experiment(c).run(tr, seed=1000 + 10 * j + i).slice(0, args.sbc_samples)
                 for i, c in enumerate(CASES)]
         pri = make_priors(FREE, base=tr, bounds=bounds,
@@ -249,19 +261,21 @@ def sbc(n_datasets, args):
                             - lik(np.array(prov["fit"]["theta"]))) / s2))
         print(f"  dataset {j}: {got}/{len(FREE)} covered (missed: {', '.join(missed) or '-'}), "
               f"D = {dev:.1f}, {prov['convergence']['message']}, "
-              f"{time.perf_counter() - t0:.0f} s so far", flush=True)
+              f"{time.perf_counter() - t0:.0f} s so far; ranks "
+              f"{' '.join(f'{u:.3f}' for u in ranks[-len(FREE):])}", flush=True)
     lo, hi = binom.ppf(0.005, n_int, 0.9), binom.ppf(0.995, n_int, 0.9)
     wall = time.perf_counter() - t0
     counts = np.histogram(ranks, bins=10, range=(0.0, 1.0))[0]
     stat = float(np.sum((counts - len(ranks) / 10) ** 2 / (len(ranks) / 10)))
     p_rank = float(chi2.sf(stat, 9))
-    print(f"SBC: {n_datasets} datasets x {len(FREE)} parameters: {hits}/{n_int} 90 % intervals "
+    n_run = n_int // len(FREE)
+    print(f"SBC: {n_run} datasets x {len(FREE)} parameters: {hits}/{n_int} 90 % intervals "
           f"cover the truth ({hits / max(n_int, 1):.3f}); 99 % binomial band [{lo:.0f}, "
           f"{hi:.0f}]; {wall:.0f} s (target <= 900 s); {evals} likelihood evaluations; "
           f"{unconv} run(s) unconverged")
     print(f"ranks P(theta < truth | data), 10 bins: {counts.tolist()}; chi-square {stat:.1f} "
           f"on 9 dof, p = {p_rank:.3f}")
-    print("per parameter: " + ", ".join(f"{n} {v}/{n_datasets}" for n, v in per.items()))
+    print("per parameter: " + ", ".join(f"{n} {v}/{n_run}" for n, v in per.items()))
     ok = lo <= hits <= hi and wall <= 900
     print("TARGETS MET" if ok else "TARGETS NOT MET")
     return {"ok": ok, "hits": hits, "n": n_int, "band": (lo, hi), "wall": wall,
@@ -286,6 +300,8 @@ def main():
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--sbc", type=int, default=0, metavar="N",
                     help="run simulation-based calibration over N datasets instead")
+    ap.add_argument("--sbc-first", type=int, default=0, metavar="J",
+                    help="run SBC datasets J..N-1 only (the same datasets as in a full run)")
     ap.add_argument("--sbc-samples", type=int, default=2000,
                     help="samples per log in the SBC datasets (default 2000 = 2 s)")
     args = ap.parse_args()

@@ -369,8 +369,9 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
 
 
 #: Post-warm-up acceptance rate of the ``imh`` sampler below which an unconverged run's
-#: message points to the random-walk samplers [INFERRED: converged runs of the benchmark
-#: problem accept LOWACC_MEASURED; a misspecified model's runs accept well under it].
+#: message points to the random-walk samplers [INFERRED from measurements: converged runs
+#: accepted 0.28-0.70 (issue 13's command on the bundled Fig. 2 logs 0.47, the 2 s SBC
+#: datasets 0.28); with Fs fixed 30 % below the truth (tests/ident/test_checks.py) 0.029].
 LOW_ACCEPTANCE = 0.05
 
 

@@ -112,6 +112,10 @@ def test_misspecified_model_is_flagged():
         idata = identify(logs, priors=wrong, **kw)
     chk = provenance(idata)["predictive_check"]
     assert not chk["ok"] and "xp" in chk["flagged"]
+    # the independence sampler's acceptance collapses on the misfit: the verdict says so and
+    # points to the random-walk sampler
+    conv = provenance(idata)["convergence"]
+    assert not conv["converged"] and "--sampler am" in conv["message"], conv["message"]
     assert "WARNING: the model does not explain the data" in summary(idata)
     with pytest.warns(ModelMisfitWarning):
         first = identify(logs, priors=make_priors(("cs", "Fc", "kv"), base=base),
@@ -123,3 +127,65 @@ def test_misspecified_model_is_flagged():
         warnings.simplefilter("error", ModelMisfitWarning)
         right = identify(logs, priors=make_priors(("cs", "Fc", "kv"), base=base), **kw)
     assert provenance(right)["predictive_check"]["ok"]
+
+
+#: The free parameters of issue 13's default command.
+ISSUE13_FREE = "cs,k,zeta,wn,Fc,Fs,kv,sigma0,sigma1,vs,Li,l2"
+
+
+def _converged_everywhere(idata):
+    """max R-hat <= 1.01 and min bulk ESS >= 400 over every sampled variable, recomputed with
+    arviz (outside truth for the sampler's own numpy diagnostics)."""
+    import arviz as az
+
+    names = json.loads(idata.posterior.attrs["names"])
+    rhat = az.rhat(idata.posterior[names])
+    ess = az.ess(idata.posterior[names], method="bulk")
+    return (max(float(rhat[n]) for n in names), min(float(ess[n]) for n in names))
+
+
+@pytest.mark.slow
+def test_issue13_default_command_converges(tmp_path):
+    """The command of issue 13 (12 physical + 12 initial-state parameters, four channels, four
+    chains, every other option at its default) converges and covers the logs' truth.
+    Measured 2026-12-16 (2 cores shared, load ~10): 1920 draws per chain, 8572 evaluations,
+    R-hat 1.0096, min bulk ESS 800, 158 s wall (about 34 s on the quiet machine)."""
+    out = tmp_path / "post.nc"
+    code = main(["identify", *FIG2, "--free", ISSUE13_FREE, "--channels", "xp,p1,p2,us",
+                 "--chains", "4", "--seed", "1", "--no-progress", "--out", str(out)])
+    assert code == 0
+    idata = load(out)
+    names = json.loads(idata.posterior.attrs["names"])
+    assert len(names) == 24 and provenance(idata)["convergence"]["converged"]
+    max_rhat, min_ess = _converged_everywhere(idata)
+    assert max_rhat <= 1.01 and min_ess >= 400
+    truth = _truth(FIG2[0])
+    # 12 intervals at 99 %: the family-wise miss rate of calibrated intervals is ~11 %, so
+    # the gate is 11 of 12 (a miss of two has probability ~0.6 %)
+    covered = sum(interval_contains(idata, n, truth[n], 0.99) for n in ISSUE13_FREE.split(","))
+    assert covered >= 11
+
+
+def test_issue13_default_command_small(tmp_path, log_files):
+    """The same command on a smaller problem (two 1 s logs, the five valve/friction
+    parameters that differ from Table 2 free; Li and Fs fixed at the logs' truth in a prior
+    file): exit 0, the sampler's verdict says converged and arviz agrees, truth covered."""
+    from tests.ident.conftest import TRUTH
+
+    pri = tmp_path / "priors.toml"
+    pri.write_text(f"[fixed]\nLi = {TRUTH.Li!r}\nFs = {TRUTH.Fs!r}\n")
+    out = tmp_path / "post.nc"
+    free = ("cs", "k", "zeta", "wn", "kv")
+    code = main(["identify", *map(str, log_files), "--free", ",".join(free), "--priors",
+                 str(pri), "--channels", "xp,p1,p2,us", "--chains", "4", "--seed", "1",
+                 "--no-progress", "--out", str(out)])
+    assert code == 0
+    idata = load(out)
+    conv = provenance(idata)["convergence"]
+    assert conv["converged"] and conv["message"].startswith("converged after")
+    max_rhat, min_ess = _converged_everywhere(idata)
+    # the sampler stops at its own check: arviz on the same draws agrees to rounding
+    assert max_rhat <= 1.01 + 1e-9 and min_ess >= 400 - 1e-6
+    assert abs(max_rhat - conv["max_rhat"]) < 1e-9
+    for n in free:
+        assert interval_contains(idata, n, getattr(TRUTH, n), 0.99), n
