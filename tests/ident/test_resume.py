@@ -46,7 +46,9 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_midwa
         assert np.array_equal(got.sample_stats[v].values, ref.sample_stats[v].values), v
 
 
-IMH_ARGS = ["--free", "cs,zeta,wn", "--chains", "4", "--draws", "3000", "--seed", "7",
+# 1200 draws (capped: the model is misspecified, it never converges): ~18 convergence checks,
+# the kill comes after the first; 3000 cost this CI ~40 s more for the same check
+IMH_ARGS = ["--free", "cs,zeta,wn", "--chains", "4", "--draws", "1200", "--seed", "7",
             "--no-progress", "--allow-unconverged"]
 
 
@@ -69,7 +71,7 @@ def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_m
     del args[i:i + 2]
     assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
                  "--resume", *args]) == 0
-    ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=4, n_draws=3000, seed=7,
+    ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=4, n_draws=1200, seed=7,
                    progress=False)
     got = load(out)
     assert got.posterior.attrs["sampler"] == "imh"
