@@ -16,7 +16,16 @@ evaluation counts are machine-independent): imh seeds 1, 2, 3 converged after 18
 1856 draws per chain with 7550, 5987, 7651 likelihood evaluations (LS fit and starts
 included), max R-hat 1.0093 / 1.0092 / 1.0097, min bulk ESS 568 / 506 / 567, worst ESS per
 1000 evaluations 75.2 / 84.6 / 74.2, against AM's 6.6 (issue 13: 60000 draws, 259509
-evaluations, min ESS 1718) - 11x; wall 146-227 s under that load.
+evaluations, min ESS 1718) - 11x; wall 146-227 s under that load. 2026-12-16 (2 cores, the
+lead's run): 2048 / 1728 / 2048 draws, 8363 / 7157 / 8424 evaluations, max R-hat 1.0093 /
+1.0089 / 1.0098, min bulk ESS 507 (Fs) / 592 (vs) / 447 (Fs), 60.6 / 82.7 / 53.1 per 1000
+evaluations, wall 33.2 / 28.3 / 33.6 s; the slowest parameter is a friction parameter, no
+longer an initial state.
+
+SBC (``--sbc 20``, 2 s logs): datasets 0-2, 2 cores at load ~7-10 (about five times the
+machine's capacity asked for): 28/36 90 % intervals covered, 3 of them converged after
+4160-4864 draws per chain (the third hit the 5000 cap at R-hat 1.0146), ~200 s per dataset at
+that load; D = 24.0 / 36.6 / 28.8 (chi-square(24)-like: the fits found the global optimum).
 
 Earlier AM defaults (60000 draws after 10000 warm-up rows, 2 cores, quiet): AM's ESS per
 likelihood evaluation beat DRAM's (the delayed-rejection stage costs a model call and rescues
