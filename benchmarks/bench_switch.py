@@ -1,97 +1,191 @@
 """The intelligent switch against the fixed gains a user would keep without it.
 
-Per scenario and seed, four runs of the same real system (``cosimulate``, lock-step): the
-switch (starting from the offline-tuned controller, learning the plant as it runs), and with
-hand-overs disabled the fixed P baseline (Kp = 60 V/m), the fixed offline-tuned controller
-(BF-PSO on the simulator as ``hydrolab tune`` finds it, in the box from the linearised plant
-with the gain-margin check) and the PID the issue measured (Kp 120, Ki 5000, Kd 0.3: the
-tuned gains of the old default box). ISE of the real system from 2 s to the end (m² s).
-Printed: medians over the seeds, the worst switch/tuned ratio, hand-overs, reverts, unsafe
-hand-overs (applied gains that break the safety limits on the hidden truth), time to recover
-the pre-disturbance 1 s ISE, and the online estimates' error 2 s after the disturbance.
+Per scenario and seed, four runs of the same real system (``cosimulate``, lock-step, the same
+sensor-noise stream for the same seed): the switch (starting from the offline-tuned controller,
+learning the plant as it runs), and with hand-overs disabled the fixed P baseline
+(Kp = 60 V/m), the fixed offline-tuned controller (BF-PSO on the simulator as ``hydrolab
+tune`` finds it, in the box from the linearised plant with the gain-margin check) and the PID
+the issue measured (Kp 120, Ki 5000, Kd 0.3: the tuned gains of the old default box). ISE of
+the real system from 2 s to the end (m² s).
 
-Usage: ``python benchmarks/bench_switch.py [--quick] [--seeds N] [--scenarios a,b]``
-(``--quick``: 1 seed, 8 s runs). Wall-clock time depends on the machine's load.
+Printed per scenario: medians over the seeds of the four ISEs, switch/tuned (median of the
+per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), unsafe
+hand-overs (applied gains that break the safety limits on the hidden truth, summed over the
+seeds), time to recover the pre-disturbance 1 s ISE, and the online estimate of the parameter
+the disturbance changes: its largest relative error from 2 s after the step to the end
+(``n/i``: not identified — Fc, see :mod:`hydrolab.control.learning`; ``-``: no parameter
+changes).
+
+Usage: ``python benchmarks/bench_switch.py [--full] [--seeds N] [--scenarios a,b]
+[--workers N]``. The default runs seeds 1-3 at the scenarios' full durations (what is
+measured is unchanged, only the number of seeds); ``--full`` runs seeds 1-5, the issue's
+targets. Runs are spread over ``--workers`` processes (default: the machine's cores, at most
+2; the project's spawn process pool, :func:`hydrolab.ident.executors.process_executor`).
+Wall-clock time depends on the machine's load.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
-
-from hydrolab.control.cosim import SCENARIOS, cosimulate, offline_tuned
-from hydrolab.control.experiments import disturbance_metrics, unsafe_handovers
 
 ISSUE_PID = (120.0, 5000.0, 0.3)
 P_BASELINE = (60.0, 0.0, 0.0)
 ORDER = ("nominal", "pressure-disturbance", "mass-disturbance", "wrong-model",
          "friction-increase", "sensor-bias", "reference-change", "adversarial")
+#: the parameter each scenario's disturbance changes (None: no plant parameter changes)
+CHANGED = {"pressure-disturbance": "ps", "mass-disturbance": "m", "wrong-model": "cs",
+           "friction-increase": "Fc"}
+DISTURBANCE = ("pressure-disturbance", "mass-disturbance", "wrong-model", "friction-increase",
+               "sensor-bias", "reference-change")
 
 
-def estimate_error(r, t_d):
-    """Largest relative error of the used estimates (ps, cs) at ``t_d + 2 s`` (or at the end)."""
-    out = {}
-    for name in r.scenario.learner.used:
-        t, v, _ = r.estimate(name)
-        if t.size == 0:
-            continue
-        k = int(np.searchsorted(t, min((t_d or 0.0) + 2.0, t[-1])))
-        k = min(k, t.size - 1)
-        tv = r.true_value(name, t[k:k + 1])[0]
-        out[name] = abs(v[k] / tv - 1.0)
+def estimate_error(r, name, t_d) -> float:
+    """Largest relative error of the online estimate of ``name`` from ``t_d + 2 s`` on."""
+    from hydrolab.control.learning import LEARNED
+
+    if name is None:
+        return float("nan")
+    if name not in r.scenario.learner.used or name not in LEARNED:
+        return float("inf")  # not identified
+    t, v, _ = r.estimate(name)
+    m = t >= (t_d or 0.0) + 2.0
+    if not np.any(m):
+        return float("nan")
+    return float(np.max(np.abs(v[m] / r.true_value(name, t[m]) - 1.0)))
+
+
+def _tune(name):
+    from hydrolab.control.cosim import SCENARIOS, offline_tuned
+
+    return name, tuple(offline_tuned(SCENARIOS[name]).gains.values)
+
+
+def _run(name, seed, kind, gains):
+    """One run in a worker: a small dict of what the table needs."""
+    from hydrolab.control.cosim import SCENARIOS, cosimulate
+    from hydrolab.control.experiments import disturbance_metrics, unsafe_handovers
+
+    sc = SCENARIOS[name].with_(baseline=tuple(gains["tuned"]))
+    if kind != "switch":
+        sc = sc.fixed(gains[kind])
+    r = cosimulate(sc, seed=seed)
+    out = {"name": name, "seed": seed, "kind": kind, "ise": r.ise_between(2.0, 1e9)}
+    if kind == "switch":
+        t_d = sc.disturbance_time
+        T = r.t[-1]
+        out.update(ho=r.count("switch"), rev=r.count("revert"), unsafe=unsafe_handovers(r),
+                   rec=(disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
+                        else float("nan")),
+                   est=estimate_error(r, CHANGED.get(name), t_d))
+    else:
+        out["ho"] = r.count("switch")  # must be 0: a fixed run never changes its gains
+    return out
+
+
+def _table(rows, seeds, full):
+    lines = [f"bench_switch: seeds {seeds[0]}-{seeds[-1]} per scenario"
+             f"{' (--full)' if full else ''}; ISE of the real system from 2 s to the end "
+             "(m^2 s), medians over the seeds; sw/tuned = median of the per-seed ratios, "
+             "worst = the largest"]
+    hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
+           f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
+           f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
+    lines.append(hdr)
+    for name, m in rows:
+        est = m["est"]
+        est_s = ("-" if np.isnan(est) else
+                 "n/i" if not np.isfinite(est) else f"{100 * est:.1f}%")
+        lines.append(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
+                     f"{m['issue']:>10.3g}{m['ratio']:>9.2f}{m['worst']:>7.2f}"
+                     f"{m['sw_issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{m['maxrev']:>7d}"
+                     f"{m['unsafe']:>7d}{m['rec']:>10.2f}{est_s:>8}")
+    return lines
+
+
+def _targets(rows):
+    """The issue's targets, met or not, one line each."""
+    d = dict(rows)
+    out = []
+    for name in DISTURBANCE:
+        if name in d:
+            v = d[name]["ratio"]
+            out.append(f"  median switch/tuned <= 0.70 in {name}: {v:.2f} "
+                       f"{'met' if v <= 0.7 else 'NOT met'}")
+    worst = max(m["worst"] for m in d.values())
+    out.append(f"  never above 1.0x in any scenario or seed: worst {worst:.2f} "
+               f"{'met' if worst <= 1.0 else 'NOT met'}")
+    if "adversarial" in d:
+        u = d["adversarial"]["unsafe"]
+        out.append(f"  zero unsafe hand-overs (adversarial): {u} {'met' if u == 0 else 'NOT met'}")
+    mr = max(m["maxrev"] for m in d.values())
+    out.append(f"  at most one revert per run: worst {mr} {'met' if mr <= 1 else 'NOT met'}")
+    for name, par in CHANGED.items():
+        if name in d:
+            e = d[name]["est"]
+            out.append(f"  estimate of {par} within 5 % from 2 s after the step ({name}): "
+                       + ("not identified" if not np.isfinite(e) else
+                          f"{100 * e:.1f} % {'met' if e <= 0.05 else 'NOT met'}"))
     return out
 
 
 def main(argv=None):
+    from hydrolab.ident.executors import process_executor
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seeds", type=int, default=None)
-    ap.add_argument("--scenarios", default=None)
+    ap.add_argument("--full", action="store_true", help="seeds 1-5 (the issue's targets)")
+    ap.add_argument("--seeds", type=int, default=None, help="number of seeds (default 3)")
+    ap.add_argument("--scenarios", default=None, help="comma-separated scenario names")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     a = ap.parse_args(argv)
-    seeds = list(range(1, 1 + (a.seeds or (1 if a.quick else 5))))
+    seeds = list(range(1, 1 + (a.seeds or (5 if a.full else 3))))
     names = a.scenarios.split(",") if a.scenarios else list(ORDER)
+    unknown = [n for n in names if n not in ORDER]
+    if unknown:
+        ap.error(f"--scenarios: unknown {', '.join(unknown)}; expected among {', '.join(ORDER)}")
     t_start = time.time()
+    with process_executor(max(1, a.workers)) as ex:
+        tuned = dict(f.result() for f in [ex.submit(_tune, n) for n in names])
+        print(f"  offline tuning done ({time.time() - t_start:.0f} s)", flush=True)
+        futs = []
+        for name in names:
+            gains = {"tuned": tuned[name], "base": P_BASELINE, "issue": ISSUE_PID}
+            for seed in seeds:
+                for kind in ("switch", "tuned", "base", "issue"):
+                    futs.append(ex.submit(_run, name, seed, kind, gains))
+        res = [f.result() for f in futs]
+    by = {(r["name"], r["seed"], r["kind"]): r for r in res}
+    assert all(r["ho"] == 0 for r in res if r["kind"] != "switch")
     rows = []
     for name in names:
-        sc = SCENARIOS[name]
-        T = min(sc.duration, 8.0) if a.quick else sc.duration
-        tuned = offline_tuned(sc)
-        per = []
-        for seed in seeds:
-            r = cosimulate(sc, seed=seed, duration=T)
-            fx = {k: cosimulate(sc.fixed(g), seed=seed, duration=T) for k, g in
-                  (("base", P_BASELINE), ("tuned", tuned.gains.values), ("issue", ISSUE_PID))}
-            t_d = sc.disturbance_time
-            rec = (disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
-                   else float("nan"))
-            per.append({"sw": r.ise_between(2, 1e9), "base": fx["base"].ise_between(2, 1e9),
-                        "tuned": fx["tuned"].ise_between(2, 1e9),
-                        "issue": fx["issue"].ise_between(2, 1e9),
-                        "ho": r.count("switch"), "rev": r.count("revert"),
-                        "unsafe": unsafe_handovers(r), "rec": rec,
-                        "est": max(estimate_error(r, t_d).values(), default=float("nan"))})
-        med = {k: float(np.median([p[k] for p in per])) for k in per[0]}
-        worst = max(p["sw"] / p["tuned"] for p in per)
-        rows.append((name, med, worst, max(p["rev"] for p in per),
-                     sum(p["unsafe"] for p in per), tuned.gains.values))
-        print(f"  {name}: done ({time.time() - t_start:.0f} s)", flush=True)
-    q = "(quick: runs cut to 8 s)" if a.quick else ""
-    print(f"\nbench_switch: {len(seeds)} seed(s) per scenario {q}; ISE of the real system "
-          "from 2 s to the end (m^2 s), medians; 'worst' = largest switch/tuned over seeds")
-    hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
-           f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
-           f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
-    print(hdr)
-    for name, m, worst, maxrev, unsafe, _ in rows:
-        print(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
-              f"{m['issue']:>10.3g}{m['sw'] / m['tuned']:>9.2f}{worst:>7.2f}"
-              f"{m['sw'] / m['issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{maxrev:>7d}"
-              f"{unsafe:>7d}{m['rec']:>10.2f}{100 * m['est']:>7.1f}%")
+        sw = [by[name, s, "switch"] for s in seeds]
+        ise = {k: [by[name, s, k]["ise"] for s in seeds] for k in ("tuned", "base", "issue")}
+        ratio = [w["ise"] / t for w, t in zip(sw, ise["tuned"], strict=True)]
+        rows.append((name, {
+            "sw": float(np.median([w["ise"] for w in sw])),
+            **{k: float(np.median(v)) for k, v in ise.items()},
+            "ratio": float(np.median(ratio)), "worst": float(max(ratio)),
+            "sw_issue": float(np.median([w["ise"] / i for w, i in
+                                         zip(sw, ise["issue"], strict=True)])),
+            "ho": float(np.median([w["ho"] for w in sw])),
+            "rev": float(np.median([w["rev"] for w in sw])),
+            "maxrev": int(max(w["rev"] for w in sw)),
+            "unsafe": int(sum(w["unsafe"] for w in sw)),
+            "rec": float(np.median([w["rec"] for w in sw])),
+            "est": float(max(w["est"] for w in sw))}))
+        per = ", ".join(f"{r:.2f}" for r in ratio)
+        print(f"  {name}: switch/tuned per seed {per}", flush=True)
+    print()
+    print("\n".join(_table(rows, seeds, a.full)))
+    print("\ntargets:")
+    print("\n".join(_targets(rows)))
     print("\noffline-tuned gains per scenario (Kp, Ki, Kd): " + "; ".join(
-        f"{n} ({', '.join(f'{v:.4g}' for v in g)})" for n, *_, g in rows))
-    print(f"total wall time {time.time() - t_start:.0f} s")
+        f"{n} ({', '.join(f'{v:.4g}' for v in tuned[n])})" for n in names))
+    print(f"total wall time {time.time() - t_start:.0f} s ({a.workers} worker processes; "
+          "the machine's load counts)")
 
 
 if __name__ == "__main__":

@@ -157,6 +157,25 @@ def spectral_radius(Ad, Bd, spec, gains, gain_margin: float = 1.0) -> float:
     return out
 
 
+def spectral_radii(Ad, Bd, spec, gains, gain_margin: float = 1.0) -> np.ndarray:
+    """:func:`spectral_radius` of every row of ``gains`` (n, n_gains), in one batched
+    eigenvalue call: the closed loop is affine in the gains, so ``Φ(θ) = Φ₀ + Σ θ_i Φ_i``."""
+    G = np.atleast_2d(np.asarray(gains, dtype=float))
+    out = np.zeros(G.shape[0])
+    n_g = G.shape[1]
+    for f in ((1.0,) if gain_margin == 1.0 else (1.0, gain_margin, 1.0 / gain_margin)):
+        B = f * np.asarray(Bd)
+        base = closed_loop_matrix(Ad, B, spec, np.zeros(n_g))
+        parts = []
+        for i in range(n_g):
+            e = np.zeros(n_g)
+            e[i] = 1.0
+            parts.append(closed_loop_matrix(Ad, B, spec, e) - base)
+        Phi = base[None] + np.einsum("ni,ijk->njk", G, np.array(parts))
+        out = np.maximum(out, np.max(np.abs(np.linalg.eigvals(Phi)), axis=1))
+    return out
+
+
 def _edge(stable, lo, hi, iters=40):
     """Largest value in [lo, hi] with ``stable(value)``, by bisection (``stable(lo)`` holds)."""
     if stable(hi):
@@ -274,4 +293,4 @@ def widen_edges(bounds, x, *, rel: float = 0.01, factor: float = 2.0):
 
 
 __all__ = ["GainBox", "closed_loop_matrix", "gain_box", "operating_point", "sampled_plant",
-           "spectral_radius", "widen_edges"]
+           "spectral_radii", "spectral_radius", "widen_edges"]

@@ -100,6 +100,9 @@ class Scenario:
     t_disturbance : float, optional
         When the disturbance acts (s), for the recovery metrics; default the first
         disturbance's start.
+    handovers : bool
+        ``False``: no search round is started and the gains never change (the fixed-gain
+        comparison of :meth:`fixed`).
     """
 
     name: str
@@ -122,6 +125,7 @@ class Scenario:
     friction_ramp: tuple | None = None
     sensor_bias: tuple | None = None
     t_disturbance: float | None = None
+    handovers: bool = True
 
     def __post_init__(self):
         if not (isinstance(self.duration, (int, float)) and 0.1 <= self.duration <= 3600):
@@ -169,10 +173,12 @@ class Scenario:
         return min(ts) if ts else None
 
     def fixed(self, gains=None) -> Scenario:
-        """The scenario with hand-overs disabled (no search rounds), under ``gains`` (default
-        the baseline): the fixed-gain comparison."""
+        """The scenario with hand-overs disabled (no search round, no learning: neither can
+        touch the real plant's loop then), under ``gains`` (default the baseline): the
+        fixed-gain comparison, on the same sensor-noise stream for the same seed."""
         return replace(self, baseline=self.baseline if gains is None else tuple(gains),
-                       search=replace(self.search, round_gap=1e9), adversary=False)
+                       handovers=False, adversary=False,
+                       learner=replace(self.learner, enabled=False))
 
 
 def tuning_problem(sc: Scenario):
@@ -456,7 +462,8 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     n_rec = int(round(sw.gate.recovery / dt))
     n_blend = int(round(sw.blend / dt))
     n_gap = max(1, int(round(se.round_gap / dt)))
-    horizon = n + n_lead + W + n_rec + 2
+    n_ahead = max(W + n_rec, int(round(se.horizon / dt)))  # reference known ahead
+    horizon = n + n_lead + n_ahead + 2
     t_all = dt * np.arange(horizon)
     ref_all = sc.reference.sample(t_all)
     gains0 = sc.gains0
@@ -519,9 +526,8 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
             if reason is not None and handovers:
                 handovers[-1][6] = True
             # 4. a new search round?
-            if (not runner.busy() and switch.idle(k) and k >= k_next_round
-                    and k + n_lead + W + n_rec < horizon):
-                sl = slice(k, k + n_lead + W + n_rec)
+            if sc.handovers and not runner.busy() and switch.idle(k) and k >= k_next_round:
+                sl = slice(k, k + n_lead + n_ahead)
                 learned = learner.params()
                 PP = param_matrix([learned, *learner.draws(), *sc.draws])
                 switch.model_version = learner.version

@@ -5,13 +5,22 @@ simulator in parallel with the real system (Figs. 3-4) but does not say how it i
 
 * ``ps`` is measured (the supply transducer): a first-order filter of the reading, with the
   standard error of its noise.
-* ``m, Fc, kv`` by recursive least squares with exponential forgetting on the equation of
-  motion (Eq. 2 with the steady LuGre friction of Eqs. 3-5):
-  ``p1 A1 − p2 A2 − Fs σ(v) e^{−(v/vs)²} = m a + Fc σ(v)(1 − e^{−(v/vs)²}) + kv v``,
-  ``σ(v)`` a smooth sign ``tanh(v/v_eps)``, ``Fs, vs`` the simulator's. Every signal is passed
-  through the same second-order state-variable filter ``ω²/(s + ω)²`` (Young's SVF): ``a``
-  and ``v`` are its outputs' derivatives, never numerical double differences of a noisy
-  encoder.
+* ``m, kv`` by recursive least squares with exponential forgetting on the equation of
+  motion (Eq. 2 with the LuGre friction of Eqs. 3-5):
+  ``p1 A1 − p2 A2 − (σ0 z − σ1 r(v) z) − σ1 v = m a + kv v``, where ``z`` is a bristle
+  observer (Eq. 4 driven by the encoder's velocity, the simulator's Fc, Fs, vs, σ0) and
+  ``r(v) = |v| σ0 / g(v)`` its relaxation rate. Every signal is passed through the same
+  third-order state-variable filter ``ω³/(s + ω)³`` (Young's SVF): ``a`` and ``v`` are
+  states of the filtered encoder signal, never numerical differences of a noisy encoder,
+  and the σ1 v term uses the filter's velocity too (the dirty derivative of the observer
+  would lag it). With the model equal to the truth the estimates are unbiased (measured:
+  m within 0.5 %, kv within 6 %; ``tests/control/test_learning.py``). When the real σ1
+  differs from the simulator's, ``kv`` absorbs the difference (an effective viscous
+  coefficient: what the simulator needs). ``Fc`` is *not identifiable* from these signals
+  with Table 2's LuGre values: the bristle stiffness σ0 = 1521 N/m is so low that the
+  bristle never reaches its steady deflection ``g/σ0 ≈ 2 m`` and Fc enters only through the
+  slow relaxation rate; it keeps the simulator's value (a friction increase shows up in
+  ``kv`` and ``m`` instead).
 * ``cs`` by RLS on the two chamber flow balances (Eq. 6 and Eq. 9 rearranged):
   ``A1 v + (V1/β1) ṗ1 + Li (p1 − p2) + l1 (p1 − pt) = cs φ1`` and
   ``A2 v − (V2/β2) ṗ2 + Li (p1 − p2) − l2 (p2 − pt) = cs φ2``, with ``φ = us sign(Δp)
@@ -75,16 +84,11 @@ class LearnerSettings:
     enabled : bool
         ``False``: the simulator keeps its initial parameters (the ablation).
     used : tuple of str
-        The estimates the learned simulator takes over (default ``ps`` and ``cs``). ``m`` and
-        ``kv`` are estimated too but not used by default: measured on the test bed with the
-        simulator's own parameters as the truth, their regression is biased (m +8 %, kv ×5
-        on the 0.5 Hz sine) — the bristle observer and the friction law do not separate
-        inertia from the pre-sliding forces well enough; ``Fc`` is not identifiable from
-        these signals with Table 2's LuGre values (the bristle never reaches its steady
-        deflection ``g/σ0 ≈ 2 m``, so Fc enters only through the slow relaxation rate).
+        The estimates the learned simulator takes over: default ``ps, m, kv, cs`` (all but
+        the unidentifiable ``Fc``).
     """
 
-    omega: float = 60.0
+    omega: float = 30.0
     memory: float = 1.0
     v_min: float = 0.02
     v_eps: float = 0.005
@@ -92,7 +96,7 @@ class LearnerSettings:
     warmup: float = 0.5
     change_rel: float = 0.03
     enabled: bool = True
-    used: tuple = ("ps", "cs")
+    used: tuple = ("ps", "m", "kv", "cs")
 
     def __post_init__(self):
         if not set(self.used) <= set(LEARNED):
@@ -107,30 +111,40 @@ class LearnerSettings:
 
 
 class _SVF:
-    """Second-order state-variable filter ``ω²/(s + ω)²`` of several signals (exact ZOH
-    discretisation of its companion form); ``y``, ``dy``, ``d2y`` per signal."""
+    """Third-order state-variable filter ``ω³/(s + ω)³`` of several signals (exact ZOH
+    discretisation of its companion form): ``y``, ``dy``, ``d2y`` per signal are all states
+    of the one filter, so the filtered equation of motion holds between them exactly.
+
+    A second-order filter ``ω²/(s + ω)²`` cannot give a consistent second derivative: its
+    ``d²y = ω²(u − y) − 2ω dy`` takes the raw, unfiltered input (noise enters unattenuated)
+    and, after the ZOH update, is one sample out of step with ``y`` and ``dy``. Measured on
+    noise-free test-bed signals with the model equal to the truth (seed 1, 0.5 Hz sine):
+    ``m`` +6 % and ``kv`` ×5.5 from the second-order filter, +0.02 % and +0.5 % from this
+    one at ω = 30 rad/s (the remaining bias grows with ω: ZOH of the signals' fast content).
+    """
 
     def __init__(self, n, omega, dt):
         from scipy.linalg import expm
 
-        A = np.array([[0.0, 1.0], [-omega**2, -2.0 * omega]])
-        M = np.zeros((3, 3))
-        M[:2, :2] = A * dt
-        M[1, 2] = omega**2 * dt
+        w = float(omega)
+        A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w**3, -3.0 * w**2, -3.0 * w]])
+        M = np.zeros((4, 4))
+        M[:3, :3] = A * dt
+        M[2, 3] = w**3 * dt
         E = expm(M)
-        self.Ad, self.bd, self.w = E[:2, :2], E[:2, 2], omega
-        self.x = np.zeros((n, 2))
+        self.AdT, self.bd, self.w = E[:3, :3].T.copy(), E[:3, 3].copy(), w
+        self.x = np.zeros((n, 3))
         self.started = False
 
     def reset(self, values):
         self.x[:, 0] = values
-        self.x[:, 1] = 0.0
+        self.x[:, 1:] = 0.0
         self.started = True
 
     def update(self, values):
         if not self.started:
             self.reset(values)
-        self.x = self.x @ self.Ad.T + np.outer(values, self.bd)
+        self.x = self.x @ self.AdT + np.outer(values, self.bd)
 
     @property
     def y(self):
@@ -140,9 +154,9 @@ class _SVF:
     def dy(self):
         return self.x[:, 1]
 
-    def d2y(self, values):
-        w = self.w
-        return w * w * (np.asarray(values) - self.x[:, 0]) - 2.0 * w * self.x[:, 1]
+    @property
+    def d2y(self):
+        return self.x[:, 2]
 
 
 class _RLS:
@@ -292,8 +306,10 @@ class PlantLearner:
             self._z = zs + (self._z - zs) * math.exp(-rate * h)
         else:
             self._z += v * h
-        # the bristle force σ0 z + σ1 dz/dt, dz/dt = v − rate z (Eqs. 3-4)
-        bristle = p.sigma0 * self._z + p.sigma1 * (v - rate * self._z)
+        # the bristle force σ0 z + σ1 dz/dt, dz/dt = v − rate z (Eqs. 3-4), without its
+        # σ1 v part: that one is linear in v and is taken from the filter's own velocity below
+        # (the 3 ms dirty derivative would lag it and bias m by σ1·TAU_V ≈ 2.5 kg)
+        bristle = p.sigma0 * self._z - p.sigma1 * rate * self._z
         dp1 = ps - p1 if us >= 0 else p1 - pt
         dp2 = p2 - pt if us >= 0 else ps - p2
         phi1 = us * math.copysign(math.sqrt(abs(dp1)), dp1)
@@ -304,10 +320,10 @@ class PlantLearner:
             return
         f = self._f
         y, dy = f.y, f.dy
-        acc = float(f.d2y(sig)[0])
+        acc = float(f.d2y[0])
         vel = float(dy[0])
         if abs(vel) > self.s.v_min:
-            self._mot.update([acc, vel], float(y[1] - y[2]))
+            self._mot.update([acc, vel], float(y[1] - y[2] - p.sigma1 * vel))
         v1 = p.A1 * y[0] + p.v01
         v2 = p.A2 * (p.L - y[0]) + p.v02
         b1 = float(bulk_modulus(y[4], p))

@@ -28,6 +28,7 @@ from hydrolab.control.boxes import (
     MARGINAL,
     operating_point,
     sampled_plant,
+    spectral_radii,
     spectral_radius,
 )
 from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator, valve_cache
@@ -128,6 +129,14 @@ class SearchSettings:
     options : tuple of (name, value)
         Method options for :func:`hydrolab.optim.minimize` (default: the library's; the
         on-line rounds keep BF-PSO's default population S = 24, unlike :func:`tune`).
+    horizon : float
+        Decision horizon (s; 0 disables) [INFERRED]: the gate also predicts the ISE of the
+        candidate and of the gains in use from the hand-over over this long, under every
+        draw (``Proposal.Jh_c``, ``Jh_b``), and the switch hands over only when the candidate
+        wins there too. Committed gains stay in use long after the 1 s window they were
+        chosen on: measured on the mass scenario's ramp, gains that won a quiet 1 s window
+        between two reversals lost at the next reversal (the next 1 s ISE 1.5x the fixed
+        controller's). Default 4 s: the ramp's period, two periods of the 0.5 Hz sine.
     """
 
     method: str = "bfpso"
@@ -140,11 +149,12 @@ class SearchSettings:
     options: tuple = ()
     refine: float = 2.0
     stable: bool = True
+    horizon: float = 4.0
 
     def __post_init__(self):
         check_choice("SearchSettings.method", self.method, ("bfpso", "pso", "bfo"))
         check_int("SearchSettings.budget", self.budget, minimum=2)
-        for name in ("lead", "round_gap"):
+        for name in ("lead", "round_gap", "horizon"):
             check_real(f"SearchSettings.{name}", getattr(self, name), low=0)
         check_real("SearchSettings.window", self.window, low=0.01, low_open=True)
         check_real("SearchSettings.refine", self.refine, low=0, low_open=True)
@@ -208,6 +218,10 @@ class Proposal:
         Predicted max |e| of the candidate over the window (worst draw).
     nfev : int
         Window simulations of the search.
+    Jh_c, Jh_b : ndarray (nd,)
+        Predicted ISE of candidate and baseline over the decision horizon
+        (``SearchSettings.horizon``) under each draw; empty when disabled, when the
+        reference known ahead is shorter than the window, or when the gate refused.
     """
 
     round: int
@@ -228,6 +242,8 @@ class Proposal:
     max_e_c: float
     nfev: int
     best_fun: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Jh_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Jh_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def safe(self) -> bool:
@@ -386,6 +402,11 @@ def robust_radius(lin, spec, theta) -> float:
     return max(spectral_radius(Ad, Bd, spec, theta, GAIN_MARGIN) for Ad, Bd in lin)
 
 
+def robust_radii(lin, spec, X) -> np.ndarray:
+    """:func:`robust_radius` of every row of ``X`` (batched eigenvalues)."""
+    return np.max([spectral_radii(Ad, Bd, spec, X, GAIN_MARGIN) for Ad, Bd in lin], axis=0)
+
+
 class _RobustPenalty:
     """Candidates less robustly stable than ``max(1, the gains in use)`` (see
     :func:`robust_radius`) cost ``1 + 100 (ρ − ρ_max) + J`` in the search."""
@@ -398,7 +419,7 @@ class _RobustPenalty:
 
     def __call__(self, X):
         J = self.ev(X)
-        r = np.array([robust_radius(self.lin, self.spec, x) for x in np.atleast_2d(X)])
+        r = robust_radii(self.lin, self.spec, X)
         bad = r > self.rho_max
         return np.where(bad, 1.0 + 100.0 * (r - self.rho_max)
                         + np.where(np.isfinite(J), J, 0.0), J)
@@ -496,7 +517,19 @@ def search_round(req: SearchRequest) -> Proposal:
                 J_c[j], J_b[j] = jc, jb
         if not np.isfinite(J_c[j]):
             J_c[j] = np.inf
-    # 4. nominal predicted trajectories for the monitor
+    # 4. the decision horizon: candidate and baseline over the next seconds, every draw
+    Hn = min(int(round(req.search.horizon / spec.dt)), ref.size)
+    Jh_c = Jh_b = np.zeros(0)
+    if Hn > W and not reasons:
+        Jh_c, Jh_b = np.full(nd, np.inf), np.full(nd, np.inf)
+        for j in range(nd):
+            evh = SwarmEvaluator(spec, ref[:Hn], n=Hn, params=req.PP[j], x0=XH[j], c0=CH[j],
+                                 theta_from=theta, n_blend=req.n_blend, ps=ps[:Hn],
+                                 mass=mass[:Hn], options=req.options, cost=req.cost,
+                                 contact=req.contact)
+            mh = evh.metrics(np.array([cand, theta]))[:, 0]
+            Jh_c[j], Jh_b[j] = mh[0][loop.M_ISE], mh[1][loop.M_ISE]
+    # 5. nominal predicted trajectories for the monitor
     xc, _, _ = _record(req, cand, theta, req.n_blend, req.PP[0], XH[0], CH[0], ref[:W],
                        ps[:W], mass[:W], W)
     xb, _, _ = _record(req, theta, theta, 0, req.PP[0], XH[0], CH[0], ref[:W], ps[:W],
@@ -509,4 +542,4 @@ def search_round(req: SearchRequest) -> Proposal:
                     claimed_cost=claimed, J_c=J_c, J_b=J_b, reasons=tuple(reasons),
                     x_handover=XH[0].copy(), cum_c=h * np.cumsum(ec * ec),
                     cum_b=h * np.cumsum(eb * eb), xs_c=xc[:W, 0].copy(), max_e_c=max_e_c,
-                    nfev=nfev, best_fun=best_fun)
+                    nfev=nfev, best_fun=best_fun, Jh_c=Jh_c, Jh_b=Jh_b)

@@ -115,15 +115,28 @@ class SwitchSettings:
         Fall back to the *initial* baseline (the offline-tuned controller, the Simplex safety
         controller) when committed gains that differ from it realise more than this factor
         times their predicted ISE (the running :attr:`IntelligentSwitch.bias`, two windows
-        at least), or when ``FALLBACK_STALE`` proposals in a row find the real position off
-        the model's prediction under them: committed gains can fail later, under a
-        disturbance their probation never saw. Logged as a revert; 0 disables. Default 10
-        [INFERRED].
+        at least), when ``FALLBACK_STALE`` proposals in a row find the real position off
+        the model's prediction under them, or at once when the tracking error exceeds
+        ``error_factor ×`` the largest |e| predicted or realised in their probation plus
+        ``error_tol`` (a bound on error growth: measured, a stick-slip limit cycle of 58 mm
+        on the mass scenario's ramp under committed gains ran for 3.5 s before the stale
+        rule caught it): committed gains can fail later, under a disturbance their probation
+        never saw. Logged as a revert; 0 disables the fallback. Default 4 [INFERRED].
     correct : bool
         Correct the candidate's predicted ISE for the simulator–plant gap (default ``True``):
         by the realised/predicted ratio of earlier hand-overs of the same kind of gains, else
         by the running ratio of the gains in use; and refuse gains of the kind of a reverted
         hand-over until the learned model has changed (:attr:`IntelligentSwitch.model_version`).
+    margin_sigma, default_spread : float
+        The hand-over margin accounts for the prediction's uncertainty [INFERRED]: the
+        corrected candidate prediction is multiplied by ``exp(margin_sigma · s)``, ``s`` the
+        scatter of the log realised/predicted ratios seen so far
+        (:attr:`IntelligentSwitch.ratio_spread`; ``default_spread`` until three are known):
+        a one-sigma win is asked for, not a win on the point estimate. Defaults 1 and 0.2.
+    every_draw : bool
+        With the predicted criterion, the candidate must beat the baseline by the hysteresis
+        under *every* parameter draw (the learned simulator and its ±2σ draws), not only on
+        the mean; default ``True`` [INFERRED].
     """
 
     gate: GateSettings = field(default_factory=GateSettings)
@@ -145,7 +158,10 @@ class SwitchSettings:
     bias_memory: int = 4
     region_radius: float = 0.25
     correct: bool = True
-    fallback_factor: float = 10.0
+    fallback_factor: float = 4.0
+    margin_sigma: float = 1.0
+    default_spread: float = 0.2
+    every_draw: bool = True
 
     def __post_init__(self):
         if self.criterion not in ("predicted", "realised"):
@@ -153,7 +169,7 @@ class SwitchSettings:
                                  f"got {self.criterion!r}")
         for name in ("hysteresis", "dwell", "blend", "revert_blend", "state_tol", "evidence",
                      "ratio", "worse_margin", "ise_floor", "error_factor", "error_tol",
-                     "fallback_factor",
+                     "fallback_factor", "margin_sigma", "default_spread",
                      "monitor_stroke_margin", "sat_window"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -165,6 +181,8 @@ class SwitchSettings:
             raise ParameterError("SwitchSettings.region_radius must be > 0")
         if not isinstance(self.correct, bool):
             raise ParameterError("SwitchSettings.correct must be True or False")
+        if not isinstance(self.every_draw, bool):
+            raise ParameterError("SwitchSettings.every_draw must be True or False")
         if not (isinstance(self.bias_memory, int) and self.bias_memory >= 1):
             raise ParameterError("SwitchSettings.bias_memory must be an int >= 1")
 
@@ -249,6 +267,7 @@ class IntelligentSwitch:
         self.trusted = np.array(baseline, dtype=float)
         self.safe = self.trusted.copy()  #: the initial baseline, the fallback
         self._stale_run = 0
+        self._commit_emax = 0.0  #: largest |e| predicted or realised in the probation
         self._from = self.trusted.copy()
         self._to = self.trusted.copy()
         self._k_blend = -(10**9)
@@ -354,12 +373,32 @@ class IntelligentSwitch:
             corr_c = self.region_ratio(prop.theta)
             if s.criterion == "realised":
                 corr_b = 1.0
-        if not pj * corr_c < (1.0 - s.hysteresis) * ref_j * corr_b:
+        spread = math.exp(s.margin_sigma * self.ratio_spread) if s.correct else 1.0
+        if not pj * corr_c * spread < (1.0 - s.hysteresis) * ref_j * corr_b:
             self._log(k, "reject", cur, prop.theta, pj, bj, rj,
                       f"not better by {100 * s.hysteresis:g} % after the model-gap correction "
-                      f"({pj:.3g} x {corr_c:.3g} vs {ref_j:.3g} x {corr_b:.3g})", prop.source)
+                      f"and its uncertainty ({pj:.3g} x {corr_c:.3g} x {spread:.3g} vs "
+                      f"{ref_j:.3g} x {corr_b:.3g})", prop.source)
             self._track_baseline(k, prop)
             return False
+        if s.every_draw and prop.J_c.size > 1 and s.criterion == "predicted":
+            rat = np.asarray(prop.J_c, dtype=float) / np.maximum(prop.J_b, 1e-30)
+            if not np.all(rat < 1.0 - s.hysteresis):
+                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
+                          f"not better by {100 * s.hysteresis:g} % under every parameter draw "
+                          f"(worst candidate/baseline {np.max(rat):.3g})", prop.source)
+                self._track_baseline(k, prop)
+                return False
+        Jh_c = np.asarray(getattr(prop, "Jh_c", ()), dtype=float)
+        if s.criterion == "predicted" and Jh_c.size:
+            rat = Jh_c * corr_c * spread / (np.maximum(prop.Jh_b, 1e-30) * corr_b)
+            if not np.all(rat < 1.0 - s.hysteresis):
+                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
+                          f"not better by {100 * s.hysteresis:g} % over the decision horizon "
+                          f"under every draw after the correction (worst candidate/baseline "
+                          f"{np.max(rat):.3g})", prop.source)
+                self._track_baseline(k, prop)
+                return False
         old = cur.copy()
         self._change(k, prop.theta, round(s.blend / self.dt))
         self.probation = {"k0": k, "prop": prop, "e2": 0.0, "old": old,
@@ -394,11 +433,23 @@ class IntelligentSwitch:
             return self.bias
         return float(math.exp(np.mean(np.log(np.maximum(r, 0.5)))))
 
+    @property
+    def ratio_spread(self) -> float:
+        """Scatter (standard deviation of the log) of the realised/predicted window-ISE
+        ratios seen so far — baseline windows and ended hand-overs under the current model —
+        or ``default_spread`` with fewer than three of them: how far one window's prediction
+        can be off after the bias correction."""
+        r = [rat for _, rat, _, ver, _ in self.regions if ver == self.model_version]
+        r += list(self.bias_log)
+        if len(r) < 3:
+            return self.s.default_spread
+        return float(np.std(np.log(np.maximum(r, 1e-12)), ddof=1))
+
     def _track_baseline(self, k, prop):
         """Remember the baseline's predicted window to learn the model bias."""
         self._tracks.append({"k0": k, "cum": prop.cum_b, "e2": 0.0})
 
-    def _fallback(self, k):
+    def _fallback(self, k, e=0.0):
         """Fall back to :attr:`safe` when committed gains (not the initial baseline) do far
         worse than the model predicts for them, or the model can no longer predict the loop
         under them (see ``fallback_factor``)."""
@@ -407,7 +458,11 @@ class IntelligentSwitch:
                 or (k - self.k_last_change) * self.dt < s.dwell):
             return None
         b = self.bias
-        if len(self.bias_log) >= 2 and b > s.fallback_factor:
+        lim_e = s.error_factor * self._commit_emax + s.error_tol
+        if abs(e) > lim_e:
+            why = (f"tracking error {abs(e) * 1e3:.1f} mm beyond the committed gains' bound "
+                   f"{lim_e * 1e3:.1f} mm ({s.error_factor:g} x the largest of their probation)")
+        elif len(self.bias_log) >= 2 and b > s.fallback_factor:
             why = (f"committed gains realise {b:.3g} x their predicted ISE "
                    f"(limit {s.fallback_factor:g})")
         elif self._stale_run >= FALLBACK_STALE:
@@ -452,9 +507,10 @@ class IntelligentSwitch:
                 self._tracks.remove(tr)
         pr = self.probation
         if pr is None:
-            return self._fallback(k)
+            return self._fallback(k, e)
         j = k - pr["k0"]
         pr["e2"] += e2
+        pr["emax"] = max(pr.get("emax", 0.0), abs(e))
         prop = pr["prop"]
         realised = self.dt * pr["e2"]
         jj = min(j, prop.cum_c.size - 1)
@@ -494,6 +550,7 @@ class IntelligentSwitch:
             self.regions.append((prop.theta.copy(), max(realised, 1e-12) / max(
                 float(prop.cum_c[-1]), s.ise_floor), "commit", self.model_version, k * self.dt))
             self.trusted = prop.theta.copy()
+            self._commit_emax = max(float(prop.max_e_c), pr.get("emax", 0.0))
             self.probation = None
             self.bias_log.clear()  # the bias belongs to the old baseline
             self._log(k, "commit", pr["old"], prop.theta, float(np.mean(prop.J_c)),

@@ -85,3 +85,20 @@ def test_tune_reports_a_widened_edge_and_ends_inside():
     assert res.problem.bounds[i][1] >= 2 * base[i][1] - 1e-9
     lo, hi = res.problem.bounds[i]
     assert res.gains.values[i] < hi - 0.01 * (hi - lo)
+
+
+def test_batched_spectral_radii_match_one_eigenvalue_problem_per_gain_set():
+    # the batched form uses the loop's affinity in the gains; checked against building and
+    # solving each closed-loop matrix on its own, for every law and with the gain margin
+    from hydrolab.control.boxes import spectral_radii, spectral_radius
+
+    p = ServoParams()
+    Ad, Bd = sampled_plant(p, 1e-3, *operating_point(p))
+    G = np.random.default_rng(3).uniform([0, 0, 0], [150, 8000, 1.5], (20, 3))
+    for kind, cols in (("pid", [0, 1, 2]), ("pi", [0, 1]), ("pd", [0, 2]), ("p", [0])):
+        spec = ControllerSpec(kind)
+        one = np.array([spectral_radius(Ad, Bd, spec, g, 1.5) for g in G[:, cols]])
+        assert np.allclose(spectral_radii(Ad, Bd, spec, G[:, cols], 1.5), one, rtol=0,
+                           atol=1e-12)
+        # both verdicts are exercised (stable: up to the plant's marginal pressure mode)
+        assert np.any(one > 1.0 + 1e-6) and np.any(one <= 1.0 + 1e-6)

@@ -61,3 +61,27 @@ def test_disabled_learner_keeps_the_simulator_and_settings_are_checked():
         LearnerSettings(memory=0.0)
     with pytest.raises(ParameterError, match="used"):
         LearnerSettings(used=("bogus",))
+
+
+def test_mass_and_viscous_friction_are_unbiased_when_the_model_matches_the_truth():
+    # the simulator equals the truth (Table 2), sensors noisy (seed 1), 0.5 Hz sine: the
+    # filtered equation of motion must give m and kv back. Measured: m within 0.5 % and kv
+    # within 6 % from 1 s on (the second-order filter's inconsistent d²y gave m +8 %, kv x5).
+    # Bands: m 2 % (Table 2's m carries 210 kg exactly), kv 10 % (kv v is ~27 N against a
+    # bristle damping σ1 v of ~265 N at the sine's peak speed: kv is the weak direction)
+    truth = ServoParams()
+    h, _ = _run(truth, truth, T=4.0)
+    t, m, kv = h[:, 0], h[:, 2], h[:, 4]
+    late = t >= 1.5
+    assert np.all(np.abs(m[late] / truth.m - 1.0) < 0.02)
+    assert np.all(np.abs(kv[late] / truth.kv - 1.0) < 0.10)
+
+
+def test_mass_step_is_tracked_within_2_s():
+    # 210 -> 238 kg at 2 s (the mass scenario's +13 %): within 5 % of the new mass from 4 s
+    # (the issue's target; measured within 1 % 0.5 s after the step with the model = truth)
+    truth = ServoParams()
+    h, _ = _run(truth, truth, (Disturbance("mass", 2.0, 238.0),), T=5.0)
+    t, m = h[:, 0], h[:, 2]
+    assert np.all(np.abs(m[(t > 1.0) & (t < 2.0)] / 210.0 - 1.0) < 0.05)
+    assert np.all(np.abs(m[t >= 4.0] / 238.0 - 1.0) < 0.05)

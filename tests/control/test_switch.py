@@ -131,6 +131,8 @@ def test_new_scenarios_and_fixed_variants():
         sc = get_scenario(name)
         assert sc.disturbance_time is not None
     r = cosimulate(get_scenario("friction-increase").fixed(ISSUE_PID), duration=6.0)
+    # a fixed run never starts a search round and never changes its gains
+    assert r.rounds == 0 and not r.events and np.all(r.columns["g_Kp"] == ISSUE_PID[0])
     t = np.array([3.0, 6.5, 10.0])
     assert np.allclose(r.true_value("Fc", t) / r.scenario.truth.Fc, [1.0, 1.5, 2.0])
     b = cosimulate(get_scenario("sensor-bias").fixed(ISSUE_PID), duration=7.0)
@@ -201,3 +203,40 @@ def test_realtime_mode_reports_timing():
     assert 0 <= rt["jitter_p50_us"] <= rt["jitter_p99_us"] <= rt["jitter_max_us"]
     assert r.rounds >= 1
 
+
+
+def test_a_candidate_must_win_under_every_draw_and_over_the_horizon():
+    sw = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
+                           ps_nominal=14e6)
+    # far better on the mean of the draws (1.3e-6 vs 4e-6) but worse under one draw
+    p = dataclasses.replace(_proposal([90.0, 4000.0, 0.8]), J_c=np.array([0.5e-6, 2.1e-6]),
+                            J_b=np.array([6e-6, 2e-6]))
+    assert not sw.consider(5000, p, 0.5)
+    assert "every parameter draw" in sw.events[-1].reason
+    # better in the window under every draw, but worse over the decision horizon
+    p = dataclasses.replace(_proposal([90.0, 4000.0, 0.8]), Jh_c=np.array([5e-6]),
+                            Jh_b=np.array([4e-6]))
+    assert not sw.consider(5000, p, 0.5)
+    assert "horizon" in sw.events[-1].reason
+    # the uncertainty margin: a 10 % predicted win is not enough once the ratios seen so far
+    # scatter by a factor e^0.3
+    sw.bias_log.extend([1.0, 1.35, 0.74])
+    p = dataclasses.replace(_proposal([90.0, 4000.0, 0.8]), J_c=np.array([1.8e-6]))
+    assert sw.ratio_spread == pytest.approx(np.std(np.log([1.0, 1.35, 0.74]), ddof=1))
+    assert not sw.consider(5000, p, 0.5)
+    assert "uncertainty" in sw.events[-1].reason
+    assert sw.consider(5000, _proposal([90.0, 4000.0, 0.8]), 0.5)  # a 2x win passes
+
+
+def test_committed_gains_fall_back_at_once_when_the_error_outgrows_their_probation():
+    safe = (100.0, 5000.0, 1.0)
+    sw = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+    assert sw.consider(5000, _proposal([90.0, 4000.0, 0.8]), 0.5)
+    for k in range(5000, 5100):  # a quiet probation: |e| 0.5 mm, then commit
+        sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
+    assert sw.events[-1].kind == "commit" and not np.array_equal(sw.trusted, safe)
+    k = 7000
+    assert sw.monitor(k, 0.005, 0.5, 5e6, 5e6, False) is None  # within 2 x 1 mm + 10 mm
+    why = sw.monitor(k + 1, 0.03, 0.5, 5e6, 5e6, False)  # a 30 mm excursion: limit cycle
+    assert why is not None and "bound" in why
+    assert np.allclose(sw.target, safe) and sw.events[-1].kind == "revert"
