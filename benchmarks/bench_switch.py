@@ -150,15 +150,20 @@ def main(argv=None):
     with process_executor(max(1, a.workers)) as ex:
         tuned = dict(f.result() for f in [ex.submit(_tune, n) for n in names])
         print(f"  offline tuning done ({time.time() - t_start:.0f} s)", flush=True)
-        futs = []
+        futs = {}
         for name in names:
             gains = {"tuned": tuned[name], "base": P_BASELINE, "issue": ISSUE_PID}
-            for seed in seeds:
-                for kind in ("switch", "tuned", "base", "issue"):
-                    futs.append(ex.submit(_run, name, seed, kind, gains))
-        res = [f.result() for f in futs]
-    by = {(r["name"], r["seed"], r["kind"]): r for r in res}
-    assert all(r["ho"] == 0 for r in res if r["kind"] != "switch")
+            futs[name] = [ex.submit(_run, name, seed, kind, gains) for seed in seeds
+                          for kind in ("switch", "tuned", "base", "issue")]
+        by = {}
+        for name in names:  # in order, each as soon as its runs are done
+            for f in futs[name]:
+                r = f.result()
+                by[r["name"], r["seed"], r["kind"]] = r
+            sw = [by[name, s, "switch"]["ise"] / by[name, s, "tuned"]["ise"] for s in seeds]
+            print(f"  {name}: switch/tuned per seed {', '.join(f'{v:.2f}' for v in sw)} "
+                  f"({time.time() - t_start:.0f} s)", flush=True)
+    assert all(r["ho"] == 0 for r in by.values() if r["kind"] != "switch")
     rows = []
     for name in names:
         sw = [by[name, s, "switch"] for s in seeds]
@@ -176,8 +181,6 @@ def main(argv=None):
             "unsafe": int(sum(w["unsafe"] for w in sw)),
             "rec": float(np.median([w["rec"] for w in sw])),
             "est": float(max(w["est"] for w in sw))}))
-        per = ", ".join(f"{r:.2f}" for r in ratio)
-        print(f"  {name}: switch/tuned per seed {per}", flush=True)
     print()
     print("\n".join(_table(rows, seeds, a.full)))
     print("\ntargets:")

@@ -154,7 +154,8 @@ def test_lockstep_same_seed_same_bytes(tmp_path):
 def _first_line_off(name):
     """The scenario with the switch's first lines of defence off — the gate's excitation
     probe, its linear-stability check, the search box around the gains in use, the learned
-    simulator and the model-gap correction — so that the mismatched simulator lets worse
+    simulator, the model-gap correction with its uncertainty margin, the every-draw rule and
+    the decision horizon — so that the mismatched simulator lets worse
     candidates through: this test exercises the *monitor*, the last line of defence, on the
     hand-overs the first lines would have stopped. It starts from the untuned P baseline
     (Kp = 60 V/m), as the monitor's test always has: from the offline-tuned controller the
@@ -165,8 +166,8 @@ def _first_line_off(name):
     sc = get_scenario(name).with_(baseline=(60.0, 0.0, 0.0))
     gate = dataclasses.replace(sc.switch.gate, probe_step=0.0)
     return dataclasses.replace(
-        sc, switch=dataclasses.replace(sc.switch, gate=gate, correct=False),
-        search=dataclasses.replace(sc.search, stable=False, refine=1.0),
+        sc, switch=dataclasses.replace(sc.switch, gate=gate, correct=False, every_draw=False),
+        search=dataclasses.replace(sc.search, stable=False, refine=1.0, horizon=0.0),
         learner=dataclasses.replace(sc.learner, enabled=False))
 
 
