@@ -36,32 +36,30 @@ test: $(STAMP)
 FULL ?= 0
 REGENERATE ?= 1
 STEP := $(BIN)/python -m hydrolab.report.steps reports/steps.json
-ifeq ($(FULL),1)
-IDENT_RUN := --chains 4 --draws 20000
-TUNE_RUN  := --max-evals 3000
-REPORT_RUN := --full
-else
+# The identification of the default mode: notebook 02 shows this posterior (same logs by
+# sha256, same settings as its default RUN); fast mode and FULL=1 (DRAM on 12 free parameters,
+# with progress) identify inside notebook 02, so the step runs only in the default mode.
 # imh (the default sampler) stops when R-hat <= 1.01 and bulk ESS >= 400; --draws is its cap
 # (exit 3 if not met). Measured: converged after 704 draws per chain, 97 s (2 cores, shared).
-IDENT_RUN := --chains 4 --draws 5000 --no-progress
-TUNE_RUN  := --max-evals 300
+IDENT := $(if $(filter 1,$(FULL) $(HYDROLAB_FAST)),,identify)
+ifeq ($(FULL),1)
+REPORT_RUN := --full
+else
 REPORT_RUN := $(if $(filter 1,$(HYDROLAB_FAST)),--fast)
 endif
 FIG2 := data/fig2_case1.csv data/fig2_case2.csv data/fig2_case3.csv
+CAL  := $(addprefix data/calibration/,omega160_synthetic.cal session_ccd.csv \
+        session_standard6.csv session_axes12.csv validation_random40.csv)
 
 reproduce: $(STAMP)
 	mkdir -p reports
-	$(if $(filter 1,$(REGENERATE)),$(STEP) data --in data/regenerate.sh --out $(FIG2) -- \
+	$(if $(filter 1,$(REGENERATE)),$(STEP) data --in data/regenerate.sh --out $(FIG2) $(CAL) -- \
 	    env HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh)
-	$(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
+	$(if $(IDENT),$(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
 	    $(BIN)/hydrolab identify $(FIG2) \
 	    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
-	    $(IDENT_RUN) --seed 1 --out reports/posterior_fig2.nc
-	$(STEP) tune --out reports/tune_pid.json -- $(BIN)/hydrolab tune --controller pid \
-	    --method bfpso $(TUNE_RUN) --seed 1 --out reports/tune_pid.json
-	for s in pressure-disturbance mass-disturbance adversarial wrong-model; do \
-	    $(STEP) cosim-$$s --out reports/cosim_$$s.csv -- \
-	    $(BIN)/hydrolab cosim --scenario $$s --seed 1 --out reports/cosim_$$s.csv || exit 1; done
+	    --chains 4 --draws 5000 --predictive 200 --seed 1 --no-progress \
+	    --out reports/posterior_fig2.nc)
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports $(REPORT_RUN) \
 	    --jobs 2 --readme-img docs/img --readme README.md
 

@@ -1,6 +1,15 @@
-"""Session-wide test set-up: a notebook executed by several tests (its own test, the report
-build) runs once per session (:func:`hydrolab.report.notebooks.memoize`); the kill-and-resume
-harness of the checkpoint tests."""
+"""Session-wide test set-up.
+
+A notebook executed by several tests (its own test, the report build) runs once per session
+(:func:`hydrolab.report.notebooks.memoize`). The tests that need executed notebooks run last,
+and the notebooks they need start executing in a background kernel as soon as the tests are
+collected (:func:`hydrolab.report.notebooks.prefetch`): on CI's two cores the notebooks run on
+one while the other tests run on the other. ``HYDROLAB_PREFETCH=0`` turns that off (each
+notebook then runs when its first test asks for it, as before). Also the kill-and-resume
+harness of the checkpoint tests.
+"""
+
+from __future__ import annotations
 
 import json
 import os
@@ -8,13 +17,46 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hydrolab.report.notebooks import memoize
+from hydrolab.report import notebooks as _nb
 
-memoize(True)
+_nb.memoize(True)
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = ROOT / "notebooks"
+
+#: test module -> the notebooks it executes (the report fixture ``fast_report`` needs all)
+USES = {
+    "tests/calibration/test_notebook.py": ("05_calibration",),
+    "tests/control/test_notebooks.py": ("03_controller", "04_stability"),
+    "tests/haptics/test_notebook.py": ("06_haptics",),
+    "tests/ident/test_notebook.py": ("02_identification",),
+    "tests/notebooks/test_plant_notebook.py": ("01_plant_model",),
+}
+
+
+def _needs(item) -> tuple[str, ...]:
+    if "fast_report" in getattr(item, "fixturenames", ()):
+        return tuple(p.stem for p in sorted(NOTEBOOKS.glob("*.ipynb")))
+    rel = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
+    return USES.get(rel, ())
+
+
+def pytest_collection_modifyitems(session, config, items):
+    needs = {id(i): _needs(i) for i in items}
+    wanted = sorted({s for v in needs.values() for s in v})
+    if not wanted or os.environ.get("HYDROLAB_PREFETCH", "1") == "0":
+        return
+    items[:] = ([i for i in items if not needs[id(i)]] + [i for i in items if needs[id(i)]])
+    _nb.prefetch([NOTEBOOKS / f"{s}.ipynb" for s in wanted], fast=True)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _nb.stop_prefetch()
 
 
 @pytest.fixture

@@ -13,7 +13,8 @@ Modules: :mod:`~hydrolab.ident.priors` (free parameters, bounds, Gaussian terms,
 :mod:`~hydrolab.ident.likelihood` (sums of squares per channel, divergences as ``inf``),
 :mod:`~hydrolab.ident.fit` (least squares with batched Jacobians, Laplace covariance),
 :mod:`~hydrolab.ident.identify` (the pipeline, InferenceData, netCDF),
-:mod:`~hydrolab.ident.summary` (tables, correlations), :mod:`~hydrolab.ident.checks`
+:mod:`~hydrolab.ident.summary` (tables, correlations), :mod:`~hydrolab.ident.reuse`
+(a stored posterior of the same data and settings), :mod:`~hydrolab.ident.checks`
 (posterior-predictive residual check), :mod:`~hydrolab.ident.study`
 (N datasets x M chains on any executor, Dask included), :mod:`~hydrolab.ident.executors`.
 
@@ -36,6 +37,7 @@ from hydrolab.ident.identify import (
 )
 from hydrolab.ident.likelihood import HydraulicLikelihood, x0_names
 from hydrolab.ident.priors import TABLE2_PRINTED, PriorSet, load_priors, make_priors
+from hydrolab.ident.reuse import posterior_mismatch, reusable_posterior
 from hydrolab.ident.summary import (
     correlations,
     free_names,
@@ -52,7 +54,8 @@ __all__ = [
     "ObservedExperiment", "PriorSet",
     "TABLE2_PRINTED", "build_space", "chain_starts", "correlations", "free_names", "identify",
     "interval_contains", "least_squares_fit", "load", "load_priors", "make_priors",
-    "markdown_table", "predictive_check", "provenance", "residual_check", "save", "summary",
+    "markdown_table", "posterior_mismatch", "predictive_check", "provenance", "residual_check",
+    "reusable_posterior", "save", "summary",
     "summary_rows", "weakly_determined",
     "x0_names",
 ]

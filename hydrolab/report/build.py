@@ -14,6 +14,7 @@ not re-executed: its executed copy is kept in ``<out>/.cache`` under that key.
 from __future__ import annotations
 
 import base64
+import functools
 import hashlib
 import html
 import io
@@ -127,16 +128,21 @@ def _prepare(nb):
     return nb
 
 
-def export_pages(nb, stem: str, out_dir: Path) -> tuple[str, str]:
-    """Write ``<stem>.html`` (code hidden) and ``<stem>-code.html``; return their names."""
+@functools.lru_cache(maxsize=2)
+def _exporter(hide_code: bool):
+    """One HTML exporter per page kind, reused across notebooks (its templates compile once)."""
     from nbconvert import HTMLExporter
 
+    return HTMLExporter(template_name="lab", exclude_input=hide_code, exclude_input_prompt=True,
+                        exclude_output_prompt=True)
+
+
+def export_pages(nb, stem: str, out_dir: Path) -> tuple[str, str]:
+    """Write ``<stem>.html`` (code hidden) and ``<stem>-code.html``; return their names."""
     nb = _prepare(nb)
     names = (f"{stem}.html", f"{stem}-code.html")
     for name, hide in zip(names, (True, False), strict=True):
-        exp = HTMLExporter(template_name="lab", exclude_input=hide, exclude_input_prompt=True,
-                           exclude_output_prompt=True)
-        body, _ = exp.from_notebook_node(nb)
+        body, _ = _exporter(hide).from_notebook_node(nb)
         other = names[1] if hide else names[0]
         nav = (f"<p class='hl-back'><a href='index.html'>← contents</a> · "
                f"<a href='{other}'>{'with code' if hide else 'without code'}</a></p>")
@@ -171,9 +177,34 @@ def _timed_execute(path, fast, timeout, env):
     return nb, round(time.perf_counter() - t0, 2)
 
 
-def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool) -> str:
+def _expected_seconds(nb_path: Path, cache_dir: Path) -> float:
+    """How long ``nb_path`` ran last time (any cached copy, whatever its key), else its
+    ``hydrolab_expected_seconds`` metadata, else 0."""
+    for old in sorted(cache_dir.glob(f"{nb_path.stem}.*.ipynb")):
+        try:
+            return float(json.loads(old.read_text())["metadata"]["hydrolab_run_seconds"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    try:
+        return float(json.loads(nb_path.read_text())["metadata"].get(
+            "hydrolab_expected_seconds", 0.0))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return 0.0
+
+
+def _longest_first(paths, cache_dir: Path) -> list:
+    """``paths`` ordered longest expected run first (the longest-processing-time rule), so
+    that parallel kernels finish close together; ties keep name order."""
+    return sorted(paths, key=lambda p: -_expected_seconds(p, cache_dir))
+
+
+def _notebook_key(nb_path: Path, fast: bool, data: list[dict], full: bool,
+                  steps: dict | None = None) -> str:
+    """Notebook bytes, mode, data hashes, hydrolab source and the input keys of the steps of
+    ``make reproduce`` (a notebook may read a step's output, e.g. notebook 02 the posterior)."""
+    step_keys = sorted((k, v.get("key")) for k, v in (steps or {}).items())
     return _sha256_bytes(json.dumps([nb_path.name, file_hash(nb_path), fast, full, data,
-                                     source_hash()]).encode())
+                                     source_hash(), step_keys]).encode())
 
 
 def _recorded_options(path) -> dict:
@@ -233,19 +264,23 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
     data = data_hashes(data_dir)
     entries, recs = [], []
     paths = sorted(notebooks_dir.glob("*.ipynb"))
-    keys = {p: _notebook_key(p, fast, data, full) for p in paths}
+    steps = read_ledger(out_dir / "steps.json")
+    keys = {p: _notebook_key(p, fast, data, full, steps) for p in paths}
     cached = {p: cache_dir / f"{p.stem}.{keys[p][:16]}.ipynb" for p in paths}
     todo = [p for p in paths if not (cache and cached[p].exists())]
     env = {"HYDROLAB_FULL": "1"} if full else None
     executed, seconds = {}, {}
     if jobs > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        progress(f"running {', '.join(p.name for p in todo)} ({jobs} at a time) ...")
+        order = _longest_first(todo, cache_dir)
+        progress(f"running {', '.join(p.name for p in order)} ({jobs} at a time) ...")
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futs = {p: pool.submit(_timed_execute, p, fast, timeout, env) for p in todo}
-            for p, fut in futs.items():
+            futs = {pool.submit(_timed_execute, p, fast, timeout, env): p for p in order}
+            for fut in as_completed(futs):
+                p = futs[fut]
                 executed[p], seconds[p] = fut.result()
+                progress(f"{p.name}: executed in {seconds[p]} s")
     for nb_path in paths:
         key = keys[nb_path]
         reused = nb_path not in todo
@@ -277,7 +312,6 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    steps = read_ledger(out_dir / "steps.json")
     manifest = {"built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "fast": fast,
                 "full": full, "git": git_state(notebooks_dir), "python": platform.python_version(),
                 "versions": versions, "notebooks": entries, "data": data,
@@ -287,7 +321,8 @@ def build_report(notebooks_dir, out_dir, *, fast: bool = False, data_dir=None,
                                  if r.get("seed") is not None}),
                 "items": {i: [{"notebook": r["notebook"], "page": r["page"],
                                "anchor": r["anchor"], "title": r.get("title"),
-                               "ours": r.get("ours"), "thumb": r.get("thumb")}
+                               "ours": r.get("ours"), "thumb": r.get("thumb"),
+                               "image_caption": r.get("image_caption")}
                               for r in rs] for i, rs in items.items()},
                 "missing": [i for i, _t, _nb in ITEMS if i not in items],
                 "claims": [{k: r[k] for k in ("id", "statement", "thesis", "measured",
@@ -331,7 +366,7 @@ def copy_readme_images(out_dir, dest, items=None) -> list[str]:
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     for item_id, name in README_IMAGES:
-        thumb = next((r.get("thumb") for r in items.get(item_id, []) if r.get("thumb")), None)
+        thumb = _shown(items[item_id]).get("thumb") if items.get(item_id) else None
         if thumb and (out_dir / thumb).exists():
             shutil.copyfile(out_dir / thumb, dest / name)
             written.append(str(dest / name))
@@ -342,9 +377,20 @@ README_START = "<!-- key-results:start (rewritten by make reproduce) -->"
 README_END = "<!-- key-results:end -->"
 
 
+def _shown(recs) -> dict:
+    """The record whose thumbnail stands for an item (the first with one)."""
+    return next((r for r in recs if r.get("thumb")), recs[0])
+
+
+def _md_cell(text) -> str:
+    return (text or "").replace("|", "\\|").replace("\n", " ")
+
+
 def update_readme(readme, img_dir, manifest) -> bool:
     """Rewrite the block between :data:`README_START` and :data:`README_END` of ``readme``:
-    one small image per key result present in ``img_dir``, with its caption's comparison.
+    one small image per key result present in ``img_dir``, captioned with what that image shows
+    (the notebook's caption of the figure, the same text as on the report page) and our
+    figure beside it.
     Returns False (and changes nothing) when the file has no such block."""
     readme, img_dir = Path(readme), Path(img_dir)
     text = readme.read_text(encoding="utf-8")
@@ -355,10 +401,14 @@ def update_readme(readme, img_dir, manifest) -> bool:
     for item_id, name in README_IMAGES:
         if not (img_dir / name).exists() or item_id not in manifest["items"]:
             continue
-        rec = manifest["items"][item_id][0]
-        rows.append(f"| **{item_id}** — {rec.get('title') or ''} | "
-                    f"![{item_id}]({(rel / name).as_posix()}) | {rec.get('ours') or ''} |")
-    block = ("\n| result | image | ours |\n|---|---|---|\n" + "\n".join(rows) + "\n"
+        rec = _shown(manifest["items"][item_id])
+        if not rec.get("thumb"):
+            continue
+        rows.append(f"| **{item_id}** — {_md_cell(rec.get('title'))} | "
+                    f"![{item_id}]({(rel / name).as_posix()}) | "
+                    f"{_md_cell(rec.get('image_caption'))} | {_md_cell(rec.get('ours'))} |")
+    block = ("\n| result | image | what the image shows | ours |\n|---|---|---|---|\n"
+             + "\n".join(rows) + "\n"
              if rows else "\n_No key result yet: run `make reproduce`._\n")
     a = text.index(README_START) + len(README_START)
     b = text.index(README_END)

@@ -40,7 +40,7 @@ ITEMS: tuple[tuple[str, str, str], ...] = (
      "06_haptics"),
     ("Fig. 45", "(a) slider position (b) position-force, simple contact", "06_haptics"),
     ("Table 1", "System specifications", "01_plant_model"),
-    ("Table 2", "MCMC model parameters", "01_plant_model"),
+    ("Table 2", "MCMC model parameters", "02_identification"),
     ("Table 3", "Control parameters based on optimisation convergence", "03_controller"),
     ("Table 4", "PHANTOM Premium specifications", "06_haptics"),
     ("Table 5", "Main specifications of OMEGA160-IP60", "05_calibration"),

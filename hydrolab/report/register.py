@@ -110,6 +110,7 @@ def figure(item_id, fig, *, caption, data, synthetic, thesis=None, ours=None, se
     output's metadata under ``"hydrolab"``.
     """
     rec = {"kind": "figure", **_common(item_id, caption, data, synthetic, thesis, ours, seed)}
+    rec["image_caption"] = rec["caption"]
     png = _png(fig, dpi)
     body = (f"<figure id='{rec['anchor']}' class='hl-item'>"
             f"<img alt='{html.escape(rec['id'])}' src='data:image/png;base64,{png}'>"
@@ -118,7 +119,7 @@ def figure(item_id, fig, *, caption, data, synthetic, thesis=None, ours=None, se
 
 
 def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=None,
-          seed=None, fig=None, dpi=96) -> None:
+          seed=None, fig=None, fig_caption=None, dpi=96) -> None:
     """Show a thesis table with its caption and declare it to the report.
 
     Parameters
@@ -134,6 +135,8 @@ def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=
     fig : matplotlib.figure.Figure, optional
         A figure that goes with the table (for example the posterior densities of Table 2):
         shown under it and used as its thumbnail.
+    fig_caption : str, optional
+        What that figure shows (the README's caption of its thumbnail); default ``caption``.
 
     Notes
     -----
@@ -146,6 +149,9 @@ def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=
     rec = {"kind": "table", **_common(item_id, caption, data, synthetic, thesis, ours, seed),
            "header": header, "rows": [[str(c) for c in r] for r in rows[:4]],
            "n_rows": len(rows)}
+    if fig is not None:
+        rec["image_caption"] = (rec["caption"] if fig_caption is None
+                                else _text("fig_caption", fig_caption))
     cells = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in
                     ([str(c) for c in r] for r in rows))
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
@@ -156,6 +162,8 @@ def table(item_id, rows, *, header, caption, data, synthetic, thesis=None, ours=
     if fig is not None:
         png = _png(fig, dpi)
         body += f"<img alt='{html.escape(rec['id'])}' src='data:image/png;base64,{png}'>"
+        if fig_caption is not None:
+            body += f"<p class='hl-src'>{html.escape(rec['image_caption'])}</p>"
         out["image/png"] = png
     out["text/html"] = body + "</figure>"
     _publish(out, rec)

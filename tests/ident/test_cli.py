@@ -82,3 +82,25 @@ def test_missing_and_bad_files(capsys, tmp_path, log_files):
     bad.write_text("not netcdf")
     code, _, err = run(capsys, "posterior", bad)
     assert code == 2 and "bad.nc" in err and len(err.strip().splitlines()) == 1
+
+
+def test_stored_posterior_reused_only_for_the_same_logs_and_settings(post, log_files, tmp_path):
+    """make reproduce's identify step writes the posterior notebook 02 reuses: it is reused
+    for the same logs (sha256) and settings, and refused for any other data or setting."""
+    from hydrolab.ident import posterior_mismatch, reusable_posterior
+
+    same = {"free": "cs,zeta", "channels": ("xp", "p1", "p2"), "sampler": "imh",
+            "n_chains": 2, "n_draws": 300, "n_tune": 200, "seed": 3}
+    assert reusable_posterior(post, log_files, same) is not None
+    edited = tmp_path / "case2.csv"
+    edited.write_bytes(log_files[1].read_bytes().replace(b"\n", b"\n ", 1))
+    idata = reusable_posterior(post, log_files, same)
+    assert "other data" in posterior_mismatch(idata, [log_files[0], edited], same)
+    assert "other data" in posterior_mismatch(idata, log_files[::-1], same)
+    for key, value in (("free", ("cs",)), ("seed", 4), ("n_draws", 301), ("sampler", "dram"),
+                       ("channels", "xp"), ("n_predictive", 10)):
+        assert key in (posterior_mismatch(idata, log_files, {**same, key: value}) or ""), key
+    assert reusable_posterior(tmp_path / "none.nc", log_files, same) is None
+    bad = tmp_path / "bad.nc"
+    bad.write_text("not netCDF")
+    assert reusable_posterior(bad, log_files, same) is None

@@ -83,6 +83,8 @@ def test_mini_report_contents_and_cache(tmp_path):
     assert update_readme(readme, tmp_path / "img", man3)
     text = readme.read_text()
     assert "![Fig. 2](img/fig2.png)" in text and "old" not in text and text.endswith("rest\n")
+    # the caption beside the image is what the image shows: the figure's own caption
+    assert "| ![Fig. 2](img/fig2.png) | a test figure |" in text
     assert "Table 2" not in text                # no image, no row
 
 
@@ -112,6 +114,8 @@ def test_fast_report_contains(fast_report, item_id):
         pytest.xfail(f"{item_id}: {owner}.ipynb does not declare it yet (the lead wires "
                      "notebooks 02-05 into hydrolab.report after their helpers land)")
     assert item_id in man["items"], f"{item_id} missing from the report ({owner}.ipynb)"
+    declared = [r["notebook"] for r in man["items"][item_id]]
+    assert declared == [owner], f"{item_id} declared by {declared}, expected once by {owner}"
     rec = man["items"][item_id][0]
     page = (out / rec["page"]).read_text()
     assert re.search(f"id=[\"']{rec['anchor']}[\"']", page)
