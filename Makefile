@@ -42,6 +42,10 @@ STEP := $(BIN)/python -m hydrolab.report.steps reports/steps.json
 # imh (the default sampler) stops when R-hat <= 1.01 and bulk ESS >= 400; --draws is its cap
 # (exit 3 if not met). Measured: converged after 704 draws per chain, 97 s (2 cores, shared).
 IDENT := $(if $(filter 1,$(FULL) $(HYDROLAB_FAST)),,identify)
+IDENT_STEP = $(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
+    $(BIN)/hydrolab identify $(FIG2) \
+    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
+    --chains 4 --draws 5000 --predictive 200 --seed 1 --no-progress --out reports/posterior_fig2.nc
 ifeq ($(FULL),1)
 REPORT_RUN := --full
 else
@@ -55,11 +59,7 @@ reproduce: $(STAMP)
 	mkdir -p reports
 	$(if $(filter 1,$(REGENERATE)),$(STEP) data --in data/regenerate.sh --out $(FIG2) $(CAL) -- \
 	    env HYDROLAB=$(CURDIR)/$(BIN)/hydrolab bash data/regenerate.sh)
-	$(if $(IDENT),$(STEP) identify --in $(FIG2) --out reports/posterior_fig2.nc -- \
-	    $(BIN)/hydrolab identify $(FIG2) \
-	    --free cs,k,zeta,wn,Fc,Fs,kv,Li --channels xp,p1,p2,us --initial-state estimate \
-	    --chains 4 --draws 5000 --predictive 200 --seed 1 --no-progress \
-	    --out reports/posterior_fig2.nc)
+	$(if $(IDENT),$(IDENT_STEP))
 	$(BIN)/hydrolab report --notebooks notebooks --data data --out reports $(REPORT_RUN) \
 	    --jobs 2 --readme-img docs/img --readme README.md
 
