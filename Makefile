@@ -26,8 +26,10 @@ test: $(STAMP)
 	$(BIN)/ruff check hydrolab tests benchmarks
 	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
 
-# Regenerate the synthetic data, run the studies, then every notebook, and build the report
-# in reports/ (open reports/index.html). `make reproduce HYDROLAB_FAST=1` runs the notebooks in
+# Regenerate the synthetic data, identify the Fig. 2 logs, then run every notebook (two kernels
+# at a time, longest first once their times are known) and build the report in reports/ (open
+# reports/index.html). The co-simulations and tunings are run by notebooks 03-04 themselves
+# (no separate CLI steps computing them a second time). `make reproduce HYDROLAB_FAST=1` runs the notebooks in
 # their fast mode; `make reproduce FULL=1` uses thesis-scale settings and shows progress;
 # `make reproduce REGENERATE=0` keeps data/ as it is (your own rig's logs and sessions).
 # Each step is keyed by the hash of its inputs (command line, input files, hydrolab's source) in
