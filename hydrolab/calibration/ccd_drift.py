@@ -14,7 +14,11 @@ least-squares (posterior-mean) solution in the model's subspace; the benchmark c
 never more than 10 % worse on validation loads.
 
 Models whose unknowns separate by axis (``element``, ``full``: an element of row i changes only
-axis i) run one CCD per row (6 factors); the gain models run one 6-factor CCD.
+axis i) run one CCD per row (6 factors); the gain models run one 6-factor CCD. The hierarchical
+``gauge-gain+element`` model runs one 6-factor CCD on the gauge gains, at the drift scales
+inferred from the session (their most probable grid values), with its 36 element residuals
+profiled out (closed form, like the offsets): the response is still exactly quadratic in the
+gains and the converged point is the joint posterior mode at those scales. [INFERRED]
 """
 
 from __future__ import annotations
@@ -24,7 +28,14 @@ import math
 import numpy as np
 
 from hydrolab.calibration.designs import CCDSettings, ccd
-from hydrolab.calibration.drift import DriftFit, DriftProblem, apply_params, fit_drift, n_params
+from hydrolab.calibration.drift import (
+    HIERARCHICAL,
+    DriftFit,
+    DriftProblem,
+    apply_params,
+    fit_drift,
+    n_params,
+)
 from hydrolab.calibration.fits import fit_response_surface
 from hydrolab.io.atical import AXES
 
@@ -105,7 +116,10 @@ def ccd_drift_fit(problem: DriftProblem, model: str, *, step_pct: float = 2.0,
         As :func:`~hydrolab.calibration.drift.fit_drift`.
     """
     ls = fit_drift(problem, model)          # identifiability check and covariance
-    X, y, P = problem.design(model)
+    scales = None
+    if model in HIERARCHICAL:               # the CCD runs at the inferred (MAP) drift scales
+        scales = (ls.scales_pct["gain_map"], ls.scales_pct["element_map"])
+    X, y, P = problem.design(model, scales)
     k = n_params(model)
     Xt, Xd = X[:, :k], X[:, k:]
     step = step_pct / 100.0
@@ -114,58 +128,97 @@ def ccd_drift_fit(problem: DriftProblem, model: str, *, step_pct: float = 2.0,
     converged = True
     n = problem.n
     for name, idx, row in _blocks(model):
-        eq = np.arange(6 * n) if row is None else np.arange(row, 6 * n, 6)
-        A = Xt[np.ix_(eq, idx)]
-        yb = y[eq]
-        D = Xd[eq] if Xd.shape[1] else np.zeros((eq.size, 0))
-        if D.shape[1]:
-            D = D[:, np.any(D != 0, axis=0)]
-            Qd, _ = np.linalg.qr(D)
-            A = A - Qd @ (Qd.T @ A)
-            yb = yb - Qd @ (Qd.T @ yb)
-        Pb = P[idx]
-
-        def resp(T, A=A, yb=yb, Pb=Pb):
-            R = yb[None, :] - np.atleast_2d(T) @ A.T
-            return np.sum(R ** 2, axis=1) + np.atleast_2d(T) ** 2 @ Pb
-
-        m = len(idx)
-        d = ccd(CCDSettings(m, alpha=alpha, center=(1, 1)))
-        Xc, a = d.coded, d.alpha
-        centre = np.zeros(m)
-        width = 1.0
-        done = False
-        rs = None
-        for it in range(max_iterations):
-            yr = resp(step * (centre + width * Xc))
-            rs = fit_response_surface(Xc, yr)
-            if rs.nature == "minimum" and np.linalg.norm(rs.stationary_point) <= a:
-                move, interior = rs.stationary_point, True
-            else:
-                move, interior = trust_region_step(rs.b, rs.B, a)
-            predicted = float(rs.predict(move)[0] - rs.predict(np.zeros(m))[0])
-            new = centre + width * move
-            actual = float(resp(step * new)[0] - resp(step * centre)[0])
-            accepted = actual <= 0
-            moved = float(width * np.linalg.norm(move))
-            if accepted:
-                centre = new
-            log.append({"block": name, "row": name, "iteration": it + 1, "nature": rs.nature,
-                        "interior": bool(interior), "accepted": bool(accepted),
-                        "moved": moved if accepted else 0.0, "width": width,
-                        "response": float(resp(step * centre)[0])})
-            if accepted and interior and moved < max(tol_step, 1e-12):
-                done = True
-                break
-            if interior and accepted:
-                continue          # re-centre on the new point and confirm (convergence test)
-            ratio = actual / predicted if predicted < 0 else 0.0
-            width = width * 2.0 if ratio > 0.75 else width * 0.5 if ratio < 0.25 else width
-            if width * a < 1e-14:
-                break
+        done, rs = _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha,
+                              max_iterations, tol_step, log, profile=model in HIERARCHICAL)
         converged = converged and done
         surfaces.append(rs)
-        theta[idx] = step * centre
+    if model in HIERARCHICAL:               # the profiled element residuals at the CCD gains
+        Z = Xt[:, 6:]
+        H = Z.T @ Z + np.diag(P[6:k])
+        if Xd.shape[1]:
+            Qd, _ = np.linalg.qr(Xd)
+            Zp = Z - Qd @ (Qd.T @ Z)
+            H = Zp.T @ Zp + np.diag(P[6:k])
+            r = y - Xt[:, :6] @ theta[:6]
+            theta[6:] = np.linalg.solve(H, Zp.T @ (r - Qd @ (Qd.T @ r)))
+        else:
+            theta[6:] = np.linalg.solve(H, Z.T @ (y - Xt[:, :6] @ theta[:6]))
+    return _finish(problem, model, ls, X, y, Xt, Xd, theta, log, surfaces, converged)
+
+
+def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iterations, tol_step,
+               log, profile=False):
+    """The Fig. 21 loop on one block of factors; updates ``theta[idx]``.
+
+    Offsets (unpenalised) are profiled out by projection; with ``profile`` the unknowns outside
+    the block (the hierarchical model's element residuals, with their prior) are profiled out
+    too, so the response stays exactly quadratic in the block's factors.
+    """
+    eq = np.arange(6 * n) if row is None else np.arange(row, 6 * n, 6)
+    A = Xt[np.ix_(eq, idx)]
+    yb = y[eq]
+    D = Xd[eq] if Xd.shape[1] else np.zeros((eq.size, 0))
+    if D.shape[1]:
+        D = D[:, np.any(D != 0, axis=0)]
+        Qd, _ = np.linalg.qr(D)
+        A = A - Qd @ (Qd.T @ A)
+        yb = yb - Qd @ (Qd.T @ yb)
+    Pb = P[idx]
+    Z = Hinv = None
+    if profile:
+        rest = np.setdiff1d(np.arange(Xt.shape[1]), idx)
+        Z = Xt[np.ix_(eq, rest)]
+        if D.shape[1]:
+            Z = Z - Qd @ (Qd.T @ Z)
+        Hinv = np.linalg.inv(Z.T @ Z + np.diag(P[rest]))
+
+    def resp(T, A=A, yb=yb, Pb=Pb, Z=Z, Hinv=Hinv):
+        R = yb[None, :] - np.atleast_2d(T) @ A.T
+        out = np.sum(R ** 2, axis=1) + np.atleast_2d(T) ** 2 @ Pb
+        if Z is not None:
+            RZ = R @ Z
+            out = out - np.sum((RZ @ Hinv) * RZ, axis=1)
+        return out
+
+    m = len(idx)
+    d = ccd(CCDSettings(m, alpha=alpha, center=(1, 1)))
+    Xc, a = d.coded, d.alpha
+    centre = np.zeros(m)
+    width = 1.0
+    done = False
+    rs = None
+    for it in range(max_iterations):
+        yr = resp(step * (centre + width * Xc))
+        rs = fit_response_surface(Xc, yr)
+        if rs.nature == "minimum" and np.linalg.norm(rs.stationary_point) <= a:
+            move, interior = rs.stationary_point, True
+        else:
+            move, interior = trust_region_step(rs.b, rs.B, a)
+        predicted = float(rs.predict(move)[0] - rs.predict(np.zeros(m))[0])
+        new = centre + width * move
+        actual = float(resp(step * new)[0] - resp(step * centre)[0])
+        accepted = actual <= 0
+        moved = float(width * np.linalg.norm(move))
+        if accepted:
+            centre = new
+        log.append({"block": name, "row": name, "iteration": it + 1, "nature": rs.nature,
+                    "interior": bool(interior), "accepted": bool(accepted),
+                    "moved": moved if accepted else 0.0, "width": width,
+                    "response": float(resp(step * centre)[0])})
+        if accepted and interior and moved < max(tol_step, 1e-12):
+            done = True
+            break
+        if interior and accepted:
+            continue          # re-centre on the new point and confirm (convergence test)
+        ratio = actual / predicted if predicted < 0 else 0.0
+        width = width * 2.0 if ratio > 0.75 else width * 0.5 if ratio < 0.25 else width
+        if width * a < 1e-14:
+            break
+    theta[idx] = step * centre
+    return done, rs
+
+
+def _finish(problem, model, ls, X, y, Xt, Xd, theta, log, surfaces, converged):
     # offsets at the CCD point (closed form: they enter linearly)
     offset = np.zeros(6)
     if Xd.shape[1]:

@@ -14,6 +14,13 @@ needed, a load-space offset ``d`` (``U = C(θ)·(V − V0) + d``):
                         (σ_d = ``drift_prior_pct``): 36 unknowns held by the prior, so any number
                         of loadings gives a (regularised) answer; this is the relative ridge of
                         :func:`~hydrolab.calibration.recalibrate.ridge_update`.
+``gauge-gain+element``  the hierarchical model ``c_ij ← c_ij·(1 + g_j + e_ij)``: one gain per
+                        gauge plus a small element residual, ``g ~ N(0, s_g²)``,
+                        ``e ~ N(0, s_e²)``, with both scales *inferred from the session*
+                        (integrated out on a grid, :mod:`~hydrolab.calibration.hierarchical`);
+                        42 unknowns held by the estimated prior. It nests ``gauge-gain``
+                        (s_e → 0) and ``element`` (s_g → 0), so a mixture of both drifts is
+                        expressed, and the predicted error of every fit is computed under it.
 ``full``                every element free, no prior (plain least squares), 36 unknowns.
 
 Without tare rows the bias is unknown and every model carries the free offset ``d``
@@ -60,14 +67,23 @@ import dataclasses
 
 import numpy as np
 
+from hydrolab.calibration.hierarchical import (
+    ELEMENT_GRID_PCT,
+    GAIN_GRID_PCT,
+    marginalise_scales,
+)
 from hydrolab.errors import ParameterError
 
-__all__ = ["DRIFT_MODELS", "UnderdeterminedError", "DriftProblem", "DriftFit", "fit_drift",
+__all__ = ["DRIFT_MODELS", "HIERARCHICAL", "UnderdeterminedError", "DriftProblem", "DriftFit",
+           "fit_drift",
            "has_offset", "choose_model", "log_evidence", "fit_with_choice", "ModelChoice",
            "min_loadings", "model_jacobian", "n_params", "apply_params", "predict_loads"]
 
 #: The drift models, simplest first (the order breaks cross-validation ties).
-DRIFT_MODELS = ("axis-gain", "gauge-gain", "gauge-gain+offset", "element", "full")
+DRIFT_MODELS = ("axis-gain", "gauge-gain", "gauge-gain+offset", "gauge-gain+element", "element",
+                "full")
+#: Models whose prior is held by scales estimated from the session.
+HIERARCHICAL = ("gauge-gain+element",)
 
 
 class UnderdeterminedError(ParameterError):
@@ -84,7 +100,7 @@ def n_params(model: str) -> int:
     """Number of matrix unknowns θ of a drift model (the offset ``d`` not counted)."""
     _check_model(model)
     return {"axis-gain": 6, "gauge-gain": 6, "gauge-gain+offset": 6, "element": 36,
-            "full": 36}[model]
+            "gauge-gain+element": 42, "full": 36}[model]
 
 
 def has_offset(model: str, tare: bool) -> bool:
@@ -95,7 +111,7 @@ def has_offset(model: str, tare: bool) -> bool:
 def min_loadings(model: str, tare: bool = True) -> int:
     """Fewest loadings that can identify the model (``6·n ≥ p``; ``element`` needs 1)."""
     _check_model(model)
-    if model == "element":
+    if model in ("element", "gauge-gain+element"):
         return 1 if tare else 2
     p = n_params(model) + (6 if has_offset(model, tare) else 0)
     return int(np.ceil(p / 6))
@@ -116,6 +132,9 @@ def model_jacobian(model: str, C0, dV) -> np.ndarray:
     n = dV.shape[0]
     if model in ("gauge-gain", "gauge-gain+offset"):
         return C0[None, :, :] * dV[:, None, :]
+    if model == "gauge-gain+element":
+        return np.concatenate([model_jacobian("gauge-gain", C0, dV),
+                               model_jacobian("element", C0, dV)], axis=2)
     if model == "axis-gain":
         J = np.zeros((n, 6, 6))
         y = dV @ C0.T
@@ -145,6 +164,8 @@ def apply_params(model: str, C0, theta) -> np.ndarray:
         return (1 + t)[:, None] * C0
     if model == "element":
         return C0 * (1 + t.reshape(6, 6))
+    if model == "gauge-gain+element":
+        return C0 * (1 + t[:6][None, :] + t[6:].reshape(6, 6))
     if model == "full":
         return C0 + np.max(np.abs(C0), axis=1)[:, None] * t.reshape(6, 6)
     _check_model(model)
@@ -201,8 +222,12 @@ class DriftProblem:
         rows = np.asarray(rows)
         return dataclasses.replace(self, U=self.U[rows], dV=self.dV[rows])
 
-    def design(self, model: str):
-        """Weighted design ``X`` (6n, p[+6]), response ``y`` (6n,), prior precision ``P``."""
+    def design(self, model: str, scales_pct=None):
+        """Weighted design ``X`` (6n, p[+6]), response ``y`` (6n,), prior precision ``P``.
+
+        ``scales_pct``: for ``gauge-gain+element``, the (gain, element) prior scales in %
+        (default ``drift_prior_pct`` for both; the fit infers them, :func:`fit_drift`).
+        """
         J = model_jacobian(model, self.C0, self.dV)            # (n, 6, p)
         s = self.eq_std
         r = self.U - self.dV @ self.C0.T                       # (n, 6)
@@ -211,6 +236,10 @@ class DriftProblem:
         P = np.zeros(p)
         if model == "element":
             P[:] = 1.0 / (self.drift_prior_pct / 100) ** 2
+        if model in HIERARCHICAL:
+            sg, se = scales_pct or (self.drift_prior_pct, self.drift_prior_pct)
+            P[:6] = 1.0 / (sg / 100) ** 2
+            P[6:] = 1.0 / (se / 100) ** 2
         if has_offset(model, self.tare):
             D = np.broadcast_to((self.full_scale / s)[None, :, None] * np.eye(6)[None],
                                 (self.n, 6, 6))
@@ -241,6 +270,10 @@ class DriftFit:
     rss : float
         Weighted residual sum of squares.
     n_loadings : int
+    scales_pct : dict or None
+        ``gauge-gain+element``: the drift scales inferred from the session (%; ``gain`` and
+        ``element``, geometric posterior means) and their most probable grid values
+        (``gain_map``, ``element_map``).
     """
 
     model: str
@@ -261,6 +294,7 @@ class DriftFit:
         return B @ self.cov[:p, :p] @ B.T
 
     matrix_prior: np.ndarray | None = None
+    scales_pct: dict | None = None
 
     @property
     def matrix_std(self) -> np.ndarray:
@@ -295,6 +329,8 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
             f"drift model {model!r} has {n_params(model)} unknowns"
             + (" plus 6 offsets" if has_offset(model, pr.tare) else "")
             + f" and needs at least {need} loading(s); the session has {pr.n}")
+    if model in HIERARCHICAL:
+        return _fit_hierarchical(pr, model)
     X, y, P = pr.design(model)
     p = X.shape[1]
     A = X.T @ X + np.diag(P)
@@ -326,6 +362,37 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
     return DriftFit(model=model, theta=theta, offset=offset, cov=cov,
                     matrix=apply_params(model, pr.C0, theta), sigma2=sigma2, dof=dof, rss=rss,
                     n_loadings=pr.n, matrix_prior=np.asarray(pr.C0, float))
+
+
+def _fit_hierarchical(pr: DriftProblem, model: str, *,
+                      offset_prior_pct_fs: float = 1.0) -> DriftFit:
+    """Posterior of ``gauge-gain+element`` with both drift scales integrated out."""
+    post = _hier_posterior(pr, model, offset_prior_pct_fs)
+    X, y, _ = pr.design(model)
+    k = n_params(model)
+    res = y - X @ post.mean
+    cov = post.cov
+    if not has_offset(model, pr.tare):
+        c = np.zeros((k + 6, k + 6))
+        c[:k, :k] = cov
+        cov = c
+    theta = post.mean[:k]
+    offset = post.mean[k:] * pr.full_scale if has_offset(model, pr.tare) else np.zeros(6)
+    sc = dict(gain=post.scales_pct["gain"], element=post.scales_pct["element"],
+              gain_map=post.map_scales_pct["gain"], element_map=post.map_scales_pct["element"])
+    return DriftFit(model=model, theta=theta, offset=offset, cov=cov,
+                    matrix=apply_params(model, pr.C0, theta), sigma2=1.0, dof=0,
+                    rss=float(res @ res), n_loadings=pr.n, matrix_prior=np.asarray(pr.C0, float),
+                    scales_pct=sc)
+
+
+def _hier_posterior(pr: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0):
+    X, y, _ = pr.design(model)
+    fixed = np.full(X.shape[1], np.nan)
+    fixed[n_params(model):] = (offset_prior_pct_fs / 100) ** 2
+    groups = {"gain": (np.arange(6), GAIN_GRID_PCT),
+              "element": (np.arange(6, 42), ELEMENT_GRID_PCT)}
+    return marginalise_scales(X, y, groups, fixed)
 
 
 def predict_loads(fit: DriftFit, problem: DriftProblem) -> np.ndarray:
@@ -377,6 +444,8 @@ def log_evidence(problem: DriftProblem, model: str, *,
     A model with more unknowns spreads its prior over more data sets, so it wins only when the
     data need it (MacKay 1992, "Bayesian interpolation").
     """
+    if model in HIERARCHICAL:
+        return _hier_posterior(problem, model, offset_prior_pct_fs).log_evidence
     X, y, _ = problem.design(model)
     p = n_params(model)
     lam = np.full(X.shape[1], (problem.drift_prior_pct / 100) ** 2)

@@ -186,13 +186,14 @@ def next_loading(problem: DriftProblem, candidates, *, model: str = "element", m
 
 def plan_loadings(problem: DriftProblem, candidates, n: int, *, model: str = "element",
                   criterion: str = "I", n_points: int = 120, seed=0,
-                  exchange: bool = True) -> list[int]:
+                  exchange: bool = True, passes: int = 6) -> list[int]:
     """Plan ``n`` loadings from the prior alone (no measurement in between).
 
     Greedy forward selection, then (``exchange``) Fedorov-type exchange passes: each chosen load
-    is swapped for the candidate that lowers the criterion most, until no swap helps (at most
-    three passes). An exchanged load takes the place of the one it replaces, so a prefix of the
-    plan is a greedy prefix only without exchange. [Atkinson, Donev & Tobias (2007) §12.6]
+    is swapped for any candidate that lowers the criterion (first improvement), until a pass
+    finds no better swap (at most ``passes`` passes). An exchanged load takes the place of the
+    one it replaces, so a prefix of the plan is a greedy prefix only without exchange.
+    [Atkinson, Donev & Tobias (2007) §12.6]
     """
     if not (isinstance(n, int) and n >= 1):
         raise ParameterError(f"n must be a positive int, got {n!r}")
@@ -218,22 +219,19 @@ def plan_loadings(problem: DriftProblem, candidates, n: int, *, model: str = "el
     rows = {k: d.rows(u) for k, u in enumerate(U)}
     info = {k: R.T @ R for k, R in rows.items()}
     cur = d.score(A, criterion)
-    for _ in range(3):
+    for _ in range(passes):
         improved = False
         for pos in range(len(chosen)):
             base = A - info[chosen[pos]]
-            best, bs = None, cur
-            for k in range(U.shape[0]):
+            for k in range(U.shape[0]):      # first improvement: take a better swap at once
                 if k in chosen:
                     continue
                 s = d.score(base + info[k], criterion)
-                if s < bs - 1e-9 * abs(bs):
-                    best, bs = k, s
-            if best is not None:
-                chosen[pos] = best
-                A = base + info[best]
-                cur = bs
-                improved = True
+                if s < cur - 1e-9 * abs(cur):
+                    chosen[pos] = k
+                    A = base + info[k]
+                    cur = s
+                    improved = True
         if not improved:
             break
     return chosen

@@ -55,6 +55,7 @@ import numpy as np
 from hydrolab.calibration.ccd_drift import ccd_drift_fit, trust_region_step
 from hydrolab.calibration.drift import (
     DRIFT_MODELS,
+    HIERARCHICAL,
     DriftFit,
     DriftProblem,
     ModelChoice,
@@ -402,6 +403,26 @@ def prior_problem(prior, ranges: SensorRanges | None = None,
                         bias=np.zeros(6))
 
 
+#: Models whose prediction is made under the hierarchical reference (they are nested in it or
+#: in its element part); a fit with gauge offsets or in the ``full`` model predicts from its own
+#: covariance (the reference carries neither a post-tare gauge shift nor additive elements).
+_REFERENCED = ("axis-gain", "gauge-gain", "element")
+
+
+def _reference_fit(pr: DriftProblem, fit: DriftFit, choice: ModelChoice | None):
+    """The hierarchical posterior the predicted error is drawn from (see
+    :mod:`~hydrolab.calibration.uncertainty`), with the same cross-validated noise floor."""
+    if fit.model in HIERARCHICAL:
+        return None
+    if fit.model not in _REFERENCED:
+        return None
+    ref = fit_drift(pr, HIERARCHICAL[0])
+    z = 1.0 if choice is None else choice.noise_scale.get(HIERARCHICAL[0], 1.0)
+    if z > ref.sigma2:
+        ref = dataclasses.replace(ref, cov=ref.cov * (z / ref.sigma2), sigma2=z)
+    return ref
+
+
 def recalibrate(prior, session: CalibrationSession, method: str = "auto", *,
                 model: str = "auto", ranges: SensorRanges | None = None,
                 settings: RecalibrationSettings | None = None,
@@ -500,7 +521,8 @@ def recalibrate(prior, session: CalibrationSession, method: str = "auto", *,
         corr = np.where(C0 != 0, C / C0 - 1, np.nan)
     pred = None
     if predict and fit is not None:
-        pred = predicted_error(fit, rs, noise_std=st.noise_std, seed=0)
+        pred = predicted_error(fit, rs, noise_std=st.noise_std, seed=0,
+                               reference=_reference_fit(pr, fit, choice))
     msg = (f"worst recorded-load error {initial.worst_pct_fs:.3g} -> {final.worst_pct_fs:.3g} "
            f"% FS")
     if chosen is not None:

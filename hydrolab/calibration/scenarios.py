@@ -20,7 +20,12 @@ Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone by
 
 Methods: ``auto`` (model chosen from the session, least squares), ``ccd`` (the Fig. 21 loop over
 the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-true`` (least
-squares in the scenario's true model). Also the accuracy against the number of loadings, the
+squares in the scenario's true model; for ``element`` that is the posterior mean under the
+true 3 % prior — an oracle no user has, since the drift scale is unknown in practice; for
+``mixed`` the hierarchical ``gauge-gain+element`` model with its scales inferred). The
+traditional one-axis-at-a-time protocol (:mod:`~hydrolab.calibration.axes_protocol`, fitted
+without a prior) is run on the element-drifted sensors beside the sequential and fixed
+designs, from its own random stream. Also the accuracy against the number of loadings, the
 coverage of the predicted 95 % worst-axis error, and the loadings the sequential design needs
 to reach ``tol_pct_fs`` against the fixed standard design, under element drift. [INFERRED:
 the scenario sizes are ours; the issue fixes the 3 % drifts, noise, quantisation and load error]
@@ -34,8 +39,10 @@ from pathlib import Path
 import numpy as np
 
 from hydrolab._rng import as_generator
+from hydrolab.calibration.axes_protocol import SWEEP, axes_protocol, axes_protocol_loadings
 from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
-from hydrolab.calibration.fits import error_report
+from hydrolab.calibration.drift import HIERARCHICAL
+from hydrolab.calibration.fits import error_report, fit_traditional
 from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import (
     RecalibrationSettings,
@@ -52,7 +59,9 @@ __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "rea
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
-             "gauge-offset": ("gauge-gain+offset", 3), "mixed": ("gauge-gain", 3)}
+             "gauge-offset": ("gauge-gain+offset", 3), "mixed": ("gauge-gain+element", 3)}
+#: Envelope loads of the planning criterion (the I-optimal plans of each scenario).
+PLAN_POINTS = 300
 #: Methods compared in every scenario.
 METHODS = ("auto", "ccd", "ridge", "ls-true")
 
@@ -144,6 +153,11 @@ class ScenarioResult:
         drift -> (loadings, array (n_sensors, len(loadings)) of errors, auto).
     need_fixed, need_sequential : numpy.ndarray
         Loadings to reach ``tol_pct_fs`` under element drift (NaN: not within 12).
+    need_axes : numpy.ndarray
+        Loadings the traditional one-axis-at-a-time protocol
+        (:mod:`~hydrolab.calibration.axes_protocol`, fitted without a prior by
+        :func:`~hydrolab.calibration.fits.fit_traditional`) needs on the same sensors, over
+        the protocols of :data:`~hydrolab.calibration.axes_protocol.SWEEP` (NaN: none).
     tol_pct_fs : float
     """
 
@@ -157,6 +171,7 @@ class ScenarioResult:
     need_fixed: np.ndarray
     need_sequential: np.ndarray
     tol_pct_fs: float = 1.0
+    need_axes: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def coverage(self, scenario=None) -> float:
         """Fraction of cases whose validation error is within the predicted 95 % error."""
@@ -210,6 +225,12 @@ class ScenarioResult:
                 f"{int(np.sum(~np.isfinite(self.need_fixed)))}), sequential design median "
                 f"{med(self.need_sequential)} (not within 12: "
                 f"{int(np.sum(~np.isfinite(self.need_sequential)))})")
+        if self.need_axes.size:
+            n_max = axes_protocol_loadings(SWEEP[-1][1], signs=SWEEP[-1][0], unload=SWEEP[-1][2])
+            lines.append(
+                f"  loadings to reach {self.tol_pct_fs:g} % FS (element drift): traditional one "
+                f"axis at a time (no prior) median {med(self.need_axes)} (not within {n_max}: "
+                f"{int(np.sum(~np.isfinite(self.need_axes)))})")
         lines.append(f"  ccd / least squares in the chosen model: max ratio "
                      f"{np.max(self.ccd_ratio):.4f}; loop steps median "
                      f"{np.median(self.ccd_steps):g}, max {int(np.max(self.ccd_steps))}")
@@ -225,12 +246,14 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
                     sweep: bool = True) -> ScenarioResult:
     """Run every scenario on ``n_sensors`` drifted copies of one sensor (module docstring)."""
     rng = as_generator(seed)
+    rng_axes = rng.spawn(1)[0]        # its own stream: the other figures do not depend on it
     st = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
                                drift_prior_pct=3.0)
     R = base.ranges
     fixtures = unsaturated(base, standard_fixtures(R))
     p0 = prior_problem(base.matrix, R, st)
-    plans = {s: fixtures[plan_loadings(p0, fixtures, n, model=m)]
+    plans = {s: fixtures[plan_loadings(p0, fixtures, n, model="gauge-gain" if m in HIERARCHICAL
+                                       else m, n_points=PLAN_POINTS)]
              for s, (m, n) in SCENARIOS.items()}
     # growing sessions: a greedy plan, whose every prefix is the greedy design of its size
     plan_el = (fixtures[plan_loadings(p0, fixtures, 10, model="element", exchange=False)]
@@ -241,7 +264,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     steps, ratio = [], []
     sweeps = {"element": list(range(3, 11)), "gauge-gain": [2, 3, 4, 6, 8]} if sweep else {}
     sweep_err = {k: [] for k in sweeps}
-    need_f, need_s = [], []
+    need_f, need_s, need_a = [], [], []
 
     def fit(ses, method="auto", **kw):
         return recalibrate(base.matrix, ses, method, ranges=R, settings=st, **kw)
@@ -284,6 +307,15 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
                 nf = k
                 break
         need_f.append(nf)
+        na = np.nan
+        for sg, lv, un in SWEEP:
+            loads, _ = axes_protocol(lv, R, signs=sg, unload=un)
+            ses_a = true.session(unsaturated(base, loads), seed=rng_axes, tare_rows=0,
+                                 load_error_pct_fs=load_error_pct_fs)
+            if _worst(fit_traditional(ses_a, ranges=R).matrix, val, R) <= tol_pct_fs:
+                na = axes_protocol_loadings(lv, signs=sg, unload=un)
+                break
+        need_a.append(na)
         used, ses, C, nsq = [], None, base.matrix, np.nan
         for k in range(1, 13):
             prob = p0 if ses is None else drift_problem(base.matrix, ses, ranges=R, settings=st)
@@ -306,4 +338,4 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
         ccd_ratio=np.array(ratio), ccd_steps=np.array(steps),
         sweep={k: (sweeps[k], np.array(v)) for k, v in sweep_err.items()},
         need_fixed=np.array(need_f, float), need_sequential=np.array(need_s, float),
-        tol_pct_fs=tol_pct_fs)
+        tol_pct_fs=tol_pct_fs, need_axes=np.array(need_a, float))
