@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 
 from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
-from hydrolab.calibration.drift import DRIFT_MODELS, UnderdeterminedError, apply_params
+from hydrolab.calibration.drift import (
+    DRIFT_MODELS,
+    HIERARCHICAL,
+    UnderdeterminedError,
+    apply_params,
+    n_params,
+)
 from hydrolab.calibration.fits import error_report
 from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import (
@@ -65,11 +71,15 @@ def test_noise_free_recovery_each_model(model):
     """Noise-free data from a truth inside the model: the fit returns the truth exactly."""
     base = dataclasses.replace(_base(FILES[0]), noise_std=0.0, adc_bits=None)
     rng = np.random.default_rng(0)
-    p = 6 if model != "element" and model != "full" else 36
+    p = n_params(model)
     theta = 0.02 * rng.standard_normal(p)
     true = dataclasses.replace(base, matrix=apply_params(model, base.matrix, theta))
     ses = true.session(standard_fixtures(base.ranges)[12:24])      # 12 combined loads
     st = RecalibrationSettings(drift_prior_pct=1e6, load_std_pct_fs=0.5)   # prior ~ flat
+    if model in HIERARCHICAL:
+        # its prior scales are inferred (grid ≤ 10 %), never flat: state the (exact) loads as
+        # known to 1e-6 % FS, so the data outweigh the prior by ~1e12 and the fit is exact
+        st = RecalibrationSettings(load_std_pct_fs=1e-6, noise_std=0.0)
     r = recalibrate(base.matrix, ses, "ls", model=model, ranges=base.ranges, settings=st)
     np.testing.assert_allclose(r.matrix, true.matrix, rtol=1e-7, atol=1e-9 * np.abs(
         true.matrix).max())
@@ -120,7 +130,7 @@ def test_auto_choice_gauge_vs_element(path):
     ses = true.session(fx[plan_loadings(p0, fx, 6, model="element")], seed=rng,
                        load_error_pct_fs=0.5)
     r = recalibrate(base.matrix, ses, "auto", ranges=base.ranges, settings=ST)
-    assert r.model == "element"
+    assert r.model in ("element", "gauge-gain+element")      # the drift reaches every element
 
 
 def test_ccd_reaches_least_squares_and_logs_steps():
