@@ -42,16 +42,22 @@ Automatic choice (:func:`choose_model`), by default an information criterion: th
 (marginal likelihood, :func:`log_evidence`) of each model the loadings identify, every unknown
 under the same drift prior σ_d (and load offsets under 1 % FS); taken simplest first, a model with
 more unknowns wins only with a log Bayes factor above 3 over the current choice ("strong" on the
-scale of Kass & Raftery 1995), and the reason quotes the Bayes factor. Evidence penalises unknowns
-the data do not need, so 3 loadings under a gauge-gain drift choose ``gauge-gain`` and 6 under
-element drift choose ``element``. The alternative ``selection="cv"`` is leave-one-loading-out
-cross-validation: every model that can be fitted from ``n − 1`` loadings predicts the held-out
-loading; the score is the RMS prediction error (% FS); the smallest wins, a model with more
-unknowns having to beat a simpler one by ``parsimony`` (20 %). The cross-validation scores are
-computed either way: they are reported, and their standardised mean square floors the chosen fit's
-σ̂², so a misfit the in-sample residuals cannot see still widens the predicted error.
-[INFERRED: the thesis chooses no model; the evidence beat cross-validation in the benchmark, whose
-misselections with 3–6 loadings cost up to 2 % FS.]
+scale of Kass & Raftery 1995), and the reason quotes the Bayes factor. The hierarchical
+``gauge-gain+element`` model enters with its evidence averaged over its drift-scale grid (the
+scales integrated out, :mod:`~hydrolab.calibration.hierarchical`), so the Occam penalty of not
+knowing the scales is in its score; it is ordered after ``gauge-gain+offset`` and before
+``element`` (``element`` states its scale, ``drift_prior_pct``, and must beat the model that infers
+it by the same factor). Its covariance is the mixture covariance over the scale grid (σ̂² = 1).
+[INFERRED: the hierarchical model, its grids and its place in the order are ours.] Evidence
+penalises unknowns the data do not need, so 3 loadings under a gauge-gain drift choose
+``gauge-gain`` and 6 under element drift choose ``element`` or ``gauge-gain+element``. The
+alternative ``selection="cv"`` is leave-one-loading-out cross-validation: every model that can be
+fitted from ``n − 1`` loadings predicts the held-out loading; the score is the RMS prediction error
+(% FS); the smallest wins, a model with more unknowns having to beat a simpler one by ``parsimony``
+(20 %). The cross-validation scores are computed either way: they are reported, and their
+standardised mean square floors the chosen fit's σ̂², so a misfit the in-sample residuals cannot
+see still widens the predicted error. [INFERRED: the thesis chooses no model; the evidence beat
+cross-validation in the benchmark, whose misselections with 3–6 loadings cost up to 2 % FS.]
 
 References
 ----------

@@ -5,7 +5,9 @@ Tables 7–8).
 calibration matrix ``C0`` with a few known loadings recorded in place.
 
 ``model`` — what may have drifted (:mod:`~hydrolab.calibration.drift`): ``gauge-gain``,
-    ``gauge-gain+offset``, ``axis-gain``, ``element`` (with its drift prior) or ``full``;
+    ``gauge-gain+offset``, ``axis-gain``, ``element`` (with its drift prior), the hierarchical
+    ``gauge-gain+element`` (gains plus a small element residual, both drift scales inferred
+    from the session) or ``full``;
     ``"auto"`` (default) chooses from the session (Bayesian evidence, or leave-one-loading-out
     cross-validation) and reports which model and why. A model with more unknowns than the
     loadings identify is refused (:class:`~hydrolab.calibration.drift.UnderdeterminedError`),
@@ -13,7 +15,8 @@ calibration matrix ``C0`` with a few known loadings recorded in place.
 
 ``method="auto"``/``"ls"`` — weighted least squares in the model (posterior mean for
     ``element``), with its covariance and the predicted 95 % error over the envelope
-    (:mod:`~hydrolab.calibration.uncertainty`).
+    (:mod:`~hydrolab.calibration.uncertainty`), drawn under the hierarchical model so that what
+    a narrow model cannot express still widens it.
 
 ``method="ccd"`` — the thesis's CCD-based experimental optimisation (Fig. 21, Reading B of
     docs/model.md §9.5, INFERRED), now over the drift model's unknowns and iterated to
@@ -231,6 +234,10 @@ class RecalibrationResult:
                 for m, v in self.choice.scores.items()))
         elif self.model is not None:
             lines.append(f"  drift model: {self.model} (given)")
+        if self.fit is not None and self.fit.scales_pct is not None:
+            sc = self.fit.scales_pct
+            lines.append(f"  drift scales inferred from the session: gauge gains "
+                         f"{sc['gain']:.3g} %, element residuals {sc['element']:.3g} %")
         if self.predicted is not None:
             lines.append("  " + self.predicted.summary())
         return "\n".join(lines)
@@ -248,6 +255,7 @@ class RecalibrationResult:
                 "matrix_std": None if self.fit is None else self.fit.matrix_std.tolist(),
                 "matrix_cov": None if self.fit is None else self.fit.matrix_cov.tolist(),
                 "noise_scale": None if self.fit is None else self.fit.sigma2,
+                "drift_scales_pct": None if self.fit is None else self.fit.scales_pct,
                 "ccd_steps": len(self.iterations), "converged": bool(self.success),
                 "predicted_95": None if self.predicted is None else self.predicted.to_dict()}
 

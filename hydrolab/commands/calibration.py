@@ -437,4 +437,5 @@ def _drift_args(p) -> None:
     p.add_argument("--load-std-pct", type=float, default=0.1,
                    help="uncertainty of each applied load component, %% FS (default 0.1)")
     p.add_argument("--drift-prior-pct", type=float, default=3.0,
-                   help="prior size of element drift, %% (default 3)")
+                   help="prior size of element drift, %% (default 3), for the element model "
+                        "and the design; gauge-gain+element infers its scales from the session")
