@@ -370,10 +370,11 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
                     n_loadings=pr.n, matrix_prior=np.asarray(pr.C0, float))
 
 
-def _fit_hierarchical(pr: DriftProblem, model: str, *,
-                      offset_prior_pct_fs: float = 1.0) -> DriftFit:
-    """Posterior of ``gauge-gain+element`` with both drift scales integrated out."""
-    post = _hier_posterior(pr, model, offset_prior_pct_fs)
+def _fit_hierarchical(pr: DriftProblem, model: str, *, offset_prior_pct_fs: float = 1.0,
+                      scales_pct=None) -> DriftFit:
+    """Posterior of ``gauge-gain+element`` with both drift scales integrated out (or held at
+    ``scales_pct`` = (gain, element) %, as the cross-validation folds do)."""
+    post = _hier_posterior(pr, model, offset_prior_pct_fs, scales_pct)
     X, y, _ = pr.design(model)
     k = n_params(model)
     res = y - X @ post.mean
@@ -392,12 +393,15 @@ def _fit_hierarchical(pr: DriftProblem, model: str, *,
                     scales_pct=sc)
 
 
-def _hier_posterior(pr: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0):
+def _hier_posterior(pr: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0,
+                    scales_pct=None):
     X, y, _ = pr.design(model)
     fixed = np.full(X.shape[1], np.nan)
     fixed[n_params(model):] = (offset_prior_pct_fs / 100) ** 2
-    groups = {"gain": (np.arange(6), GAIN_GRID_PCT),
-              "element": (np.arange(6, 42), ELEMENT_GRID_PCT)}
+    gg, ge = ((GAIN_GRID_PCT, ELEMENT_GRID_PCT) if scales_pct is None
+              else ([scales_pct[0]], [scales_pct[1]]))
+    groups = {"gain": (np.arange(6), np.asarray(gg, float)),
+              "element": (np.arange(6, 42), np.asarray(ge, float))}
     return marginalise_scales(X, y, groups, fixed)
 
 
@@ -506,9 +510,14 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
         err, z2 = [], []
         s_eq = problem.eq_std
         try:
+            full_scales = None
+            if m in HIERARCHICAL:           # folds reuse the session's most probable scales
+                sc = fit_drift(problem, m).scales_pct
+                full_scales = (sc["gain_map"], sc["element_map"])
             for k in range(n):
                 train = problem.subset([j for j in range(n) if j != k])
-                f = fit_drift(train, m)
+                f = (fit_drift(train, m) if full_scales is None
+                     else _fit_hierarchical(train, m, scales_pct=full_scales))
                 held = problem.subset([k])
                 pred = predict_loads(f, held)[0]
                 err.append(100 * (pred - problem.U[k]) / fs)
