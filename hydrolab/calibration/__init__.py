@@ -5,7 +5,8 @@ Modules: :mod:`~hydrolab.calibration.sensor` (sensor model, synthetic Omega160),
 (CCD and other loading designs), :mod:`~hydrolab.calibration.fits` (traditional fit, response
 surfaces, % FS errors), :mod:`~hydrolab.calibration.recalibrate` (online re-calibration, gravity
 loadings) with :mod:`~hydrolab.calibration.drift` (drift models, their fit and automatic
-choice), :mod:`~hydrolab.calibration.ccd_drift` (the Fig. 21 CCD loop over a drift model),
+choice), :mod:`~hydrolab.calibration.hierarchical` (drift scales inferred from the session),
+:mod:`~hydrolab.calibration.ccd_drift` (the Fig. 21 CCD loop over a drift model),
 :mod:`~hydrolab.calibration.uncertainty` (predicted 95 % error over the envelope),
 :mod:`~hydrolab.calibration.nextload` (the next best loading),
 :mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices),
