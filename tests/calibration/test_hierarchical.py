@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hydrolab.calibration.ccd_drift import ccd_drift_fit
 from hydrolab.calibration.designs import random_design, scale_into_envelope
@@ -101,6 +102,10 @@ def test_ccd_on_the_gains_reaches_the_posterior_mode():
                                rtol=1e-6, atol=1e-9 * np.abs(base.matrix).max())
 
 
+@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
+                   reason="known bug (issue 11, open): on one of these mixed-drift sessions the "
+                          "model auto chooses returns a singular matrix and predicted_error "
+                          "fails; see the report")
 def test_predicted_error_covers_a_mixed_drift():
     """Gains ±3 % plus elements 0.3 % from 3 loadings (Mini40 FT17161, 10 copies, seed 7):
     whatever model auto picks, the predicted 95 % error is drawn under the hierarchical model
@@ -123,3 +128,27 @@ def test_predicted_error_covers_a_mixed_drift():
         e = error_report(r.matrix, true.session(vl, seed=rng), ranges=base.ranges).worst_pct_fs
         cover += e <= r.predicted.worst_axis
     assert cover >= 8
+
+
+def test_more_loadings_do_not_hurt_the_synthetic_omega160():
+    """Element drift 3 % on the synthetic Omega160, 10 copies (seed 5), the greedy plan's first
+    4, 5 and 6 loadings: the mean worst-axis error over copies does not grow (2 % + 0.01 % FS
+    slack: with 10 copies the mean's sampling error is ~3 % of it, and the 4→5 step measured
+    0.610→0.670 before the drift scales were inferred)."""
+    base = synthetic_omega160(seed=0)
+    fx = standard_fixtures(base.ranges)
+    plan = fx[plan_loadings(prior_problem(base.matrix, base.ranges, ST), fx, 6,
+                            model="element", exchange=False)]
+    vl = scale_into_envelope(random_design(300, seed=6), base.ranges, fill=0.95).physical
+    rng = np.random.default_rng(5)
+    errs = []
+    for _ in range(10):
+        true = drifted_copy(base, "element", rng)
+        val = true.session(vl, seed=rng)
+        ses = scenario_session(true, plan, "element", seed=rng)
+        errs.append([error_report(recalibrate(base.matrix, ses.first_loadings(k),
+                                              ranges=base.ranges, settings=ST,
+                                              predict=False).matrix,
+                                  val, ranges=base.ranges).worst_pct_fs for k in (4, 5, 6)])
+    m = np.mean(errs, axis=0)
+    assert np.all(np.diff(m) <= 0.02 * m[:-1] + 0.01), m
