@@ -243,6 +243,84 @@ def valve_cache(P, h):
 
 
 @_jit_inline
+def rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub):
+    """Advance ``x`` (7,) in place over one held sample of length ``h`` by ``nsub`` RK4
+    sub-steps (the valve exactly, Eq. 1; the rest by RK4, Eqs. 2-11 via :func:`derivs`), the
+    spool target ``target = kv_gain·u``. Returns ``STATUS_OK`` or ``-STATUS_NONFINITE`` /
+    ``-STATUS_PRESSURE``.
+
+    The one RK4 body of the scalar core: :func:`step_sample`, :func:`step_fast` (``nsub``
+    the literal 1, which the inlining turns into straight-line code: measured as fast as
+    the hand-written one-step copy it replaced, 0.934 against 0.939 ms per 5 s trajectory)
+    and :func:`step_multi` call it. :func:`hydrolab.plant.lanes.step_lanes` is its
+    vectorised copy (see the note there).
+    """
+    if nsub == 1:
+        hs = h
+        a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
+        b11, b12, b21, b22 = cache[4], cache[5], cache[6], cache[7]
+    else:
+        hs = h / nsub
+        a11, a12, a21, a22 = valve_transition(P[ZETA], P[WN], 0.5 * hs)
+        b11, b12, b21, b22 = valve_transition(P[ZETA], P[WN], hs)
+    inv_m = 1.0 / m
+    xp = x[0]
+    vp = x[1]
+    p1 = x[2]
+    p2 = x[3]
+    e = x[4] - target
+    de = x[5]
+    z = x[6]
+    L = P[L_]
+    for _ in range(nsub):
+        us0 = target + e
+        usm = target + a11 * e + a12 * de
+        en = b11 * e + b12 * de
+        den = b21 * e + b22 * de
+        us1 = target + en
+        k1x, k1v, k1p, k1q, k1z = derivs(xp, vp, p1, p2, us0, z, ps, pt, inv_m, fext, P, O)
+        hh = 0.5 * hs
+        k2x, k2v, k2p, k2q, k2z = derivs(xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p,
+                                         p2 + hh * k1q, usm, z + hh * k1z, ps, pt, inv_m, fext,
+                                         P, O)
+        k3x, k3v, k3p, k3q, k3z = derivs(xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p,
+                                         p2 + hh * k2q, usm, z + hh * k2z, ps, pt, inv_m, fext,
+                                         P, O)
+        k4x, k4v, k4p, k4q, k4z = derivs(xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p,
+                                         p2 + hs * k3q, us1, z + hs * k3z, ps, pt, inv_m, fext, P,
+                                         O)
+        s6 = hs / 6.0
+        xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+        vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
+        p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
+        p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
+        z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
+        e = en
+        de = den
+        if xp <= 0.0 and vp < 0.0:
+            xp = 0.0
+            vp = 0.0
+        elif xp >= L and vp > 0.0:
+            xp = L
+            vp = 0.0
+    x[0] = xp
+    x[1] = vp
+    x[2] = p1
+    x[3] = p2
+    x[4] = target + e
+    x[5] = de
+    x[6] = z
+    tot = xp + vp + p1 + p2 + e + de + z
+    if not math.isfinite(tot):
+        return -STATUS_NONFINITE
+    if p1 < P_FAIL_LOW or p1 > P_FAIL_HIGH or p2 < P_FAIL_LOW or p2 > P_FAIL_HIGH:
+        return -STATUS_PRESSURE
+    return STATUS_OK
+
+
+
+
+@_jit_inline
 def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
     """Advance state ``x`` (7,) in place over one held sample of length ``h``.
 
@@ -255,77 +333,13 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
         u = -U_MAX
     target = P[KV_GAIN] * u
     nsub = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
-    # the spool at the sample's end, exactly as the one-step loop below computes it
+    # the spool at the sample's end, exactly as the one-step loop computes it
     e0 = x[4] - target
     nsub = crossing_substeps(x[4], target + (cache[4] * e0 + cache[5] * x[5]), nsub, O)
-    if nsub == 1:
-        hs = h
-        a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
-        b11, b12, b21, b22 = cache[4], cache[5], cache[6], cache[7]
-    else:
-        hs = h / nsub
-        a11, a12, a21, a22 = valve_transition(P[ZETA], P[WN], 0.5 * hs)
-        b11, b12, b21, b22 = valve_transition(P[ZETA], P[WN], hs)
-    inv_m = 1.0 / m
-    xp = x[0]
-    vp = x[1]
-    p1 = x[2]
-    p2 = x[3]
-    e = x[4] - target
-    de = x[5]
-    z = x[6]
-    L = P[L_]
-    for _ in range(nsub):
-        us0 = target + e
-        usm = target + a11 * e + a12 * de
-        en = b11 * e + b12 * de
-        den = b21 * e + b22 * de
-        us1 = target + en
-        k1x, k1v, k1p, k1q, k1z = derivs(xp, vp, p1, p2, us0, z, ps, pt, inv_m, fext, P, O)
-        hh = 0.5 * hs
-        k2x, k2v, k2p, k2q, k2z = derivs(xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p,
-                                         p2 + hh * k1q, usm, z + hh * k1z, ps, pt, inv_m, fext,
-                                         P, O)
-        k3x, k3v, k3p, k3q, k3z = derivs(xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p,
-                                         p2 + hh * k2q, usm, z + hh * k2z, ps, pt, inv_m, fext,
-                                         P, O)
-        k4x, k4v, k4p, k4q, k4z = derivs(xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p,
-                                         p2 + hs * k3q, us1, z + hs * k3z, ps, pt, inv_m, fext, P,
-                                         O)
-        s6 = hs / 6.0
-        xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-        vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-        p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-        p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-        z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
-        e = en
-        de = den
-        if xp <= 0.0 and vp < 0.0:
-            xp = 0.0
-            vp = 0.0
-        elif xp >= L and vp > 0.0:
-            xp = L
-            vp = 0.0
-    x[0] = xp
-    x[1] = vp
-    x[2] = p1
-    x[3] = p2
-    x[4] = target + e
-    x[5] = de
-    x[6] = z
-    tot = xp + vp + p1 + p2 + e + de + z
-    if not math.isfinite(tot):
-        return -STATUS_NONFINITE
-    if p1 < P_FAIL_LOW or p1 > P_FAIL_HIGH or p2 < P_FAIL_LOW or p2 > P_FAIL_HIGH:
-        return -STATUS_PRESSURE
-    return nsub
+    r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub)
+    return r if r < 0 else nsub
 
 
-# step_sample, step_fast and step_multi repeat the same RK4 body on purpose. Factoring it
-# into one inline function (tried: ``_sample(..., nsub)`` called with nsub = 1) measured 251
-# vs 187 ns per sample; the one-step path only compiles to straight-line code when written
-# out. hydrolab.plant.lanes.step_lanes is step_fast once more, per lane of a vectorised block;
-# tests/plant/test_lanes.py checks its rows equal to run_open_loop, bit for bit.
 @_jit_inline
 def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     """:func:`step_sample` with exactly one RK4 step, in place. Returns the sub-steps the
@@ -333,8 +347,8 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     :func:`step_multi`), or a negative status on numerical failure of a one-step sample.
 
     The integrators' loops use this pair instead of :func:`step_sample`: with the sub-step
-    count a run-time constant of 1 the common path compiles to straight-line code, measured
-    ~14 % faster per sample than the general function."""
+    count the constant 1 the common path compiles to straight-line code, measured ~14 %
+    faster per sample than the general function."""
     if u > U_MAX:
         u = U_MAX
     elif u < -U_MAX:
@@ -342,68 +356,10 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     target = P[KV_GAIN] * u
     needed = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
     us_start = x[4]
-    nsub = 1
-    if nsub == 1:
-        hs = h
-        a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
-        b11, b12, b21, b22 = cache[4], cache[5], cache[6], cache[7]
-    else:
-        hs = h / nsub
-        a11, a12, a21, a22 = valve_transition(P[ZETA], P[WN], 0.5 * hs)
-        b11, b12, b21, b22 = valve_transition(P[ZETA], P[WN], hs)
-    inv_m = 1.0 / m
-    xp = x[0]
-    vp = x[1]
-    p1 = x[2]
-    p2 = x[3]
-    e = x[4] - target
-    de = x[5]
-    z = x[6]
-    L = P[L_]
-    for _ in range(nsub):
-        us0 = target + e
-        usm = target + a11 * e + a12 * de
-        en = b11 * e + b12 * de
-        den = b21 * e + b22 * de
-        us1 = target + en
-        k1x, k1v, k1p, k1q, k1z = derivs(xp, vp, p1, p2, us0, z, ps, pt, inv_m, fext, P, O)
-        hh = 0.5 * hs
-        k2x, k2v, k2p, k2q, k2z = derivs(xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p,
-                                         p2 + hh * k1q, usm, z + hh * k1z, ps, pt, inv_m, fext,
-                                         P, O)
-        k3x, k3v, k3p, k3q, k3z = derivs(xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p,
-                                         p2 + hh * k2q, usm, z + hh * k2z, ps, pt, inv_m, fext,
-                                         P, O)
-        k4x, k4v, k4p, k4q, k4z = derivs(xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p,
-                                         p2 + hs * k3q, us1, z + hs * k3z, ps, pt, inv_m, fext, P,
-                                         O)
-        s6 = hs / 6.0
-        xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-        vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-        p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-        p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-        z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
-        e = en
-        de = den
-        if xp <= 0.0 and vp < 0.0:
-            xp = 0.0
-            vp = 0.0
-        elif xp >= L and vp > 0.0:
-            xp = L
-            vp = 0.0
-    x[0] = xp
-    x[1] = vp
-    x[2] = p1
-    x[3] = p2
-    x[4] = target + e
-    x[5] = de
-    x[6] = z
+    r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, 1)
     needed = crossing_substeps(us_start, x[4], needed, O)
-    tot = xp + vp + p1 + p2 + e + de + z
-    if not math.isfinite(tot):
-        return -STATUS_NONFINITE if needed == 1 else needed
-    if p1 < P_FAIL_LOW or p1 > P_FAIL_HIGH or p2 < P_FAIL_LOW or p2 > P_FAIL_HIGH:
-        return -STATUS_PRESSURE if needed == 1 else needed
+    if r < 0:
+        return r if needed == 1 else needed
     return needed
 
 
@@ -415,68 +371,8 @@ def step_multi(x, u, ps, pt, m, fext, P, O, h, cache, nsub):
         u = U_MAX
     elif u < -U_MAX:
         u = -U_MAX
-    target = P[KV_GAIN] * u
-    if nsub == 1:
-        hs = h
-        a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
-        b11, b12, b21, b22 = cache[4], cache[5], cache[6], cache[7]
-    else:
-        hs = h / nsub
-        a11, a12, a21, a22 = valve_transition(P[ZETA], P[WN], 0.5 * hs)
-        b11, b12, b21, b22 = valve_transition(P[ZETA], P[WN], hs)
-    inv_m = 1.0 / m
-    xp = x[0]
-    vp = x[1]
-    p1 = x[2]
-    p2 = x[3]
-    e = x[4] - target
-    de = x[5]
-    z = x[6]
-    L = P[L_]
-    for _ in range(nsub):
-        us0 = target + e
-        usm = target + a11 * e + a12 * de
-        en = b11 * e + b12 * de
-        den = b21 * e + b22 * de
-        us1 = target + en
-        k1x, k1v, k1p, k1q, k1z = derivs(xp, vp, p1, p2, us0, z, ps, pt, inv_m, fext, P, O)
-        hh = 0.5 * hs
-        k2x, k2v, k2p, k2q, k2z = derivs(xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p,
-                                         p2 + hh * k1q, usm, z + hh * k1z, ps, pt, inv_m, fext,
-                                         P, O)
-        k3x, k3v, k3p, k3q, k3z = derivs(xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p,
-                                         p2 + hh * k2q, usm, z + hh * k2z, ps, pt, inv_m, fext,
-                                         P, O)
-        k4x, k4v, k4p, k4q, k4z = derivs(xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p,
-                                         p2 + hs * k3q, us1, z + hs * k3z, ps, pt, inv_m, fext, P,
-                                         O)
-        s6 = hs / 6.0
-        xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-        vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-        p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-        p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-        z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
-        e = en
-        de = den
-        if xp <= 0.0 and vp < 0.0:
-            xp = 0.0
-            vp = 0.0
-        elif xp >= L and vp > 0.0:
-            xp = L
-            vp = 0.0
-    x[0] = xp
-    x[1] = vp
-    x[2] = p1
-    x[3] = p2
-    x[4] = target + e
-    x[5] = de
-    x[6] = z
-    tot = xp + vp + p1 + p2 + e + de + z
-    if not math.isfinite(tot):
-        return -STATUS_NONFINITE
-    if p1 < P_FAIL_LOW or p1 > P_FAIL_HIGH or p2 < P_FAIL_LOW or p2 > P_FAIL_HIGH:
-        return -STATUS_PRESSURE
-    return nsub
+    r = rk4_sample(x, P[KV_GAIN] * u, ps, pt, m, fext, P, O, h, cache, nsub)
+    return r if r < 0 else nsub
 
 
 @_jit_inline

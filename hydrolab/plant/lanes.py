@@ -57,10 +57,14 @@ _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 
 
-# derivs_lanes repeats kernels.derivs operation for operation (only the parameter access
-# differs: P[R_P + name, j] instead of P[name]); bitwise equality of batch rows and single runs
-# depends on it and is tested. Sharing one body would need a parameter accessor that numba
-# resolves per array rank, and the kernels' loops measured sensitive to such indirection.
+# derivs_lanes and step_lanes' RK4 step repeat kernels.derivs and kernels.rk4_sample
+# operation for operation (only the parameter access differs: B[(R_P + name) * LANES + j]
+# instead of P[name], and every branch is a select); tests/plant/test_lanes.py proves them
+# equal through bitwise equality of batch rows and single runs, stiff samples, end stops and
+# failures included. Tried (issue 14): one rhs and one RK4 sub-step shared by both, parameters
+# read at P[o + q*s] and branches as selects: bit-identical, but the single-set path measured
+# 1.64 ms against 1.07 ms per 5 s trajectory (A/B in one process, best of 150), so the
+# vectorised copy stays.
 @_jit_inline
 def derivs_lanes(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, B, j, lam2, p2sign):
     """:func:`hydrolab.plant.kernels.derivs` for lane ``j`` of block ``B`` (default leakage,
