@@ -16,6 +16,7 @@ import numpy as np
 from hydrolab._files import read_text
 from hydrolab.errors import DataError
 from hydrolab.io import logs
+from hydrolab.io.log_csv import parse_csv
 from hydrolab.io.logs import REQUIRED_COLUMNS, ExperimentLog, read_log
 
 
@@ -76,7 +77,7 @@ def read_input(path) -> InputProgram:
         fewer than 2 samples; or any data-contract violation of a whole log.
     """
     text = read_text(path, "input CSV (t, u) or experiment log")
-    columns, meta, where = logs._parse_csv(text, path)
+    columns, meta, where = parse_csv(text, path)
     missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if "hydrolab-log" in meta and missing:
         raise DataError(f"declares hydrolab-log: {meta['hydrolab-log']} but lacks the contract "
