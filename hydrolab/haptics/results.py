@@ -18,13 +18,15 @@ contact force" (docs/model.md §1, §12.3), measured rather than assumed:
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hydrolab._json import jsonable
 from hydrolab._version import __version__
+from hydrolab.errors import DataError
 from hydrolab.io.atomic import write_text_atomic
-from hydrolab.io.logs import ExperimentLog, write_log
+from hydrolab.io.logs import ExperimentLog, read_log, write_log
 
 __all__ = ["TeleopResult", "compute_metrics", "SOURCE"]
 
@@ -110,8 +112,11 @@ def compute_metrics(cols: dict, *, Kx: float, Kf: float, x0: float, xm0: float, 
     return m
 
 
+@dataclass(frozen=True, eq=False)
 class TeleopResult:
     """One teleoperation run: the recorded columns (SI), the metrics and the provenance.
+
+    :meth:`save` writes it as a CSV experiment log, :meth:`load` reads that back.
 
     Attributes
     ----------
@@ -128,15 +133,17 @@ class TeleopResult:
     success : bool
         False if the run diverged (the columns are NaN from the failure on).
     message : str
+    supervisor : SwitchSupervisor or None
+        The intelligent switch's supervisor of a run under it (requests and proposals of every
+        round; not saved), else None.
     """
 
-    def __init__(self, columns, metrics, meta, *, success=True, message="ok"):
-        self.columns = columns
-        self.metrics = metrics
-        self.meta = meta
-        self.success = success
-        self.message = message
-        self.supervisor = None
+    columns: dict
+    metrics: dict
+    meta: dict
+    success: bool = True
+    message: str = "ok"
+    supervisor: object = field(default=None, repr=False)
 
     def __getitem__(self, name):
         return self.columns[name]
@@ -207,8 +214,9 @@ class TeleopResult:
             lines.append(
                 f"  switch             {sw['rounds']} search rounds: {c['switch']} hand-overs, "
                 f"{c['revert']} reverts, {c['commit']} commits, {c['reject']} refused, "
-                f"{c['stale']} stale; final gains "
-                + ", ".join(f"{g:.4g}" for g in sw["final_gains"]))
+                f"{c['stale']} stale"
+                + ("" if "final_gains" not in sw else "; final gains "
+                   + ", ".join(f"{g:.4g}" for g in sw["final_gains"])))
         tm = m.get("timing")
         if tm:
             lines.append(
@@ -253,9 +261,64 @@ class TeleopResult:
             order += sorted(k for k in c if k.startswith("g_")) + ["event"]
         return ExperimentLog.from_arrays(meta=meta, **{k: c[k] for k in order})
 
-    def save_csv(self, path) -> None:
-        """Write the run as a CSV experiment log (atomically)."""
+    def save(self, path) -> None:
+        """Write the run as a CSV experiment log (atomically): :meth:`to_log`."""
         write_log(self.to_log(), path)
+
+    def save_csv(self, path) -> None:
+        """The same as :meth:`save` (the name the CLI and older scripts use)."""
+        self.save(path)
+
+    @classmethod
+    def load(cls, path) -> TeleopResult:
+        """Read a run written by :meth:`save`.
+
+        The result holds every column of the file, the metrics without the wall-clock ones
+        (``speed_x_realtime``, ``timing``: the file does not keep them) and the provenance the
+        file records (scenario, environment, calibration, seed, settings, operator, the
+        parameters ``m``, ``ps``, ``pt``, the switch's settings, rounds, counts and events);
+        ``supervisor`` is None. Saving it again writes the same bytes.
+
+        Raises
+        ------
+        DataError
+            If the file is not a valid log or not a hydrolab teleoperation run; the message
+            names the file and the metadata key.
+        """
+        log = read_log(path)
+        m = log.meta
+        if m.get("source") != SOURCE:
+            raise DataError(f"not a hydrolab teleoperation run: source is {m.get('source')!r}, "
+                            f"expected {SOURCE!r} (a file written by TeleopResult.save)",
+                            path=path)
+
+        def field_of(key):
+            try:
+                return json.loads(m[key])
+            except KeyError:
+                raise DataError(f"metadata {key!r} missing; expected a file written by "
+                                "TeleopResult.save", path=path) from None
+            except json.JSONDecodeError as exc:
+                raise DataError(f"metadata {key!r} is not valid JSON ({exc.msg})",
+                                path=path) from None
+
+        meta = {key: field_of(key) for key in ("scenario", "environment", "calibration",
+                                                "seed", "environment_model", "operator")}
+        meta["settings"] = field_of("teleop_settings")
+        meta["params"] = {"m": log.mass, "ps": log.supply_pressure, "pt": log.tank_pressure}
+        meta["dt"] = meta["settings"]["dt"]
+        if "switch_events" in m:
+            meta["switch"] = {"settings": field_of("switch_settings"),
+                              "baseline": field_of("switch_baseline"),
+                              "rounds": int(log.meta_float("switch_rounds")),
+                              "counts": field_of("switch_counts"),
+                              "event_codes": field_of("switch_event_codes"),
+                              "events": field_of("switch_events")}
+        metrics = field_of("metrics")
+        # a failed run's metrics are {duration_s, stable, message} (a diverged run has NaN
+        # columns, which a log cannot hold, so a file normally holds a successful run)
+        return cls(dict(log.data), metrics, meta, success="message" not in metrics,
+                   message=metrics.get("message", "ok"))
 
     def metrics_json(self) -> str:
         return json.dumps({"metrics": jsonable(self.metrics), "meta": jsonable(

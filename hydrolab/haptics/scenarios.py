@@ -177,6 +177,55 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         ``supervisor`` attribute is the :class:`~hydrolab.haptics.supervised.SwitchSupervisor`
         (requests and proposals of every round; not saved), else None.
     """
+    sc, st, env, op, sensor, T, n = _resolve(scenario, settings, environment, operator, sensor,
+                                            duration)
+    switch = _switch_settings(switch, realtime=realtime, device=device, supervisor=supervisor)
+    warm_up()
+    rng = as_generator(seed)
+    if device is None:
+        device = SimulatedPhantom(phantom, op, scheduler_rate=1.0 / st.dt, duration=T + st.dt)
+    xm0 = float(device.position()[0])
+    loop = teleop.prepare(n, st, env, sensor, seed=rng, xm0=xm0, params=params)
+    sup = None
+    if switch is not None:
+        sup = SwitchSupervisor(loop, switch, seed=seed if isinstance(seed, int) else int(
+            rng.integers(2**63)))
+        supervisor = sup
+    success, message, timing, wall = _run(loop, device, realtime=realtime,
+                                          supervisor=supervisor, sup=sup)
+    cols = _logged_columns(loop, rng, sup)
+    sm = sensor.true
+    if success:
+        metrics = compute_metrics(
+            cols, Kx=st.position_scale, Kf=st.force_scale, x0=st.slave_start, xm0=xm0,
+            u_max=st.controller.u_max, force_clip=st.force_clip, v_range=sm.v_range,
+            lsb=sm.lsb, tol=st.passivity_tolerance, steady=sc.steady if duration is None
+            or (sc.steady and sc.steady[1] <= T) else None, dt=st.dt)
+    else:
+        metrics = {"duration_s": T, "stable": False, "message": message}
+    if timing is not None and realtime:
+        metrics["timing"] = _timing_metrics(timing, n, st.dt)
+    else:
+        metrics["speed_x_realtime"] = float(T / wall) if wall > 0 else float("inf")
+    meta = {
+        "scenario": sc.name, "description": sc.description, "environment": env.name,
+        "environment_model": _env_dict(env), "operator": op.to_dict(),
+        "calibration": sensor.label, "calibration_axial_gain_error":
+            sensor.axial_gain_error(),
+        "sensor": {"name": sm.name, "serial": sm.serial}, "seed": seed if isinstance(
+            seed, (int, type(None))) else "generator",
+        "settings": st.to_dict(), "params": loop.params.to_dict(), "dt": st.dt, "xm0": xm0,
+        "mode": "realtime" if realtime else ("device" if timing else "lock-step"),
+        "hydrolab_version": __version__,
+    }
+    if sup is not None:
+        meta["switch"] = sup.meta()
+    return TeleopResult(cols, metrics, meta, success=success, message=message, supervisor=sup)
+
+
+def _resolve(scenario, settings, environment, operator, sensor, duration):
+    """The scenario with the caller's overrides, checked: ``(scenario, settings, environment,
+    operator, sensor, duration, ticks)``."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(sc, Scenario):
         raise ParameterError("scenario must be a Scenario or a scenario name")
@@ -194,29 +243,29 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     n = int(round(T / st.dt))
     if n < 2:
         raise ParameterError(f"duration {T} s is shorter than two ticks")
-    if switch is not None and switch is not False:
-        if switch is True:
-            switch = TeleopSwitchSettings()
-        if not isinstance(switch, TeleopSwitchSettings):
-            raise ParameterError("switch must be True, False, None or a TeleopSwitchSettings")
-        if realtime or device is not None:
-            raise ParameterError("switch: the supervised run is lock-step with the simulated "
-                                 "PHANTOM only (no realtime, no other device)")
-        if supervisor is not None:
-            raise ParameterError("give either switch or supervisor, not both")
-    else:
-        switch = None
-    warm_up()
-    rng = as_generator(seed)
-    if device is None:
-        device = SimulatedPhantom(phantom, op, scheduler_rate=1.0 / st.dt, duration=T + st.dt)
-    xm0 = float(device.position()[0])
-    loop = teleop.prepare(n, st, env, sensor, seed=rng, xm0=xm0, params=params)
-    sup = None
-    if switch is not None:
-        sup = SwitchSupervisor(loop, switch, seed=seed if isinstance(seed, int) else int(
-            rng.integers(2**63)))
-        supervisor = sup
+    return sc, st, env, op, sensor, T, n
+
+
+def _switch_settings(switch, *, realtime, device, supervisor):
+    """``switch`` as a :class:`TeleopSwitchSettings` (``True``: the default) or None, checked
+    against the other arguments."""
+    if switch is None or switch is False:
+        return None
+    if switch is True:
+        switch = TeleopSwitchSettings()
+    if not isinstance(switch, TeleopSwitchSettings):
+        raise ParameterError("switch must be True, False, None or a TeleopSwitchSettings")
+    if realtime or device is not None:
+        raise ParameterError("switch: the supervised run is lock-step with the simulated "
+                             "PHANTOM only (no realtime, no other device)")
+    if supervisor is not None:
+        raise ParameterError("give either switch or supervisor, not both")
+    return switch
+
+
+def _run(loop, device, *, realtime, supervisor, sup):
+    """Run the loop (lock-step with the simulated PHANTOM, else the device tick loop):
+    ``(success, message, timing or None, wall-clock seconds)``."""
     success, message = True, "ok"
     timing = None
     t_wall = time.perf_counter()
@@ -230,7 +279,14 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         success, message = False, str(exc)
     if sup is not None and success:
         sup.finish(loop.rec)
-    wall = time.perf_counter() - t_wall
+    return success, message, timing, time.perf_counter() - t_wall
+
+
+def _logged_columns(loop, rng, sup) -> dict:
+    """The recorded columns plus what the rig's transducers measure (``us``, ``p1``, ``p2``,
+    ``ps``, ``pt``, noise drawn from ``rng`` in this order); under the switch, what it
+    measured."""
+    n = loop.rec.shape[0]
     cols = {name: loop.rec[:, i].copy() for i, name in enumerate(teleop.COLUMNS)}
     rig = loop.rig
     p = loop.params
@@ -243,44 +299,21 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         cols.update(sup.columns())
         for key, val in sup.measured.items():
             cols[key] = val.copy()
-    sm = sensor.true
-    if success:
-        metrics = compute_metrics(
-            cols, Kx=st.position_scale, Kf=st.force_scale, x0=st.slave_start, xm0=xm0,
-            u_max=st.controller.u_max, force_clip=st.force_clip, v_range=sm.v_range,
-            lsb=sm.lsb, tol=st.passivity_tolerance, steady=sc.steady if duration is None
-            or (sc.steady and sc.steady[1] <= T) else None, dt=st.dt)
-    else:
-        metrics = {"duration_s": T, "stable": False, "message": message}
-    if timing is not None and realtime:
-        late = timing["tick_start_late"] * 1e6
-        comp = timing["compute"] * 1e6
-        metrics["timing"] = {
-            "ticks": int(n), "rate_hz": 1.0 / st.dt,
-            "jitter_p50_us": float(np.percentile(late, 50)),
-            "jitter_p99_us": float(np.percentile(late, 99)),
-            "jitter_max_us": float(late.max()),
-            "deadline_misses": int(timing["deadline_misses"]),
-            "compute_p50_us": float(np.percentile(comp, 50)),
-            "compute_p99_us": float(np.percentile(comp, 99)),
-            "wall_time_s": float(timing["wall_time"]),
-            "scheduler": timing["scheduler"],
-        }
-    else:
-        metrics["speed_x_realtime"] = float(T / wall) if wall > 0 else float("inf")
-    meta = {
-        "scenario": sc.name, "description": sc.description, "environment": env.name,
-        "environment_model": _env_dict(env), "operator": op.to_dict(),
-        "calibration": sensor.label, "calibration_axial_gain_error":
-            sensor.axial_gain_error(),
-        "sensor": {"name": sm.name, "serial": sm.serial}, "seed": seed if isinstance(
-            seed, (int, type(None))) else "generator",
-        "settings": st.to_dict(), "params": p.to_dict(), "dt": st.dt, "xm0": xm0,
-        "mode": "realtime" if realtime else ("device" if timing else "lock-step"),
-        "hydrolab_version": __version__,
+    return cols
+
+
+def _timing_metrics(timing, n, dt) -> dict:
+    """Jitter, compute time and deadline misses of a real-time run (µs)."""
+    late = timing["tick_start_late"] * 1e6
+    comp = timing["compute"] * 1e6
+    return {
+        "ticks": int(n), "rate_hz": 1.0 / dt,
+        "jitter_p50_us": float(np.percentile(late, 50)),
+        "jitter_p99_us": float(np.percentile(late, 99)),
+        "jitter_max_us": float(late.max()),
+        "deadline_misses": int(timing["deadline_misses"]),
+        "compute_p50_us": float(np.percentile(comp, 50)),
+        "compute_p99_us": float(np.percentile(comp, 99)),
+        "wall_time_s": float(timing["wall_time"]),
+        "scheduler": timing["scheduler"],
     }
-    if sup is not None:
-        meta["switch"] = sup.meta()
-    res = TeleopResult(cols, metrics, meta, success=success, message=message)
-    res.supervisor = sup
-    return res

@@ -112,6 +112,17 @@ def test_events_in_result_csv_and_json(switched, tmp_path):
     assert "switch" in switched.summary() and "hand-overs" in switched.summary()
 
 
+def test_switched_run_loads_back_with_its_events(switched, tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    switched.save(a)
+    back = TeleopResult.load(a)
+    back.save(b)
+    assert a.read_bytes() == b.read_bytes()
+    assert [e.to_dict() for e in back.events] == [e.to_dict() for e in switched.events]
+    assert back.count("switch") == switched.count("switch")
+    assert "hand-overs" in back.summary()
+
+
 def test_same_seed_same_bytes(switched, tmp_path):
     again = teleoperate("ball-contact", seed=1, switch=True)
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from hydrolab._json import jsonable
 from hydrolab.calibration.sensor import drifted, synthetic_omega160
 from hydrolab.control import ControllerSpec
-from hydrolab.errors import ParameterError
+from hydrolab.errors import DataError, ParameterError
 from hydrolab.haptics import teleop
 from hydrolab.haptics.device import SimulatedPhantom
+from hydrolab.haptics.results import WALL_CLOCK_KEYS, TeleopResult
 from hydrolab.haptics.scenarios import get_scenario, teleoperate
 from hydrolab.haptics.teleop import SensorSetup, TeleopSettings
 
@@ -33,6 +35,34 @@ def test_same_seed_same_bytes(tmp_path, ball):
     assert a.read_bytes() == b.read_bytes()
     other = teleoperate("ball-contact", seed=2)
     assert not np.array_equal(other["Fsensor"], ball["Fsensor"])
+
+
+def test_saved_run_loads_back_and_saves_the_same_bytes(tmp_path, ball):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    ball.save(a)
+    back = TeleopResult.load(a)
+    back.save(b)
+    assert a.read_bytes() == b.read_bytes()
+    # everything but the wall-clock figures comes back; columns to the file's 10 digits
+    kept = {k: v for k, v in ball.metrics.items() if k not in WALL_CLOCK_KEYS}
+    assert back.metrics == jsonable(kept)
+    assert back.success and back.supervisor is None
+    for name in ("xp", "Fsensor", "Fdev", "E"):
+        np.testing.assert_allclose(back[name], ball[name], rtol=1e-9, atol=1e-300)
+    assert back.meta["settings"] == ball.meta["settings"]
+    assert back.summary() == "\n".join(line for line in ball.summary().splitlines()
+                                        if "lock-step" not in line)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ball.success = False
+
+
+def test_load_refuses_a_log_that_is_not_a_teleoperation_run(tmp_path, ball):
+    from hydrolab.io.logs import write_log
+
+    path = tmp_path / "rig.csv"
+    write_log(ball.to_log().with_meta(source="rig A, 2015-03-02"), path)
+    with pytest.raises(DataError, match="not a hydrolab teleoperation run"):
+        TeleopResult.load(path)
 
 
 def test_lockstep_kernel_equals_the_protocol_path():
