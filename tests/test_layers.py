@@ -9,7 +9,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "hydrolab"
 
-BASE = {"errors", "_rng", "_version", "_files", "_checks", "_atomic", "_json", "_imports"}
+BASE = {"errors", "_rng", "_version", "_files", "_checks", "_atomic", "_json", "_imports",
+        "_layout"}
 ENGINES = {"io", "mcmc", "optim"}
 WORKFLOWS = {"ident", "control", "calibration", "haptics"}
 
@@ -23,6 +24,7 @@ ALLOWED = {
     "_atomic": set(),
     "_json": set(),
     "_imports": set(),
+    "_layout": set(),
     "io": BASE,
     "mcmc": BASE,
     "optim": BASE,

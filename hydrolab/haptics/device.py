@@ -45,6 +45,7 @@ import numba as nb
 import numpy as np
 
 from hydrolab._checks import check_positive
+from hydrolab._layout import layout
 from hydrolab.errors import HydrolabError, ParameterError
 
 __all__ = [
@@ -59,14 +60,15 @@ SPEC_UNVERIFIED = True
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
-# layout of the device parameter vector DP (see PhantomSpec.pack)
-(D_MASS, D_DAMP, D_FRIC, D_VFRIC, D_KWS, D_BWS, D_HX, D_HY, D_HZ, D_RES, D_PEAK, D_CONT, D_TAU,
- D_HYST, D_NSUB) = range(15)
-N_DP = 15
-# layout of the device state DS: position (3), velocity (3), thermal state q (N²), limited
-# flag, force output in the last tick (3)
-S_X, S_V, S_Q, S_LIM, S_F = 0, 3, 6, 7, 8
-N_DS = 11
+#: Device parameter vector of the compiled tick (:meth:`PhantomSpec.pack`): apparent mass (kg),
+#: viscous damping (N s/m), Coulomb friction (N) and its tanh velocity (m/s), workspace-limit
+#: stiffness (N/m) and damping (N s/m), half workspace (3, m), encoder resolution (m), peak and
+#: continuous force (N), thermal time constant (s) and release fraction, sub-steps per tick.
+DP = layout("DevicePack", ("mass", "damp", "fric", "vfric", "kws", "bws", ("half", 3), "res",
+                           "peak", "cont", "tau", "hyst", "nsub"))
+#: Device state: position (3, m), velocity (3, m/s), thermal state q (N²), limited flag, force
+#: output in the last tick (3, N).
+DS = layout("DeviceState", (("x", 3), ("v", 3), "q", "lim", ("f", 3)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,23 +157,15 @@ class PhantomSpec:
             raise ParameterError("PhantomSpec.thermal_release must lie in (0, 1)")
 
     def pack(self, substeps: int = 4) -> np.ndarray:
-        """The parameter vector of the compiled device tick (``D_*`` layout)."""
-        dp = np.zeros(N_DP)
-        dp[D_MASS] = self.apparent_mass
-        dp[D_DAMP] = self.damping
-        dp[D_FRIC] = self.friction
-        dp[D_VFRIC] = self.friction_velocity
-        dp[D_KWS] = self.stiffness
-        # critically damped mechanical limit (INFERRED)
-        dp[D_BWS] = 2.0 * math.sqrt(self.stiffness * self.apparent_mass)
-        dp[D_HX:D_HZ + 1] = 0.5 * np.asarray(self.workspace)
-        dp[D_RES] = self.resolution
-        dp[D_PEAK] = self.peak_force
-        dp[D_CONT] = self.continuous_force
-        dp[D_TAU] = self.thermal_time_constant
-        dp[D_HYST] = self.thermal_release
-        dp[D_NSUB] = float(substeps)
-        return dp
+        """The parameter vector of the compiled device tick (layout :data:`DP`)."""
+        return DP.pack(
+            mass=self.apparent_mass, damp=self.damping, fric=self.friction,
+            vfric=self.friction_velocity, kws=self.stiffness,
+            # critically damped mechanical limit (INFERRED)
+            bws=2.0 * math.sqrt(self.stiffness * self.apparent_mass),
+            half=0.5 * np.asarray(self.workspace), res=self.resolution, peak=self.peak_force,
+            cont=self.continuous_force, tau=self.thermal_time_constant,
+            hyst=self.thermal_release, nsub=float(substeps))
 
     def peak_duration(self, force: float | None = None) -> float:
         """Seconds a cold device can hold ``force`` (default the peak) before the I²t limit.
@@ -266,13 +260,13 @@ def device_force_output(f_cmd, dp, ds, h):
     The magnitude is clipped to the peak force, or to the continuous force while the thermal
     limit is engaged; the thermal state ``q`` (N²) follows ``q' = (|F|² − q)/τ``; the limit
     engages at ``q ≥ F_cont²`` and releases below ``(release·F_cont)²``. Writes the output into
-    ``ds[S_F:S_F+3]``. Returns 1 if the force was clipped this tick, else 0.
+    ``ds[DS.f:DS.f+3]``. Returns 1 if the force was clipped this tick, else 0.
     """
     fx = f_cmd[0]
     fy = f_cmd[1]
     fz = f_cmd[2]
     mag = math.sqrt(fx * fx + fy * fy + fz * fz)
-    lim = dp[D_CONT] if ds[S_LIM] != 0.0 else dp[D_PEAK]
+    lim = dp[DP.cont] if ds[DS.lim] != 0.0 else dp[DP.peak]
     clipped = 0
     if mag > lim:
         s = lim / mag
@@ -281,16 +275,16 @@ def device_force_output(f_cmd, dp, ds, h):
         fz *= s
         mag = lim
         clipped = 1
-    ds[S_F] = fx
-    ds[S_F + 1] = fy
-    ds[S_F + 2] = fz
-    q = ds[S_Q] + h / dp[D_TAU] * (mag * mag - ds[S_Q])
-    ds[S_Q] = q
-    c2 = dp[D_CONT] * dp[D_CONT]
-    if ds[S_LIM] == 0.0 and q >= c2:
-        ds[S_LIM] = 1.0
-    elif ds[S_LIM] != 0.0 and q <= dp[D_HYST] * dp[D_HYST] * c2:
-        ds[S_LIM] = 0.0
+    ds[DS.f] = fx
+    ds[DS.f + 1] = fy
+    ds[DS.f + 2] = fz
+    q = ds[DS.q] + h / dp[DP.tau] * (mag * mag - ds[DS.q])
+    ds[DS.q] = q
+    c2 = dp[DP.cont] * dp[DP.cont]
+    if ds[DS.lim] == 0.0 and q >= c2:
+        ds[DS.lim] = 1.0
+    elif ds[DS.lim] != 0.0 and q <= dp[DP.hyst] * dp[DP.hyst] * c2:
+        ds[DS.lim] = 0.0
     return clipped
 
 
@@ -303,26 +297,26 @@ def device_tick(f_cmd, xh, vh, kh, bh, dp, ds, h):
     ``kh (xh − x) + bh (vh − v)`` toward the profile point ``xh`` (3,) moving at ``vh``; the
     stylus (apparent mass) feels viscous damping, ``tanh``-smoothed Coulomb friction and the
     stiff, critically damped mechanical limits of the workspace box. Semi-implicit Euler with
-    ``dp[D_NSUB]`` sub-steps. Returns 1 if the force output was clipped.
+    ``dp[DP.nsub]`` sub-steps. Returns 1 if the force output was clipped.
     """
     clipped = device_force_output(f_cmd, dp, ds, h)
-    n = int(dp[D_NSUB])
+    n = int(dp[DP.nsub])
     hs = h / n
-    m = dp[D_MASS]
+    m = dp[DP.mass]
     for _ in range(n):
         for i in range(3):
-            x = ds[S_X + i]
-            v = ds[S_V + i]
-            f = ds[S_F + i] + kh * (xh[i] - x) + bh * (vh[i] - v) - dp[D_DAMP] * v
-            f -= dp[D_FRIC] * math.tanh(v / dp[D_VFRIC])
-            half = dp[D_HX + i]
+            x = ds[DS.x + i]
+            v = ds[DS.v + i]
+            f = ds[DS.f + i] + kh * (xh[i] - x) + bh * (vh[i] - v) - dp[DP.damp] * v
+            f -= dp[DP.fric] * math.tanh(v / dp[DP.vfric])
+            half = dp[DP.half + i]
             if x > half:
-                f -= dp[D_KWS] * (x - half) + dp[D_BWS] * v
+                f -= dp[DP.kws] * (x - half) + dp[DP.bws] * v
             elif x < -half:
-                f -= dp[D_KWS] * (x + half) + dp[D_BWS] * v
+                f -= dp[DP.kws] * (x + half) + dp[DP.bws] * v
             v += hs * f / m
-            ds[S_V + i] = v
-            ds[S_X + i] = x + hs * v
+            ds[DS.v + i] = v
+            ds[DS.x + i] = x + hs * v
     return clipped
 
 
@@ -530,8 +524,8 @@ class SimulatedPhantom:
 
     def reset(self) -> None:
         """Stylus at rest at the hand's first profile point, cold motors, no force."""
-        self.ds = np.zeros(N_DS)
-        self.ds[S_X:S_X + 3] = self._xh[0]
+        self.ds = DS.zeros()
+        self.ds[DS.x:DS.x + 3] = self._xh[0]
         self._f = np.zeros(3)
         self.k = 0
         self.clipped = 0
@@ -545,10 +539,10 @@ class SimulatedPhantom:
 
     def position(self) -> np.ndarray:
         r = self.spec.resolution
-        return np.floor(self.ds[S_X:S_X + 3] / r + 0.5) * r
+        return np.floor(self.ds[DS.x:DS.x + 3] / r + 0.5) * r
 
     def velocity(self) -> np.ndarray:
-        return self.ds[S_V:S_V + 3].copy()
+        return self.ds[DS.v:DS.v + 3].copy()
 
     def joint_angles(self) -> np.ndarray:
         return inverse_kinematics(self.position(), self.spec.link_lengths)
@@ -575,20 +569,20 @@ class SimulatedPhantom:
     # -- extras ------------------------------------------------------------------------------
     @property
     def true_position(self) -> np.ndarray:
-        return self.ds[S_X:S_X + 3].copy()
+        return self.ds[DS.x:DS.x + 3].copy()
 
     @property
     def true_velocity(self) -> np.ndarray:
-        return self.ds[S_V:S_V + 3].copy()
+        return self.ds[DS.v:DS.v + 3].copy()
 
     @property
     def force_output(self) -> np.ndarray:
         """Force exerted in the last tick after saturation and the thermal limit (N)."""
-        return self.ds[S_F:S_F + 3].copy()
+        return self.ds[DS.f:DS.f + 3].copy()
 
     @property
     def thermally_limited(self) -> bool:
-        return bool(self.ds[S_LIM])
+        return bool(self.ds[DS.lim])
 
     def hand_profile(self):
         """The precomputed hand profile: positions and velocities (n, 3)."""

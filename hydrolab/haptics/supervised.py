@@ -90,7 +90,7 @@ from hydrolab.plant.testbed import Measurement
 __all__ = ["TeleopSwitchSettings", "SwitchSupervisor", "PREDICTIONS", "predict_reference"]
 
 PREDICTIONS = ("extrapolate", "hold")
-_C = {name: i for i, name in enumerate(teleop.COLUMNS)}
+COL = teleop.COL
 
 
 @dataclass(frozen=True)
@@ -293,7 +293,7 @@ class SwitchSupervisor:
         self._started = False
         self._revert = False
         tp = loop.tp
-        self._lo, self._hi = float(tp[teleop.T_XMIN]), float(tp[teleop.T_XMAX])
+        self._lo, self._hi = float(tp[teleop.TP.xmin]), float(tp[teleop.TP.xmax])
         self.sat_umax = spec.u_max
         # the loop's supervisor segment must be one tick
         self.segment = h * self.segment_ticks
@@ -318,21 +318,21 @@ class SwitchSupervisor:
         """Read back the gains of tick ``j``, measure it, monitor, estimate."""
         loop, rig, rng = self.loop, self.loop.rig, self.rng
         self.gains[j] = loop.g
-        p1 = float(rig.pressure(row[_C["p1_true"]], rng))
-        p2 = float(rig.pressure(row[_C["p2_true"]], rng))
-        us = float(rig.lvdt(row[_C["us_true"]], rng))
+        p1 = float(rig.pressure(row[COL.p1_true], rng))
+        p2 = float(rig.pressure(row[COL.p2_true], rng))
+        us = float(rig.lvdt(row[COL.us_true], rng))
         ps = float(rig.pressure(loop.params.ps, rng))
         m = self.measured
         m["p1"][j], m["p2"][j], m["us"][j], m["ps"][j] = p1, p2, us, ps
-        meas = Measurement(t=j * self.h, xp=float(row[_C["xp"]]), p1=p1, p2=p2, ps=ps,
+        meas = Measurement(t=j * self.h, xp=float(row[COL.xp]), p1=p1, p2=p2, ps=ps,
                            pt=loop.params.pt, us=us)
         if not self._started:
             self.est.reset(meas)
             self._started = True
         else:
             self.est.update(meas)
-        e = float(row[_C["xref"]] - row[_C["xp"]])
-        reason = self.switch.monitor(j, e, meas.xp, p1, p2, abs(row[_C["v"]]) >= self.sat_umax,
+        e = float(row[COL.xref] - row[COL.xp])
+        reason = self.switch.monitor(j, e, meas.xp, p1, p2, abs(row[COL.v]) >= self.sat_umax,
                                      ps=self.est.ps)
         self._revert = reason is not None
 
@@ -349,11 +349,11 @@ class SwitchSupervisor:
             self.proposals.append(got)
             if got.safe and not self.s.adversary:
                 self._theta_best = got.theta.copy()
-            if sw.consider(k, got, float(rec[k - 1, _C["xp"]])):
+            if sw.consider(k, got, float(rec[k - 1, COL.xp])):
                 self.handovers.append((k, got))
                 out = self._apply()
         fmax = self.s.max_contact_force
-        in_free = fmax is None or abs(rec[k - 1, _C["Fsensor"]]) <= fmax
+        in_free = fmax is None or abs(rec[k - 1, COL.Fsensor]) <= fmax
         if (not self.runner.busy() and sw.idle(k) and k >= self._k_next and in_free
                 and k + self.n_lead < self.loop.n):
             self._start_round(k, rec)
@@ -363,7 +363,7 @@ class SwitchSupervisor:
     def _start_round(self, k, rec):
         j = k - 1
         N = self.n_lead + self.W + self.n_rec
-        ref = predict_reference(rec[:k, _C["xref"]], N, dt=self.h, mode=self.s.prediction,
+        ref = predict_reference(rec[:k, COL.xref], N, dt=self.h, mode=self.s.prediction,
                                 tau=self.s.extrapolation_tau, window=self.s.velocity_window,
                                 lo=self._lo, hi=self._hi)
         req = SearchRequest(

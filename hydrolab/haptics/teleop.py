@@ -65,6 +65,7 @@ import numba as nb
 import numpy as np
 
 from hydrolab._checks import check_real
+from hydrolab._layout import layout
 from hydrolab._rng import as_generator
 from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
 from hydrolab.control.controllers import ControllerSpec, Gains
@@ -79,7 +80,7 @@ from hydrolab.plant.params import ServoParams
 from hydrolab.plant.testbed import SensorModel as RigSensors
 
 __all__ = ["TeleopSettings", "SensorSetup", "HandOver", "run_lockstep", "run_device", "prepare",
-           "COLUMNS", "DEFAULT_GAINS"]
+           "COLUMNS", "COL", "DEFAULT_GAINS"]
 
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
@@ -90,16 +91,19 @@ _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 #: so ``e = u/Kp ≠ 0``; ≈ 0.3 mm with Kp = 200 on the test ball)].
 DEFAULT_GAINS = (200.0, 2000.0)
 
-# teleop parameter vector TP
-(T_KX, T_KF, T_X0, T_XM0, T_RATE, T_DB, T_CLIP, T_BV, T_AF, T_TAUV, T_XMIN, T_XMAX, T_NBLEND,
- T_PRES, T_PNOISE) = range(15)
-N_TP = 15
-# teleop state TS
-(S_XMD, S_XREF, S_HELD, S_FS, S_VM, S_XMLAST, S_PEND, S_E, S_BLK, S_FCMD, S_INIT) = range(11)
-N_TS = 11
-# sensor scalar vector SP
-SP_VR, SP_LSB, SP_QUANT, SP_SO = range(4)
-N_SP = 4
+#: Teleoperation parameters of the compiled tick: position and force scales, slave start and
+#: stylus origin (m), rate limit (m/s), deadband (m, master side), force clip (N), virtual
+#: damping (N s/m), force low-pass factor, velocity-estimate time constant (s), reference
+#: limits (m), blend ticks, encoder quantum and noise (m).
+TP = layout("TeleopPack", ("kx", "kf", "x0", "xm0", "rate", "db", "clip", "bv", "af", "tauv",
+                           "xmin", "xmax", "nblend", "pres", "pnoise"))
+#: Teleoperation state: delayed stylus reading, reference, deadband-held target, filtered
+#: sensor force, master velocity estimate, last stylus reading, pending reflected force,
+#: passivity-observer energy, blend tick, commanded force, initialised flag.
+TS = layout("TeleopState", ("xmd", "xref", "held", "fs", "vm", "xmlast", "pend", "e", "blk",
+                            "fcmd", "init"))
+#: Sensor scalars: gauge voltage range, ADC LSB, quantise flag, second-order flag.
+SP = layout("SensorPack", ("vr", "lsb", "quant", "so"))
 
 #: Recorded columns, in order (SI units): time; hand profile, measured and true master
 #: position (m); reference, true and measured slider position (m), slider velocity (m/s);
@@ -110,8 +114,8 @@ N_SP = 4
 COLUMNS = ("t", "xh", "xm", "xm_true", "xref", "xp_true", "xp", "vp", "v", "u", "us_true",
            "p1_true", "p2_true", "F", "Fsensor", "Frefl", "Fm", "Fdev", "vm", "E", "q_thermal",
            "limited", "g0", "g1", "g2", "g3", "g4", "g5")
-_C = {name: i for i, name in enumerate(COLUMNS)}
-NCOL = len(COLUMNS)
+#: Column offsets of the record (``rec[k, COL.xref]``), from :data:`COLUMNS`.
+COL = layout("RecordColumns", COLUMNS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,21 +264,21 @@ def master_side(xm, ts, tp, h):
     ``xm`` is the stylus reading (m) of this tick. Returns the force (N) to command along the
     mapped axis; updates ``ts`` (velocity estimate, observer energy, last reading).
     """
-    if ts[S_INIT] == 0.0:
-        ts[S_XMLAST] = xm
-        ts[S_INIT] = 1.0
-    tau = tp[T_TAUV]
-    vm = (tau * ts[S_VM] + (xm - ts[S_XMLAST])) / (tau + h)
-    ts[S_VM] = vm
-    ts[S_XMLAST] = xm
-    f = ts[S_PEND] - tp[T_BV] * vm
-    c = tp[T_CLIP]
+    if ts[TS.init] == 0.0:
+        ts[TS.xmlast] = xm
+        ts[TS.init] = 1.0
+    tau = tp[TP.tauv]
+    vm = (tau * ts[TS.vm] + (xm - ts[TS.xmlast])) / (tau + h)
+    ts[TS.vm] = vm
+    ts[TS.xmlast] = xm
+    f = ts[TS.pend] - tp[TP.bv] * vm
+    c = tp[TP.clip]
     if f > c:
         f = c
     elif f < -c:
         f = -c
-    ts[S_FCMD] = f
-    ts[S_E] -= h * f * vm
+    ts[TS.fcmd] = f
+    ts[TS.e] -= h * f * vm
     return f
 
 
@@ -289,41 +293,41 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
     """
     h = pconst[3]
     # 2. position channel with the delayed reading
-    xt = tp[T_X0] + tp[T_KX] * (ts[S_XMD] - tp[T_XM0])
-    db = tp[T_DB] * tp[T_KX]
-    held = ts[S_HELD]
+    xt = tp[TP.x0] + tp[TP.kx] * (ts[TS.xmd] - tp[TP.xm0])
+    db = tp[TP.db] * tp[TP.kx]
+    held = ts[TS.held]
     if xt > held + db:
         held = xt - db
     elif xt < held - db:
         held = xt + db
-    ts[S_HELD] = held
-    dx = held - ts[S_XREF]
-    r = tp[T_RATE] * h
+    ts[TS.held] = held
+    dx = held - ts[TS.xref]
+    r = tp[TP.rate] * h
     if dx > r:
         dx = r
     elif dx < -r:
         dx = -r
-    xref = ts[S_XREF] + dx
-    if xref < tp[T_XMIN]:
-        xref = tp[T_XMIN]
-    elif xref > tp[T_XMAX]:
-        xref = tp[T_XMAX]
-    ts[S_XREF] = xref
-    ts[S_XMD] = xm
+    xref = ts[TS.xref] + dx
+    if xref < tp[TP.xmin]:
+        xref = tp[TP.xmin]
+    elif xref > tp[TP.xmax]:
+        xref = tp[TP.xmax]
+    ts[TS.xref] = xref
+    ts[TS.xmd] = xm
     # 3. controller on the measured slider position, gains blended after a hand-over
-    nb_ = int(tp[T_NBLEND])
-    bk = int(ts[S_BLK])
+    nb_ = int(tp[TP.nblend])
+    bk = int(ts[TS.blk])
     d = g.shape[0]
     if bk < nb_:
         s = blend_weight(bk, nb_)
         for i in range(d):
             g[i] = gfrom[i] + (gto[i] - gfrom[i]) * s
-        ts[S_BLK] = bk + 1
+        ts[TS.blk] = bk + 1
     else:
         for i in range(d):
             g[i] = gto[i]
-    xmeas = x[0] + tp[T_PNOISE] * NX[k]
-    q = tp[T_PRES]
+    xmeas = x[0] + tp[TP.pnoise] * NX[k]
+    q = tp[TP.pres]
     if q > 0.0:
         xmeas = math.floor(xmeas / q + 0.5) * q
     e = xref - xmeas
@@ -337,14 +341,14 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
     w4 = -SOFF[0] * F
     w5 = 0.0
     t = k * h
-    vr = sp[SP_VR]
-    lsb = sp[SP_LSB]
+    vr = sp[SP.vr]
+    lsb = sp[SP.lsb]
     volts = np.empty(6)
     for j in range(6):
         vj = (SB[j] + SK[j, 0] * w0 + SK[j, 1] * w1 + SK[j, 2] * w2 + SK[j, 3] * w3
               + SK[j, 4] * w4 + SK[j, 5] * w5 + SD[j] * t + NV[k, j])
         volts[j] = vj
-    if sp[SP_SO] != 0.0:
+    if sp[SP.so] != 0.0:
         uu = np.empty(6)
         uu[0] = w0 / SFS[0]
         uu[1] = w1 / SFS[1]
@@ -365,7 +369,7 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
             vj = vr
         elif vj < -vr:
             vj = -vr
-        if sp[SP_QUANT] != 0.0:
+        if sp[SP.quant] != 0.0:
             vj = math.floor(vj / lsb + 0.5) * lsb
             if vj > vr - lsb:
                 vj = vr - lsb
@@ -375,24 +379,24 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
     fz = 0.0
     for j in range(6):
         fz += SC[2, j] * (volts[j] - STARE[j])
-    fs = ts[S_FS] + tp[T_AF] * (fz - ts[S_FS])
-    ts[S_FS] = fs
-    ts[S_PEND] = tp[T_KF] * fs
+    fs = ts[TS.fs] + tp[TP.af] * (fz - ts[TS.fs])
+    ts[TS.fs] = fs
+    ts[TS.pend] = tp[TP.kf] * fs
     # record the slave columns of row k (state at t_k, before the command acts)
-    rec[k, 4] = xref
-    rec[k, 5] = x[0]
-    rec[k, 6] = xmeas
-    rec[k, 7] = x[1]
-    rec[k, 8] = v
-    rec[k, 9] = u
-    rec[k, 10] = x[4]
-    rec[k, 11] = x[2]
-    rec[k, 12] = x[3]
-    rec[k, 13] = F
-    rec[k, 14] = fs
-    rec[k, 15] = ts[S_PEND]
+    rec[k, COL.xref] = xref
+    rec[k, COL.xp_true] = x[0]
+    rec[k, COL.xp] = xmeas
+    rec[k, COL.vp] = x[1]
+    rec[k, COL.v] = v
+    rec[k, COL.u] = u
+    rec[k, COL.us_true] = x[4]
+    rec[k, COL.p1_true] = x[2]
+    rec[k, COL.p2_true] = x[3]
+    rec[k, COL.F] = F
+    rec[k, COL.Fsensor] = fs
+    rec[k, COL.Frefl] = ts[TS.pend]
     for j in range(6):
-        rec[k, 22 + j] = volts[j]
+        rec[k, COL.g0 + j] = volts[j]
     # 5. plant
     return pk.step_sample(x, u, pconst[0], pconst[1], pconst[2], 0.0, P, O, h, cache)
 
@@ -423,24 +427,24 @@ def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto
     Returns ``(status, k_fail)``: 0 and −1, or the plant's failure status and its tick.
     """
     h = pconst[3]
-    res = dp[dv.D_RES]
+    res = dp[dv.DP.res]
     fcmd = np.zeros(3)
     for k in range(k0, k1):
         # 1. master frame: read, command, tick the device
-        xm = dv.quantise(dstate[dv.S_X], res)
+        xm = dv.quantise(dstate[dv.DS.x], res)
         f = master_side_py(xm, ts, tp, h)
         fcmd[0] = f
-        rec[k, 0] = k * h
-        rec[k, 1] = XH[k, 0]
-        rec[k, 2] = xm
-        rec[k, 3] = dstate[dv.S_X]
+        rec[k, COL.t] = k * h
+        rec[k, COL.xh] = XH[k, 0]
+        rec[k, COL.xm] = xm
+        rec[k, COL.xm_true] = dstate[dv.DS.x]
         dv.device_tick_py(fcmd, XH[k], VH[k], kh, bh, dp, dstate, h)
-        rec[k, 16] = f
-        rec[k, 17] = dstate[dv.S_F]
-        rec[k, 18] = ts[S_VM]
-        rec[k, 19] = ts[S_E]
-        rec[k, 20] = dstate[dv.S_Q]
-        rec[k, 21] = dstate[dv.S_LIM]
+        rec[k, COL.Fm] = f
+        rec[k, COL.Fdev] = dstate[dv.DS.f]
+        rec[k, COL.vm] = ts[TS.vm]
+        rec[k, COL.E] = ts[TS.e]
+        rec[k, COL.q_thermal] = dstate[dv.DS.q]
+        rec[k, COL.limited] = dstate[dv.DS.lim]
         # 2.-5. slave (the same compiled function the protocol path calls)
         r = slave_tick_py(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache,
                           SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
@@ -494,9 +498,9 @@ class _Loop:
             gains.values if isinstance(gains, Gains) else gains, float).ravel())).as_array()
         self.gfrom[:] = self.g if start is None else np.asarray(start, float).ravel()
         self.gto[:] = gnew
-        self.ts[S_BLK] = 0.0
+        self.ts[TS.blk] = 0.0
         if blend_ticks is not None:
-            self.tp[T_NBLEND] = float(blend_ticks)
+            self.tp[TP.nblend] = float(blend_ticks)
 
 
 def prepare(n: int, settings: TeleopSettings, environment, sensor: SensorSetup, *, seed,
@@ -538,35 +542,23 @@ def prepare(n: int, settings: TeleopSettings, environment, sensor: SensorSetup, 
     x[2] = 0.4 * p.ps
     x[3] = x[2] * p.A1 / p.A2
     x[6] = 0.0
-    tp = np.zeros(N_TP)
-    tp[T_KX] = st.position_scale
-    tp[T_KF] = st.force_scale
-    tp[T_X0] = st.slave_start
-    tp[T_XM0] = xm0
-    tp[T_RATE] = st.rate_limit
-    tp[T_DB] = st.deadband
-    tp[T_CLIP] = st.force_clip
-    tp[T_BV] = st.virtual_damping
-    tp[T_AF] = 1.0 - math.exp(-2 * math.pi * st.force_cutoff_hz * h)
-    tp[T_TAUV] = st.velocity_tau
-    tp[T_XMIN] = st.stroke_margin
-    tp[T_XMAX] = p.L - st.stroke_margin
-    tp[T_NBLEND] = round(st.blend / h)
-    tp[T_PRES] = rig.position_resolution
-    tp[T_PNOISE] = rig.position_noise
-    ts = np.zeros(N_TS)
-    ts[S_XMD] = xm0
-    ts[S_XREF] = st.slave_start
-    ts[S_HELD] = st.slave_start
-    ts[S_BLK] = tp[T_NBLEND]          # no blend at the start
+    tp = TP.pack(
+        kx=st.position_scale, kf=st.force_scale, x0=st.slave_start, xm0=xm0,
+        rate=st.rate_limit, db=st.deadband, clip=st.force_clip, bv=st.virtual_damping,
+        af=1.0 - math.exp(-2 * math.pi * st.force_cutoff_hz * h), tauv=st.velocity_tau,
+        xmin=st.stroke_margin, xmax=p.L - st.stroke_margin, nblend=round(st.blend / h),
+        pres=rig.position_resolution, pnoise=rig.position_noise)
+    ts = TS.zeros()
+    ts[TS.xmd] = xm0
+    ts[TS.xref] = st.slave_start
+    ts[TS.held] = st.slave_start
+    ts[TS.blk] = tp[TP.nblend]          # no blend at the start
     g = np.array(st.gains, float)
-    sp = np.zeros(N_SP)
-    sp[SP_VR] = sm.v_range
-    sp[SP_LSB] = sm.lsb if sm.adc_bits is not None else 1.0
-    sp[SP_QUANT] = 0.0 if sm.adc_bits is None else 1.0
-    sp[SP_SO] = 0.0 if sm.second_order is None else 1.0
+    sp = SP.pack(vr=sm.v_range, lsb=sm.lsb if sm.adc_bits is not None else 1.0,
+                 quant=0.0 if sm.adc_bits is None else 1.0,
+                 so=0.0 if sm.second_order is None else 1.0)
     SQ = np.zeros((6, 21)) if sm.second_order is None else np.array(sm.second_order, float)
-    rec = np.zeros((n, NCOL))
+    rec = np.zeros((n, COL.size))
     return _Loop(
         n=n, h=h, settings=st, params=p, environment=environment, sensor=sensor, rig=rig,
         spec=st.controller, ts=ts, tp=tp, kind=st.controller.code, gfrom=g.copy(),
@@ -732,19 +724,19 @@ def _tick_loop(loop, device, realtime, hand, xh, late, comp, rec, args, fvec, cl
         fvec[0] = f
         device.set_force(fvec)
         device.end_frame()
-        rec[k, 0] = k * h
-        rec[k, 1] = (xh[min(k, xh.size - 1)] if xh is not None
+        rec[k, COL.t] = k * h
+        rec[k, COL.xh] = (xh[min(k, xh.size - 1)] if xh is not None
                      else (hand(k) if hand is not None else np.nan))
-        rec[k, 2] = xm
-        rec[k, 3] = xtrue
-        rec[k, 16] = f
+        rec[k, COL.xm] = xm
+        rec[k, COL.xm_true] = xtrue
+        rec[k, COL.Fm] = f
         fo = getattr(device, "force_output", None)
-        rec[k, 17] = float(fo[0]) if fo is not None else f
-        rec[k, 18] = loop.ts[S_VM]
-        rec[k, 19] = loop.ts[S_E]
+        rec[k, COL.Fdev] = float(fo[0]) if fo is not None else f
+        rec[k, COL.vm] = loop.ts[TS.vm]
+        rec[k, COL.E] = loop.ts[TS.e]
         if isinstance(device, dv.SimulatedPhantom):
-            rec[k, 20] = device.ds[dv.S_Q]
-            rec[k, 21] = device.ds[dv.S_LIM]
+            rec[k, COL.q_thermal] = device.ds[dv.DS.q]
+            rec[k, COL.limited] = device.ds[dv.DS.lim]
         r = slave_tick_py(k, xm, *args)
         end = clock()
         comp[k] = end - start

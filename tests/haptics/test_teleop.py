@@ -185,13 +185,13 @@ def test_passivity_observer_known_answer_on_a_delayed_spring():
     x = A * np.sin(2 * np.pi * f * h * np.arange(n + 1))
     ts, tp = loop.ts, loop.tp
     for k in range(n + 1):
-        ts[teleop.S_PEND] = -K * x[k - d] if k >= d else 0.0
+        ts[teleop.TS.pend] = -K * x[k - d] if k >= d else 0.0
         teleop.master_side_py(x[k], ts, tp, h)
     # the backward-difference velocity is centred half a tick back, so the force leads it by
     # d − ½ ticks; 5 whole cycles, so only the first cycle's start-up differs (< 2 %)
     expect = -5 * np.pi * K * A ** 2 * np.sin(2 * np.pi * f * (d - 0.5) * h)
-    assert ts[teleop.S_E] < 0
-    assert ts[teleop.S_E] == pytest.approx(expect, rel=0.02)
+    assert ts[teleop.TS.e] < 0
+    assert ts[teleop.TS.e] == pytest.approx(expect, rel=0.02)
     del dev
 
 
