@@ -34,7 +34,7 @@ def number_text(value) -> str:
 class ExperimentLog:
     """One experiment: equally long, evenly sampled columns in SI units and string metadata.
 
-    Construction validates everything in the module docstring; use :meth:`from_arrays` to build
+    Construction validates everything in :mod:`hydrolab.io.logs`; use :meth:`from_arrays` to build
     one from arrays and numbers, :func:`read_log` to read one.
 
     Parameters

@@ -135,7 +135,7 @@ def parse_csv(text: str, path):
 
 
 def read_csv_log(path) -> ExperimentLog:
-    """Read a CSV experiment log (format in the module docstring).
+    """Read a CSV experiment log (format in :mod:`hydrolab.io.logs`).
 
     Parameters
     ----------

@@ -86,7 +86,7 @@ def read_mat_log(path) -> ExperimentLog:
     scalar/char variables named like the keys (``hydrolab_log`` for ``hydrolab-log``) and from a
     struct or char variable ``meta``. ``hydrolab-log``, ``source``, ``sample_rate_hz``,
     ``supply_pressure_pa`` and ``tank_pressure_pa`` may be absent and are then defaulted or
-    derived (see the module docstring); ``mass_kg`` is required.
+    derived (see :mod:`hydrolab.io.logs`); ``mass_kg`` is required.
 
     Parameters
     ----------
