@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -56,6 +57,7 @@ PARAM_INFO: dict[str, tuple[str, str, str]] = {
 }
 
 PARAM_NAMES: tuple[str, ...] = tuple(PARAM_INFO)
+_GET_ALL = operator.attrgetter(*PARAM_NAMES)  # every value in canonical order (to_vector)
 
 #: The thesis values (Tables 1-2); Emax and pmax from the text of Eq. 10.
 THESIS_VALUES: dict[str, float] = {
@@ -165,8 +167,9 @@ class ServoParams:
 
     def to_vector(self, names=None) -> np.ndarray:
         """Values of ``names`` (default: all, canonical order) as a float64 array."""
-        names = PARAM_NAMES if names is None else check_names(names)
-        return np.array([getattr(self, n) for n in names], dtype=np.float64)
+        if names is None:  # the hot path of every simulate() call: one C-level getter
+            return np.array(_GET_ALL(self), dtype=np.float64)
+        return np.array([getattr(self, n) for n in check_names(names)], dtype=np.float64)
 
     @classmethod
     def from_vector(cls, vector, names=None, base: ServoParams | None = None) -> ServoParams:

@@ -9,6 +9,7 @@ until ``t[k+1]``; the returned state at ``t[k]`` is the state before ``u[k]`` ac
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,8 @@ from hydrolab.plant.params import PARAM_NAMES, ServoParams
 #: the validation target (xp within 1 µm, pressures within 1 kPa of Radau at rtol 1e-10 over
 #: 5 s at 1 ms samples; tests/plant/test_validation.py).
 DEFAULT_SUBSTEP_FACTOR = 0.5
+
+_DEFAULT_OPTIONS = ModelOptions()  # frozen, so one shared instance serves every default call
 
 
 @dataclass(frozen=True)
@@ -173,15 +176,23 @@ class BatchResult:
 
 
 # ----------------------------------------------------------------------------------------
-def _as_samples(value, n, name, *, default):
-    """A scalar or length-n array -> (base, offsets array)."""
+def _as_samples(value, n, name, *, default, zeros=None):
+    """A scalar or length-n array -> (base, offsets array).
+
+    ``zeros`` (optional) is a shared read-only array of ``n`` zeros returned as the offsets of
+    a constant, instead of a new allocation per channel (the kernels only read offsets).
+    """
     if value is None:
-        return default, np.zeros(n)
+        return default, np.zeros(n) if zeros is None else zeros
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise ParameterError(f"{name} must be finite, got {float(value)}")
+        return float(value), np.zeros(n) if zeros is None else zeros
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
         if not np.isfinite(arr):
             raise ParameterError(f"{name} must be finite, got {float(arr)}")
-        return float(arr), np.zeros(n)
+        return float(arr), np.zeros(n) if zeros is None else zeros
     if arr.shape != (n,):
         raise ParameterError(f"{name} must be a scalar or have one value per sample ({n}), "
                              f"got shape {arr.shape}")
@@ -213,6 +224,15 @@ def _check_x0(x0, params, n_sets=None):
         x = equilibrium_state(params)
         return x if n_sets is None else np.tile(x, (n_sets, 1))
     x = np.array(x0, dtype=np.float64)
+    if x.shape == (7,):  # the common single-trajectory case, checked on Python floats (fast)
+        xp, _, p1, p2 = x[:4].tolist()
+        if not all(math.isfinite(v) for v in x.tolist()):
+            raise ParameterError("x0 contains NaN or inf")
+        if not 0.0 <= xp <= params.L:
+            raise ParameterError(f"x0: piston position xp must lie in [0, L = {params.L}] m")
+        if not (0.0 <= p1 <= 50e6 and 0.0 <= p2 <= 50e6):
+            raise ParameterError("x0: chamber pressures must lie in [0, 50 MPa]")
+        return x if n_sets is None else np.tile(x, (n_sets, 1))
     shape_ok = x.shape == (7,) or (n_sets is not None and x.shape == (n_sets, 7))
     if not shape_ok:
         raise ParameterError(f"x0 must have shape (7,) [{', '.join(STATE_NAMES)}]"
@@ -297,15 +317,16 @@ def simulate(u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None,
     params = ServoParams() if params is None else params
     if not isinstance(params, ServoParams):
         raise ParameterError(f"params must be a ServoParams, got {type(params).__name__}")
-    options = ModelOptions() if options is None else options
+    options = _DEFAULT_OPTIONS if options is None else options
     u = _check_u(u)
     dt = _check_dt(dt)
     n = u.size
-    ps0, dps = _as_samples(ps, n, "ps", default=params.ps)
-    pt0, dpt = _as_samples(pt, n, "pt", default=params.pt)
-    m0, dm = _as_samples(mass, n, "mass", default=params.m)
+    zeros = np.zeros(n)  # shared by every constant channel: the kernel only reads offsets
+    ps0, dps = _as_samples(ps, n, "ps", default=params.ps, zeros=zeros)
+    pt0, dpt = _as_samples(pt, n, "pt", default=params.pt, zeros=zeros)
+    m0, dm = _as_samples(mass, n, "mass", default=params.m, zeros=zeros)
     if f_ext is None:
-        fext = np.zeros(n)
+        fext = zeros
     else:
         fext = np.broadcast_to(np.asarray(f_ext, dtype=np.float64), (n,)).copy()
         if not np.all(np.isfinite(fext)):
@@ -315,7 +336,8 @@ def simulate(u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None,
             params = params.replace(ps=ps0, pt=pt0, m=m0)
         except ParameterError as exc:
             raise ParameterError(f"ps/pt/mass: {exc}") from None
-    if np.any(params.m + dm <= 0) or np.any(params.ps + dps <= params.pt + dpt):
+    if (dm is not zeros or dps is not zeros or dpt is not zeros) and (
+            np.any(params.m + dm <= 0) or np.any(params.ps + dps <= params.pt + dpt)):
         raise ParameterError("mass must stay positive and ps above pt over the whole run")
     x = _check_x0(x0, params)
     if not (isinstance(substep_factor, (int, float)) and 0 < substep_factor <= 2.5):
@@ -329,11 +351,19 @@ def simulate(u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None,
     )
     if status != kernels.STATUS_OK and raise_on_failure:
         raise SimulationError(_failure_message(status, kfail, dt, t0))
-    t = t0 + dt * np.arange(n)
+    t = np.arange(n, dtype=np.float64)
+    t *= dt
+    t += t0  # = t0 + dt·k, the same bytes as the expression, without temporaries
     cols = {name: out[:, i] for i, name in enumerate(STATE_NAMES)}
-    return SimResult(t=t, u=u, F=forces, ps=params.ps + dps, pt=params.pt + dpt,
-                     mass=params.m + dm, params=params, options=options, substeps=int(total),
+    return SimResult(t=t, u=u, F=forces, ps=_level(params.ps, dps, zeros),
+                     pt=_level(params.pt, dpt, zeros), mass=_level(params.m, dm, zeros),
+                     params=params, options=options, substeps=int(total),
                      time_at_stop=float(stops) * dt, **cols)
+
+
+def _level(base, offsets, zeros):
+    """``base + offsets`` per sample (a constant channel is filled without the addition)."""
+    return np.full(zeros.size, base) if offsets is zeros else base + offsets
 
 
 def _failure_message(status, kfail, dt, t0):
