@@ -55,6 +55,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hydrolab.ident import (  # noqa: E402
+    IdentConfig,
+    RunOptions,
     identify,
     interval_contains,
     make_priors,
@@ -88,9 +90,10 @@ def run_one(sampler, seed, args, draws=None, tune=None):
     """One end-to-end identification; returns its figures and the InferenceData."""
     tr, logs, pri = _problem()
     t0 = time.perf_counter()
-    idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                     sampler=sampler, n_chains=4, n_draws=draws, n_tune=tune, seed=seed,
-                     workers=args.workers, progress=False)
+    cfg = IdentConfig(channels="xp,p1,p2,us", initial_state="estimate", sampler=sampler,
+                      n_chains=4, n_tune=tune, **({} if draws is None else {"n_draws": draws}))
+    idata = identify(logs, cfg, priors=pri, seed=seed,
+                     run=RunOptions(workers=args.workers, progress=False))
     wall = time.perf_counter() - t0
     rows = {r["name"]: r for r in summary_rows(idata, include_x0=True)}
     par = [r for n, r in rows.items() if not n.startswith("sigma2")]
@@ -246,8 +249,8 @@ def sbc(n_datasets, args):
                 for i, c in enumerate(CASES)]
         pri = make_priors(FREE, base=tr, bounds=bounds,
                           start={n: getattr(th, n) for n in FREE})
-        idata = identify(logs, priors=pri, channels="xp,p1,p2,us", seed=j,
-                         workers=args.workers, progress=False)
+        idata = identify(logs, IdentConfig(channels="xp,p1,p2,us"), priors=pri, seed=j,
+                         run=RunOptions(workers=args.workers, progress=False))
         evals += total_evals(idata)
         prov = provenance(idata)
         unconv += not prov["convergence"]["converged"]

@@ -39,7 +39,14 @@ warnings.filterwarnings("ignore", category=RuntimeWarning, module="pints")
 
 import arviz as az  # noqa: E402
 
-from hydrolab.mcmc import DRAMSettings, EmceeSettings, LogDensityModel, ParameterSpace, sample  # noqa: E402,E501
+from hydrolab.mcmc import (  # noqa: E402
+    DRAMSettings,
+    EmceeSettings,
+    LogDensityModel,
+    ParameterSpace,
+    RunOptions,
+    sample,
+)
 from hydrolab.mcmc.toy import BananaTarget, correlated_gaussian, scaled_gaussian  # noqa: E402
 
 try:
@@ -88,8 +95,8 @@ def run_hydrolab(method, init):
         n_draws, n_tune = _split(n_total)
         res = sample(LogDensityModel(target), space, sampler=method,
                      settings=DRAMSettings(method=method), n_draws=n_draws,
-                     n_tune=n_tune, n_chains=4, seed=seed, workers=1,
-                     init_cov=init, progress=False)
+                     n_tune=n_tune, n_chains=4, seed=seed, init_cov=init,
+                     run=RunOptions(workers=1, progress=False))
         return res.posterior, res.total_evals, time.perf_counter() - t0
     return run
 
@@ -103,8 +110,8 @@ def run_emcee(moves):
         t0 = time.perf_counter()
         n_draws, n_tune = _split(steps)
         res = sample(LogDensityModel(target), space, sampler="emcee", n_draws=n_draws,
-                     n_tune=n_tune, seed=seed, emcee_settings=st, init_cov="diag",
-                     progress=False)
+                     n_tune=n_tune, seed=seed, settings=st, init_cov="diag",
+                     run=RunOptions(progress=False))
         return res.posterior, res.total_evals, time.perf_counter() - t0
     return run
 
@@ -221,7 +228,7 @@ def section_overhead(args):
             counted = Counted(target)
             t0 = time.perf_counter()
             sample(LogDensityModel(counted), space, sampler=method, n_draws=n, n_tune=0,
-                   n_chains=1, seed=rep, init_cov=np.eye(d) * 0.1, progress=False)
+                   n_chains=1, seed=rep, init_cov=np.eye(d) * 0.1, run=RunOptions(progress=False))
             wall = time.perf_counter() - t0
             best = min(best, (wall - counted.calls * per_call) / n)
         rows.append((f"hydrolab {method.upper()}", best))
@@ -229,8 +236,8 @@ def section_overhead(args):
         counted = Counted(target)
         t0 = time.perf_counter()
         sample(LogDensityModel(counted), space, sampler="emcee", n_draws=n // 16, n_tune=0,
-               seed=0, init_cov=np.eye(d) * 0.1, progress=False,
-               emcee_settings=EmceeSettings(moves=moves))
+               seed=0, init_cov=np.eye(d) * 0.1, settings=EmceeSettings(moves=moves),
+               run=RunOptions(progress=False))
         wall = time.perf_counter() - t0
         rows.append((f"emcee {moves} (per walker step)",
                      (wall - counted.calls * per_call) / counted.calls))

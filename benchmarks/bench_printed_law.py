@@ -93,7 +93,7 @@ def printed_law_log(truth, u, x0, rng, name):
 
 
 def identification(args):
-    from hydrolab.ident import identify, interval_contains, make_priors
+    from hydrolab.ident import IdentConfig, RunOptions, identify, interval_contains, make_priors
 
     base = ServoParams(**RIG)
     truth = base.replace(**{n: getattr(base, n) * f for n, f in zip(FREE, FACTORS,
@@ -112,9 +112,10 @@ def identification(args):
     print("|---|---|---|---|---|")
     for lam in (DP_LAM_WIDE, ModelOptions().dp_lam):
         t0 = time.perf_counter()
-        idata = identify(logs, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                         sampler="am", n_chains=2, n_draws=args.draws, n_tune=args.tune,
-                         seed=args.seed, progress=False, options=ModelOptions(dp_lam=lam))
+        cfg = IdentConfig(channels="xp,p1,p2,us", initial_state="estimate", sampler="am",
+                          n_chains=2, n_draws=args.draws, n_tune=args.tune,
+                          options=ModelOptions(dp_lam=lam))
+        idata = identify(logs, cfg, priors=pri, seed=args.seed, run=RunOptions(progress=False))
         wall = time.perf_counter() - t0
         err = {n: float(np.median(idata.posterior[n].values)) / getattr(truth, n) - 1.0
                for n in FREE}

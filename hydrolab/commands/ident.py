@@ -94,7 +94,9 @@ def _check_logs(logs):
 
 def cmd_identify(args) -> int:
     """``hydrolab identify``."""
+    from hydrolab.ident.executors import RunOptions
     from hydrolab.ident.identify import identify
+    from hydrolab.ident.priors import load_priors
     from hydrolab.ident.summary import summary
 
     _check_logs(args.logs)
@@ -107,12 +109,14 @@ def cmd_identify(args) -> int:
     cfg = _config(args)
     from hydrolab.io.logs import read_log
     _common.warn_recorded_options(map(read_log, args.logs), cfg.options)
-    idata = identify(args.logs, priors=args.priors, config=cfg, seed=args.seed,
-                     free=cfg.free if args.free else None,
-                     checkpoint_dir=args.checkpoint, resume=args.resume,
+    priors = args.priors
+    if priors is not None:  # --free restricts the file's free list
+        priors = load_priors(priors, free=cfg.free if args.free else None,
+                             default_free=cfg.free)
+    run = RunOptions(checkpoint_dir=args.checkpoint, resume=args.resume,
                      checkpoint_interval=args.checkpoint_interval, workers=args.workers,
-                     scheduler=args.scheduler,
-                     progress=not args.no_progress, out=args.out)
+                     scheduler=args.scheduler, progress=not args.no_progress)
+    idata = identify(args.logs, cfg, priors=priors, seed=args.seed, run=run, out=args.out)
     print(summary(idata))
     print(f"wrote {args.out}")
     return _verdict(idata, args)

@@ -2,10 +2,11 @@
 
 Typical use::
 
-    from hydrolab.ident import identify, summary
+    from hydrolab.ident import IdentConfig, identify, summary
 
-    idata = identify(["data/fig2_case1.csv", "data/fig2_case2.csv"], free="cs,k,zeta,wn",
-                     n_chains=4, n_draws=5000, n_tune=5000, seed=1, out="post.nc")
+    cfg = IdentConfig(free="cs,k,zeta,wn", n_chains=4, n_draws=5000, n_tune=5000)
+    idata = identify(["data/fig2_case1.csv", "data/fig2_case2.csv"], cfg, seed=1,
+                     out="post.nc")
     print(summary(idata))
 
 Modules: :mod:`~hydrolab.ident.priors` (free parameters, bounds, Gaussian terms, TOML),
@@ -25,6 +26,7 @@ E. Saksman (2006), Statistics and Computing 16. M. Laine, mcmcstat toolbox.
 """
 
 from hydrolab.ident.checks import predictive_check, residual_check
+from hydrolab.ident.executors import RunOptions
 from hydrolab.ident.experiment import CHANNELS, ObservedExperiment
 from hydrolab.ident.fit import chain_starts, least_squares_fit
 from hydrolab.ident.identify import (
@@ -51,7 +53,7 @@ from hydrolab.ident.summary import (
 
 __all__ = [
     "CHANNELS", "HydraulicLikelihood", "IdentConfig", "ModelMisfitWarning",
-    "ObservedExperiment", "PriorSet",
+    "ObservedExperiment", "PriorSet", "RunOptions",
     "TABLE2_PRINTED", "build_space", "chain_starts", "correlations", "free_names", "identify",
     "interval_contains", "least_squares_fit", "load", "load_priors", "make_priors",
     "markdown_table", "posterior_mismatch", "predictive_check", "provenance", "residual_check",

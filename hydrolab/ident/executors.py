@@ -1,4 +1,5 @@
-"""Executors for the chains: in-process, local processes, Dask, and a counting wrapper.
+"""Executors for the chains: in-process, local processes, Dask, a counting wrapper, and
+:class:`RunOptions` (where and how :func:`~hydrolab.ident.identify.identify` runs).
 
 :func:`hydrolab.mcmc.sample` runs its chains on any :class:`concurrent.futures.Executor`.
 :class:`CountingExecutor` wraps one so that each chain also reports how many likelihood
@@ -9,11 +10,14 @@ with the chain's result).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import os
 import threading
+from dataclasses import dataclass
 
 from hydrolab.errors import ParameterError
+from hydrolab.mcmc.settings import RunOptions as SamplerRunOptions
 
 
 class InlineExecutor(cf.Executor):
@@ -128,3 +132,57 @@ def process_executor(workers: int) -> cf.Executor:
 def default_workers(n_chains: int) -> int:
     """``min(n_chains, os.cpu_count())``."""
     return max(1, min(n_chains, os.cpu_count() or 1))
+
+
+@dataclass(frozen=True)
+class RunOptions(SamplerRunOptions):
+    """Where and how an identification runs: :class:`hydrolab.mcmc.RunOptions` (workers,
+    executor, checkpoint_dir, checkpoint_interval, resume, progress) and a Dask scheduler.
+    Nothing here changes the draws.
+
+    ``checkpoint_dir`` also keeps the initialisation (LS fit, chain starts); ``workers`` are
+    local processes for the AM/DRAM chains (default ``min(n_chains, cpu_count)``; ``imh``
+    runs every chain in this process, on the batch simulator's threads, or as one task on
+    ``executor``/``scheduler``).
+
+    Parameters
+    ----------
+    scheduler : str or dask.distributed.Client, optional
+        Shorthand for a Dask executor (``tcp://HOST:PORT``).
+    """
+
+    scheduler: object = None
+
+    def for_sampler(self, executor) -> SamplerRunOptions:
+        """The :class:`hydrolab.mcmc.RunOptions` of the chains, on ``executor``."""
+        return SamplerRunOptions(workers=self.workers, executor=executor,
+                                 checkpoint_dir=self.checkpoint_dir,
+                                 checkpoint_interval=self.checkpoint_interval,
+                                 resume=self.resume, progress=self.progress)
+
+
+@contextlib.contextmanager
+def chain_executor(run: RunOptions, n_chains: int, *, local_pool: bool):
+    """The :class:`CountingExecutor` the chains of one run are submitted to.
+
+    ``run.executor``, else a Dask executor on ``run.scheduler`` (closed on exit), else, with
+    ``local_pool`` (AM/DRAM), a process pool of ``run.workers`` (default
+    :func:`default_workers`; shut down on exit) or, for one worker or without ``local_pool``
+    (``imh``: one task), this process.
+    """
+    executor, client, own_pool = run.executor, None, None
+    try:
+        if executor is None and run.scheduler is not None:
+            executor, client = dask_executor(run.scheduler)
+        if executor is None:
+            nw = default_workers(n_chains) if run.workers is None else run.workers
+            if local_pool and nw > 1:
+                executor = own_pool = process_executor(nw)
+            else:
+                executor = InlineExecutor()
+        yield CountingExecutor(executor)
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown()
+        if client is not None:
+            client.close()

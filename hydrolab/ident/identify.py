@@ -28,13 +28,7 @@ from hydrolab._imports import arviz
 from hydrolab._version import __version__
 from hydrolab.errors import CheckpointWarning, DataError, HydrolabWarning, ParameterError
 from hydrolab.ident.checks import predictive_check
-from hydrolab.ident.executors import (
-    CountingExecutor,
-    InlineExecutor,
-    dask_executor,
-    default_workers,
-    process_executor,
-)
+from hydrolab.ident.executors import RunOptions, chain_executor
 from hydrolab.ident.experiment import ObservedExperiment, check_channels
 from hydrolab.ident.fit import chain_starts, least_squares_fit
 from hydrolab.ident.likelihood import INITIAL_STATES, SUPPLY_MODES, HydraulicLikelihood
@@ -320,60 +314,46 @@ def _stored_entropy(directory):
 
 
 # ------------------------------------------------------------------------ identify
-def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=None,
-             n_chains=None, n_draws=None, n_tune=None, seed=None, config: IdentConfig | None
-             = None, settings: DRAMSettings | None = None,
-             emcee_settings: EmceeSettings | None = None,
-             imh_settings: IMHSettings | None = None, checkpoint_dir=None,
-             resume: bool = False, checkpoint_interval: float = 30.0, workers=None,
-             executor=None, scheduler=None, progress: bool = True, out=None, **overrides):
+def identify(logs, config: IdentConfig | None = None, *, priors=None, base=None, seed=None,
+             settings: DRAMSettings | IMHSettings | EmceeSettings | None = None,
+             run: RunOptions | None = None, out=None):
     """Identify the servo parameters from experiment logs; return the posterior.
+
+    Steps: priors (:func:`resolve_priors`) -> likelihood and parameter space -> seeds and the
+    initialisation (least-squares fit and chain starts, :func:`_initialise`, reused on resume)
+    -> the sampler (:func:`_run_sampler`) -> provenance, convergence verdict and
+    posterior-predictive check (:func:`_provenance`) -> InferenceData
+    (:func:`to_inference_data`).
 
     Parameters
     ----------
     logs : path, ExperimentLog or ObservedExperiment, or a sequence of them
         The experiments; each brings its own mass, supply and tank pressure (metadata) and
         initial state (first row).
-    free : sequence of str or comma-separated str, optional
-        Free parameters; default ``config.free`` (Table 2 of the printed leakage model).
-    channels : sequence of str, optional
-        Observed channels; default ``config.channels`` (``xp, p1, p2``).
+    config : IdentConfig, optional
+        What to identify and how to sample it (free parameters, channels, initial state,
+        supply, sampler, chain counts, ...); default ``IdentConfig()``. Variants:
+        ``IdentConfig(free="cs,zeta,wn", n_chains=2)`` or ``dataclasses.replace(config, ...)``.
     priors : PriorSet or path of a TOML prior file, optional
-        Default: uniform :func:`~hydrolab.plant.params.default_bounds` around ``base``.
+        Default: uniform :func:`~hydrolab.plant.params.default_bounds` around ``base`` for
+        ``config.free``. A PriorSet (or the file's ``free`` list) decides the free parameters
+        (``config.free`` is then replaced by them; a file without a ``free`` list uses
+        ``config.free``). To restrict a prior file to other names, pass
+        ``load_priors(path, free=...)``.
     base : ServoParams, optional
         Values of the fixed parameters (default Table 2).
-    sampler : {"dram", "am", "emcee"}, optional
-    n_chains, n_draws, n_tune : int, optional
-        Override ``config``.
     seed : None, int or SeedSequence
         Seeds the chain starts, the chains (``SeedSequence.spawn``) and the predictive noise.
         The same seed gives the same draws, bit for bit, with any number of workers and
         across a kill and ``resume``.
-    config : IdentConfig, optional
-        Everything else; keyword ``overrides`` (e.g. ``initial_state="estimate"``) replace
-        its fields.
-    settings : DRAMSettings, optional
-        AM/DRAM settings (default mcmcstat's with ``config.adapt_interval``).
-    emcee_settings : EmceeSettings, optional
-    imh_settings : IMHSettings, optional
-        Settings of the ``imh`` sampler (convergence targets, lanes, proposal tails).
-    checkpoint_dir : path, optional
-        Checkpoints of the whole sampler state and of the initialisation (LS fit, starts).
-    resume : bool
-        Continue the run in ``checkpoint_dir`` (bit-identical result); without a checkpoint
-        there, start afresh.
-    checkpoint_interval : float
-        Seconds between checkpoints of a chain.
-    workers : int, optional
-        Local processes for the AM/DRAM chains (default ``min(n_chains, cpu_count)``; 1 = in
-        this process). ``imh`` runs every chain in this process (the batch simulator uses
-        numba's threads), or as one task on ``executor``/``scheduler``.
-    executor : concurrent.futures.Executor, optional
-        Run the chains there instead (e.g. ``dask.distributed.Client.get_executor()``).
-    scheduler : str or dask.distributed.Client, optional
-        Shorthand for a Dask executor (``tcp://HOST:PORT``).
-    progress : bool
-        One progress bar per chain.
+    settings : DRAMSettings, IMHSettings or EmceeSettings, optional
+        Settings of ``config.sampler`` (the type must match it). Default: mcmcstat's AM/DRAM
+        settings with ``config.adapt_interval``, ``IMHSettings()`` (convergence targets,
+        lanes, proposal tails) or ``EmceeSettings()``.
+    run : RunOptions, optional
+        Where and how the run executes: checkpoints and resume, worker processes, an
+        executor or Dask scheduler, progress bars (see :class:`RunOptions`; none of it
+        changes the draws).
     out : path, optional
         Write the InferenceData as netCDF there (atomically).
 
@@ -404,142 +384,35 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     M. Laine, mcmcstat ``mcmcrun.m``.
     A. Vehtari et al. (2021), rank-normalised R-hat, Bayesian Analysis 16(2).
     """
-    cfg = config or IdentConfig()
-    upd = dict(overrides)
-    for k, v in (("free", free), ("channels", channels), ("sampler", sampler),
-                 ("n_chains", n_chains), ("n_draws", n_draws), ("n_tune", n_tune)):
-        if v is not None:
-            upd[k] = v
-    bad = sorted(set(upd) - {f.name for f in dataclasses.fields(IdentConfig)})
-    if bad:
-        raise ParameterError(f"unknown argument(s) of identify: {', '.join(bad)}")
-    if isinstance(upd.get("free"), str):
-        upd["free"] = tuple(n.strip() for n in upd["free"].split(",") if n.strip())
-    if isinstance(upd.get("channels"), str):
-        upd["channels"] = tuple(c.strip() for c in upd["channels"].split(",") if c.strip())
-    cfg = dataclasses.replace(cfg, **upd)
-    # -- priors
-    if isinstance(priors, PriorSet):
-        pset = priors
-        if free is not None or "free" in overrides:
-            if tuple(pset.names) != cfg.free:
-                raise ParameterError("free names disagree with the given PriorSet; pass one")
-        cfg = dataclasses.replace(cfg, free=tuple(pset.names))
-    elif priors is not None:
-        explicit = free is not None or "free" in overrides
-        pset = load_priors(priors, free=cfg.free if explicit else None,
-                           default_free=cfg.free, base=base)
-        cfg = dataclasses.replace(cfg, free=tuple(pset.names))
-    else:
-        pset = make_priors(cfg.free, base=base)
+    cfg = IdentConfig() if config is None else config
+    if not isinstance(cfg, IdentConfig):
+        raise ParameterError(f"config must be an IdentConfig, got {type(cfg).__name__}")
+    run = RunOptions() if run is None else run
+    if not isinstance(run, RunOptions):
+        raise ParameterError(f"run must be a RunOptions, got {type(run).__name__}")
+    settings = sampler_settings(cfg, settings)
+    pset, cfg = resolve_priors(priors, cfg, base)
     exps = prepare_experiments(logs)
     lik = HydraulicLikelihood(exps, pset, cfg.channels, initial_state=cfg.initial_state,
                               supply=cfg.supply, options=cfg.options)
-    space0 = build_space(lik)
     # -- seeds and the initialisation (LS fit, starts), reused on resume
-    has_ck = checkpoint_dir is not None and (Path(checkpoint_dir) / INIT_FILE).exists()
-    if checkpoint_dir is not None and not resume and (
-            has_ck or (Path(checkpoint_dir) / "run.npz").exists()):
-        raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
-                             "run; pass resume=True (--resume) to continue it or use another "
-                             "directory")
-    if seed is None and resume and has_ck:
-        seed = _stored_entropy(checkpoint_dir)
+    has_ck = _check_checkpoint_dir(run)
+    if seed is None and run.resume and has_ck:
+        seed = _stored_entropy(run.checkpoint_dir)
     root = seed_sequence(seed)
-    entropy = root.entropy
     ss_sampler, ss_starts, ss_pred = root.spawn(3)
-    desc = _init_description(lik, cfg, root)
-    loaded = _load_init(checkpoint_dir, desc) if (resume and has_ck) else None
-    if loaded is not None:
-        lap, starts, start_evals, _ = loaded
-    else:
-        lap = least_squares_fit(lik, space0, rounds=cfg.fit_rounds)
-        theta_hat = _inside(space0, lap.theta)
-        lap = dataclasses.replace(lap, theta=theta_hat)
-        space_hat = build_space(lik, start=theta_hat)
-        n_st = 1 if cfg.sampler == "emcee" else cfg.n_chains
-        starts, start_evals = chain_starts(lik, space_hat, lap, n_st, ss_starts,
-                                           spread=cfg.start_spread)
-        if checkpoint_dir is not None:
-            _save_init(checkpoint_dir, desc, lap, starts, start_evals)
+    lap, starts, start_evals = _initialise(lik, cfg, root, ss_starts, run, has_ck)
     space = build_space(lik, start=lap.theta)
     model = SumOfSquaresModel(ss=lik, n_obs=lik.n_obs, sigma2=tuple(lap.sigma2),
                               update_sigma=True, channel_names=cfg.channels,
                               ss_batch=lik.ss_batch if cfg.sampler == "imh" else None)
-    # -- run
-    client = None
-    own_pool = None
-    chain_stats = None
-    try:
-        if cfg.sampler == "emcee":
-            result = sample(model, space, sampler="emcee", n_draws=cfg.n_draws,
-                            n_tune=cfg.tune_rows, seed=ss_sampler, init_cov=lap,
-                            emcee_settings=emcee_settings, progress=progress)
-        elif cfg.sampler == "imh":
-            # one task: every chain's proposals run in the batch simulator's lanes and
-            # threads of one process (or of one Dask worker)
-            if scheduler is not None and executor is None:
-                executor, client = dask_executor(scheduler)
-            counting = CountingExecutor(executor if executor is not None else
-                                        InlineExecutor())
-            result = sample(model, space, sampler="imh", n_draws=cfg.n_draws,
-                            n_tune=cfg.tune_rows, n_chains=cfg.n_chains, seed=ss_sampler,
-                            init_cov=lap, initial_points=starts, executor=counting,
-                            checkpoint_dir=checkpoint_dir,
-                            checkpoint_interval=checkpoint_interval, resume=resume,
-                            progress=progress, imh_settings=imh_settings)
-            chain_stats = counting.chain_stats()
-        else:
-            if settings is None:
-                settings = DRAMSettings(method=cfg.sampler, adapt_interval=cfg.adapt_interval)
-            if scheduler is not None and executor is None:
-                executor, client = dask_executor(scheduler)
-            if executor is None:
-                nw = default_workers(cfg.n_chains) if workers is None else check_int(
-                    "workers", workers, minimum=1)
-                if nw == 1:
-                    executor = InlineExecutor()
-                else:
-                    executor = own_pool = process_executor(nw)
-            counting = CountingExecutor(executor)
-            result = sample(model, space, sampler=cfg.sampler, n_draws=cfg.n_draws,
-                            n_tune=cfg.tune_rows, n_chains=cfg.n_chains, seed=ss_sampler,
-                            settings=settings, init_cov=lap, initial_points=starts,
-                            executor=counting, checkpoint_dir=checkpoint_dir,
-                            checkpoint_interval=checkpoint_interval, resume=resume,
-                            progress=progress)
-            chain_stats = counting.chain_stats()
-    finally:
-        if own_pool is not None:
-            own_pool.shutdown()
-        if client is not None:
-            client.close()
+    result, chain_stats = _run_sampler(model, space, cfg, settings, lap, starts, ss_sampler,
+                                       run)
     result = dataclasses.replace(result, init_evals=int(result.init_evals + lap.n_evals
                                                         + start_evals))
-    prov = {
-        "format": 1, "config": cfg.to_dict(), "likelihood": lik.describe(),
-        "experiments": [e.describe() for e in exps],
-        "seed": None if seed is None else str(seed) if not isinstance(
-            seed, np.random.SeedSequence) else str(seed.entropy),
-        "seed_entropy": str(entropy),
-        "versions": versions(),
-        "sampler_settings": (settings.to_dict() if settings is not None else
-                             (imh_settings or IMHSettings()).to_dict() if cfg.sampler == "imh"
-                             else (emcee_settings or EmceeSettings()).to_dict()),
-        "fit": {"theta": [float(v) for v in lap.theta], "sigma2": [float(v) for v in
-                                                                   lap.sigma2],
-                "n_evals": int(lap.n_evals), "success": bool(lap.success),
-                "message": lap.message, "start_evals": int(start_evals)},
-        "starts": np.asarray(starts).tolist(),
-        "chain_counts": chain_stats,
-        "n_diverged": (None if chain_stats is None or any(c is None for c in chain_stats)
-                       else int(sum(c["n_diverged"] for c in chain_stats))),
-        "resumed": bool(resume and has_ck),
-        "truth": [e.truth for e in exps],
-        "true_x0": [e.true_x0 for e in exps],
-    }
-    prov["convergence"] = convergence(result, imh_settings or IMHSettings())
-    prov["predictive_check"] = _check(result, lik)
+    prov = _provenance(result, lik, exps, cfg, settings, lap, starts, start_evals,
+                       chain_stats, seed=seed, entropy=root.entropy,
+                       resumed=bool(run.resume and has_ck))
     if not prov["predictive_check"]["ok"]:
         warnings.warn(prov["predictive_check"]["message"], ModelMisfitWarning, stacklevel=2)
     idata = to_inference_data(result, lik, prov, pred_seed=ss_pred,
@@ -549,6 +422,120 @@ def identify(logs, *, free=None, channels=None, priors=None, base=None, sampler=
     if out is not None:
         save(idata, out)
     return idata
+
+
+#: The settings class of each sampler (:func:`sampler_settings`).
+SETTINGS_TYPES = {"dram": DRAMSettings, "am": DRAMSettings, "imh": IMHSettings,
+                  "emcee": EmceeSettings}
+
+
+def sampler_settings(cfg: IdentConfig, settings=None):
+    """``settings`` checked against ``cfg.sampler``, or that sampler's defaults (AM/DRAM:
+    mcmcstat's with ``cfg.adapt_interval``)."""
+    kind = SETTINGS_TYPES[cfg.sampler]
+    if settings is None:
+        if kind is DRAMSettings:
+            return DRAMSettings(method=cfg.sampler, adapt_interval=cfg.adapt_interval)
+        return kind()
+    if not isinstance(settings, kind):
+        raise ParameterError(f"sampler {cfg.sampler!r} takes settings of type {kind.__name__}, "
+                             f"got {type(settings).__name__}")
+    return settings
+
+
+def resolve_priors(priors, cfg: IdentConfig, base=None) -> tuple[PriorSet, IdentConfig]:
+    """The :class:`PriorSet` of a run and ``cfg`` with ``free`` set to its names.
+
+    ``priors``: a PriorSet (used as given), a TOML path (read with ``config.free`` as the
+    default free list) or None (:func:`make_priors` of ``cfg.free`` around ``base``).
+    """
+    if isinstance(priors, PriorSet):
+        pset = priors
+    elif priors is not None:
+        pset = load_priors(priors, default_free=cfg.free, base=base)
+    else:
+        pset = make_priors(cfg.free, base=base)
+    return pset, dataclasses.replace(cfg, free=tuple(pset.names))
+
+
+def _check_checkpoint_dir(run: RunOptions) -> bool:
+    """Whether ``run.checkpoint_dir`` holds an initialisation; a directory holding a run is
+    refused unless resuming."""
+    d = run.checkpoint_dir
+    if d is None:
+        return False
+    has_ck = (Path(d) / INIT_FILE).exists()
+    if not run.resume and (has_ck or (Path(d) / "run.npz").exists()):
+        raise ParameterError(f"checkpoint directory {str(d)!r} already holds a run; pass "
+                             "resume=True (--resume) to continue it or use another directory")
+    return has_ck
+
+
+def _initialise(lik, cfg: IdentConfig, root, ss_starts, run: RunOptions, has_ck: bool):
+    """Least-squares fit (nudged inside the bounds) and over-dispersed chain starts, or the
+    ones stored in the checkpoint directory when resuming; ``(lap, starts, start_evals)``."""
+    desc = _init_description(lik, cfg, root)
+    loaded = _load_init(run.checkpoint_dir, desc) if (run.resume and has_ck) else None
+    if loaded is not None:
+        lap, starts, start_evals, _ = loaded
+        return lap, starts, start_evals
+    space0 = build_space(lik)
+    lap = least_squares_fit(lik, space0, rounds=cfg.fit_rounds)
+    theta_hat = _inside(space0, lap.theta)
+    lap = dataclasses.replace(lap, theta=theta_hat)
+    space_hat = build_space(lik, start=theta_hat)
+    n_st = 1 if cfg.sampler == "emcee" else cfg.n_chains
+    starts, start_evals = chain_starts(lik, space_hat, lap, n_st, ss_starts,
+                                       spread=cfg.start_spread)
+    if run.checkpoint_dir is not None:
+        _save_init(run.checkpoint_dir, desc, lap, starts, start_evals)
+    return lap, starts, start_evals
+
+
+def _run_sampler(model, space, cfg: IdentConfig, settings, lap, starts, seed,
+                 run: RunOptions):
+    """:func:`hydrolab.mcmc.sample` with ``cfg``'s sampler; ``(result, chain_stats)``
+    (per-chain likelihood counters, None for emcee)."""
+    common = dict(sampler=cfg.sampler, n_draws=cfg.n_draws, n_tune=cfg.tune_rows, seed=seed,
+                  settings=settings, init_cov=lap)
+    if cfg.sampler == "emcee":
+        return sample(model, space, run=run.for_sampler(None), **common), None
+    # imh: one task, every chain's proposals in the batch simulator's lanes and threads of
+    # one process (or of one Dask worker); AM/DRAM: one task per chain
+    with chain_executor(run, cfg.n_chains, local_pool=cfg.sampler != "imh") as counting:
+        result = sample(model, space, n_chains=cfg.n_chains, initial_points=starts,
+                        run=run.for_sampler(counting), **common)
+        return result, counting.chain_stats()
+
+
+def _provenance(result, lik, exps, cfg: IdentConfig, settings, lap, starts, start_evals,
+                chain_stats, *, seed, entropy, resumed: bool) -> dict:
+    """The ``ident`` attribute of the posterior (JSON-ready), with the convergence verdict
+    and the posterior-predictive check."""
+    prov = {
+        "format": 1, "config": cfg.to_dict(), "likelihood": lik.describe(),
+        "experiments": [e.describe() for e in exps],
+        "seed": None if seed is None else str(seed) if not isinstance(
+            seed, np.random.SeedSequence) else str(seed.entropy),
+        "seed_entropy": str(entropy),
+        "versions": versions(),
+        "sampler_settings": settings.to_dict(),
+        "fit": {"theta": [float(v) for v in lap.theta], "sigma2": [float(v) for v in
+                                                                   lap.sigma2],
+                "n_evals": int(lap.n_evals), "success": bool(lap.success),
+                "message": lap.message, "start_evals": int(start_evals)},
+        "starts": np.asarray(starts).tolist(),
+        "chain_counts": chain_stats,
+        "n_diverged": (None if chain_stats is None or any(c is None for c in chain_stats)
+                       else int(sum(c["n_diverged"] for c in chain_stats))),
+        "resumed": resumed,
+        "truth": [e.truth for e in exps],
+        "true_x0": [e.true_x0 for e in exps],
+    }
+    targets = settings if isinstance(settings, IMHSettings) else IMHSettings()
+    prov["convergence"] = convergence(result, targets)
+    prov["predictive_check"] = _check(result, lik)
+    return prov
 
 
 def convergence(result, targets: IMHSettings) -> dict:

@@ -27,7 +27,7 @@ import numpy as np
 
 from hydrolab._imports import arviz
 from hydrolab.errors import DataError, ParameterError
-from hydrolab.ident.executors import dask_executor, process_executor
+from hydrolab.ident.executors import RunOptions, dask_executor, process_executor
 from hydrolab.ident.identify import IdentConfig, identify, load, save
 from hydrolab.ident.priors import PriorSet
 from hydrolab.plant.params import PARAM_INFO
@@ -173,8 +173,8 @@ def _task_file_ok(path: Path, desc: dict) -> bool:
 
 def _run_task(task: StudyTask, out_dir: Path, executor, desc: dict):
     ck = out_dir / "checkpoints" / task.name
-    idata = identify(list(task.logs), priors=task.priors, config=task.config, seed=task.seed,
-                     checkpoint_dir=ck, resume=True, executor=executor, progress=False)
+    run = RunOptions(checkpoint_dir=ck, resume=True, executor=executor, progress=False)
+    idata = identify(list(task.logs), task.config, priors=task.priors, seed=task.seed, run=run)
     idata.posterior.attrs["study_task"] = json.dumps(desc)
     path = out_dir / f"{task.name}.nc"
     save(idata, path)

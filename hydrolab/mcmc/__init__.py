@@ -4,14 +4,14 @@ independence sampler ``imh`` (:mod:`hydrolab.mcmc.imh`), emcee backend.
 The engine sees only a log-density or a sum-of-squares function of a parameter vector; it knows
 nothing of the plant (DESIGN.md layer 2). Typical use::
 
-    from hydrolab.mcmc import ParameterSpace, SumOfSquaresModel, sample
+    from hydrolab.mcmc import ParameterSpace, RunOptions, SumOfSquaresModel, sample
 
     space = ParameterSpace(names=("k", "cs"), x0=[1e3, 2e-13], lower=[0, 0],
                            upper=[1e5, 1e-11], transform=("scale", "log"))
     model = SumOfSquaresModel(ss=my_ss, n_obs=(5000, 5000), sigma2=(1e-8, 1e8),
                               channel_names=("xp", "p1"))
     result = sample(model, space, n_draws=5000, n_tune=5000, n_chains=4, seed=1,
-                    residuals=my_residuals, checkpoint_dir="run1")
+                    residuals=my_residuals, run=RunOptions(checkpoint_dir="run1"))
     print(result.summary())
     idata = result.to_inference_data()
 
@@ -34,11 +34,12 @@ Contract for workflow packages (``hydrolab.ident``):
   groups ``posterior`` (parameter names + ``sigma2[channel]``), ``sample_stats`` (``lp``,
   ``accepted``, ``dr_stage``, ``n_evals``, ``ss``) and warm-up groups; provenance is in
   ``posterior.attrs``. A workflow adds ``observed_data``/``posterior_predictive`` itself.
-* ``checkpoint_dir=..., resume=True`` continues a killed run bit-identically; a checkpoint of
-  a different run (other data description, seed, settings) is refused. Each chain keeps its
-  previous checkpoint generation too: a damaged file on resume is reported (a
-  :class:`~hydrolab.errors.CheckpointWarning` naming the chain and the file) and replaced by
-  the previous generation, or that chain restarts from its seed; the draws stay the same.
+* ``run=RunOptions(checkpoint_dir=..., resume=True)`` continues a killed run
+  bit-identically; a checkpoint of a different run (other data description, seed,
+  settings) is refused. Each chain keeps its previous checkpoint generation too: a damaged
+  file on resume is reported (a :class:`~hydrolab.errors.CheckpointWarning` naming the chain
+  and the file) and replaced by the previous generation, or that chain restarts from its
+  seed; the draws stay the same.
 
 References
 ----------
@@ -59,14 +60,14 @@ from hydrolab.mcmc.models import LogDensityModel, SumOfSquaresModel
 from hydrolab.mcmc.posterior import Posterior
 from hydrolab.mcmc.result import MCMCResult
 from hydrolab.mcmc.run import sample, seed_sequence
-from hydrolab.mcmc.settings import DRAMSettings, EmceeSettings, IMHSettings
+from hydrolab.mcmc.settings import DRAMSettings, EmceeSettings, IMHSettings, RunOptions
 from hydrolab.mcmc.space import ParameterSpace
 
 load_result = MCMCResult.load
 
 __all__ = [
     "DRAMSettings", "EmceeSettings", "IMHSettings", "LaplaceInit", "LogDensityModel", "MCMCResult",
-    "ParameterSpace", "Posterior", "SumOfSquaresModel", "alpha1", "alpha2", "alpha_recursive",
-    "diagonal_cov", "laplace_from_log_density", "laplace_from_residuals", "load_result",
-    "sample", "seed_sequence",
+    "ParameterSpace", "Posterior", "RunOptions", "SumOfSquaresModel", "alpha1", "alpha2",
+    "alpha_recursive", "diagonal_cov", "laplace_from_log_density", "laplace_from_residuals",
+    "load_result", "sample", "seed_sequence",
 ]

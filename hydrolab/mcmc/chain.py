@@ -15,6 +15,7 @@ where checkpoints are written) determines all later draws: a resumed run is bit-
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,11 +32,21 @@ BLOCK_ROWS = 500
 NEG_INF = -math.inf
 
 
+@dataclass(slots=True, eq=False)
 class ChainState:
-    """Complete state of one chain (everything a checkpoint must hold).
+    """Complete state of one chain (everything a checkpoint must hold); made by
+    :meth:`empty`, filled by :func:`initial_state`, advanced in place by :func:`advance`.
 
     Attributes
     ----------
+    d, n_total : int
+        Dimension and rows of the whole run (warm-up included).
+    rng : numpy.random.Generator
+    n_accept : ndarray (n_try,)
+        Acceptances per DR stage.
+    chain, lp_chain, stage, evals, s2_chain, ss_chain : ndarray
+        Per-row records: draws (internal), log-posterior, accepting DR stage (0 = rejected),
+        model calls in that iteration, error variances and sums of squares.
     i : int
         Rows filled so far (row 0 is the start).
     x, lp, rest, ss, sigma2
@@ -45,44 +56,48 @@ class ChainState:
         Upper Cholesky factor of the stage-1 proposal covariance (``y = x + z R``).
     mean, cov, weight, last_adapt
         Running adaptation statistics (``covupd``) and the row of the last update.
-    rej_since, n_since
+    rej_since, n_since : int
         Rejections and iterations since the last adaptation point (burn-in scaling).
-    n_accept : ndarray (n_try,)
-        Acceptances per DR stage. ``n_evals``, ``n_outbound``: model calls, proposals rejected
-        by the bounds without a call.
-    chain, lp_chain, stage, evals, s2_chain, ss_chain
-        Per-row records: draws (internal), log-posterior, accepting DR stage (0 = rejected),
-        model calls in that iteration, error variances and sums of squares.
-    rng : numpy.random.Generator
+    n_evals, n_outbound : int
+        Model calls, and proposals rejected by the bounds without a call.
     """
 
-    def __init__(self, d, n_total, n_try, n_channels, rng):
-        self.d = d
-        self.n_total = n_total
-        self.i = 0
-        self.x = None
-        self.lp = NEG_INF
-        self.rest = NEG_INF
-        self.ss = None
-        self.sigma2 = None
-        self.R = None
-        self.mean = None
-        self.cov = None
-        self.weight = 0.0
-        self.last_adapt = 0
-        self.rej_since = 0
-        self.n_since = 0
-        self.n_accept = np.zeros(n_try, dtype=np.int64)
-        self.n_evals = 0
-        self.n_outbound = 0
-        self.chain = np.zeros((n_total, d))
-        self.lp_chain = np.full(n_total, np.nan)
-        self.stage = np.zeros(n_total, dtype=np.int8)
-        self.evals = np.zeros(n_total, dtype=np.int8)
+    d: int
+    n_total: int
+    rng: np.random.Generator
+    n_accept: np.ndarray
+    chain: np.ndarray
+    lp_chain: np.ndarray
+    stage: np.ndarray
+    evals: np.ndarray
+    s2_chain: np.ndarray
+    ss_chain: np.ndarray
+    i: int = 0
+    x: np.ndarray | None = None
+    lp: float = NEG_INF
+    rest: float = NEG_INF
+    ss: np.ndarray | None = None
+    sigma2: np.ndarray | None = None
+    R: np.ndarray | None = None
+    mean: np.ndarray | None = None
+    cov: np.ndarray | None = None
+    weight: float = 0.0
+    last_adapt: int = 0
+    rej_since: int = 0
+    n_since: int = 0
+    n_evals: int = 0
+    n_outbound: int = 0
+
+    @classmethod
+    def empty(cls, d: int, n_total: int, n_try: int, n_channels: int, rng) -> ChainState:
+        """A state with no row filled: zeroed records for ``n_total`` rows of dimension ``d``,
+        ``n_try`` DR stages and ``n_channels`` error variances (0 for a log-density)."""
         ny = max(n_channels, 0)
-        self.s2_chain = np.zeros((n_total, ny))
-        self.ss_chain = np.zeros((n_total, ny))
-        self.rng = rng
+        return cls(d=d, n_total=n_total, rng=rng, n_accept=np.zeros(n_try, dtype=np.int64),
+                   chain=np.zeros((n_total, d)), lp_chain=np.full(n_total, np.nan),
+                   stage=np.zeros(n_total, dtype=np.int8),
+                   evals=np.zeros(n_total, dtype=np.int8), s2_chain=np.zeros((n_total, ny)),
+                   ss_chain=np.zeros((n_total, ny)))
 
     @property
     def done(self) -> bool:
@@ -98,7 +113,7 @@ def initial_state(post: Posterior, settings: DRAMSettings, R0, n_total, rng,
     ``R0^T R0 / scale^2`` carrying that weight (mcmcstat ``initqcovn``).
     """
     space = post.space
-    st = ChainState(space.dim, n_total, settings.n_try, post.n_channels, rng)
+    st = ChainState.empty(space.dim, n_total, settings.n_try, post.n_channels, rng)
     u0 = np.array(space.u0, dtype=float)
     rest, ss = post.check_start(u0)
     st.x = u0
@@ -178,36 +193,85 @@ def _adapt(st: ChainState, settings: DRAMSettings, scale: float):
     st.n_since = 0
 
 
-def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):  # noqa: C901
+@dataclass(frozen=True, slots=True)
+class BlockDraws:
+    """The random numbers of one block and what the proposals need of them (see the module
+    docstring: a fixed amount per iteration whether or not it is used)."""
+
+    steps: list            # per DR stage k: (n, d) proposal steps z_k R / dr_scale
+    logu: np.ndarray       # (n, n_try) log of uniforms on (0, 1]
+    logu1: list            # logu[:, 0] as floats
+    qlog: list | None      # n_try == 2: log Gaussian ratio of the stage-2 DR acceptance
+    factors: list | None   # n_try > 2: Cholesky factor of each stage
+    gam: np.ndarray | None       # Gibbs: (n, n_channels) standard-gamma variates
+    n0s20: np.ndarray | None     # Gibbs: N0 S0^2 per channel
+
+
+def block_draws(st: ChainState, post: Posterior, settings: DRAMSettings, n: int,
+                gibbs: bool) -> BlockDraws:
+    """Draw the block's random numbers from ``st.rng`` (normals, then uniforms, then, with
+    Gibbs-sampled error variances, gammas: the order is part of the random stream)."""
     rng = st.rng
-    d = st.d
     ntry = settings.n_try
-    is_ss = post.is_ss
-    gibbs = is_ss and post.model.update_sigma
-    ny = post.n_channels
-    # ---- random numbers of the whole block (fixed amount per iteration)
-    z = rng.standard_normal((n, ntry, d))
+    z = rng.standard_normal((n, ntry, st.d))
     logu = np.log1p(-rng.random((n, ntry)))  # log of a uniform on (0, 1]
+    gam = n0s20 = None
     if gibbs:
         arr = post.model.arrays()
-        gam = rng.standard_gamma(arr["shape"], size=(n, ny))
+        gam = rng.standard_gamma(arr["shape"], size=(n, post.n_channels))
         n0s20 = arr["n0s20"]
     R = st.R
     divs = settings.stage_divisors()
     steps = [z[:, 0, :] @ R]
     for k in range(1, ntry):
         steps.append((z[:, k, :] @ R) / divs[k])
-    s1 = steps[0]
-    if ntry >= 2:
-        s2 = steps[1]
+    qlog = factors = None
     if ntry == 2:
         z1 = z[:, 0, :]
         w = z1 - z[:, 1, :] / divs[1]
-        qlog = -0.5 * (np.einsum("ij,ij->i", w, w) - np.einsum("ij,ij->i", z1, z1))
-        qlog = qlog.tolist()
+        qlog = (-0.5 * (np.einsum("ij,ij->i", w, w) - np.einsum("ij,ij->i", z1, z1))).tolist()
     if ntry > 2:
         factors = [R / divs[k] for k in range(ntry)]
-    logu1 = logu[:, 0].tolist()
+    return BlockDraws(steps, logu, logu[:, 0].tolist(), qlog, factors, gam, n0s20)
+
+
+def _later_stages(post: Posterior, draws: BlockDraws, j: int, path: list, lps: list,
+                  inv_s2):
+    """DR stages 3.. of iteration ``j`` after stage 2 was rejected (``n_try > 2``): the first
+    accepted stage as ``(stage, y, lp, rest, ss)`` (stage 0: none) and the counts
+    ``(calls, out of bounds)``."""
+    x = path[0]
+    space = post.space
+    lo, hi = np.ascontiguousarray(space.u_lower), np.ascontiguousarray(space.u_upper)
+    is_ss = post.is_ss
+    nev = n_out = 0
+    for k in range(2, len(draws.steps)):
+        yk = x + draws.steps[k][j]
+        if space.is_bounded and not inside(yk, lo, hi):
+            lpk, rk, ssk = NEG_INF, NEG_INF, None
+            n_out += 1
+        else:
+            rk, ssk = post.evaluate(yk)
+            nev += 1
+            lpk = rk - 0.5 * float(ssk @ inv_s2) if (is_ss and rk > NEG_INF) else rk
+        path.append(yk)
+        lps.append(lpk)
+        a = alpha_recursive(path, lps, draws.factors) if lpk > NEG_INF else 0.0
+        if a > 0.0 and draws.logu[j, k] <= math.log(a):
+            return (k + 1, yk, lpk, rk, ssk), (nev, n_out)
+    return (0, None, None, None, None), (nev, n_out)
+
+
+def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
+    """Run ``n`` iterations with the proposal factor ``st.R`` (the hot loop: scalar work, one
+    vector add and the model call per stage; the random numbers are drawn up front)."""
+    ntry = settings.n_try
+    is_ss = post.is_ss
+    gibbs = is_ss and post.model.update_sigma
+    draws = block_draws(st, post, settings, n, gibbs)
+    s1 = draws.steps[0]
+    s2 = draws.steps[1] if ntry >= 2 else None
+    qlog, logu, logu1, gam, n0s20 = draws.qlog, draws.logu, draws.logu1, draws.gam, draws.n0s20
     # ---- loop state in locals
     evaluate = post.evaluate
     bounded = post.space.is_bounded
@@ -218,9 +282,7 @@ def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
     chain, lpc, stg, evc = st.chain, st.lp_chain, st.stage, st.evals
     s2c, ssc = st.s2_chain, st.ss_chain
     acc = [0] * ntry
-    n_evals = 0
-    n_out = 0
-    rej = 0
+    n_evals = n_out = rej = 0
     i = st.i
     log = math.log
     for j in range(n):
@@ -249,28 +311,17 @@ def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
             if ntry == 2:
                 a = alpha2(lp, lp1, lp2, qlog[j])
             else:
-                a = alpha_recursive([x, y, y2], [lp, lp1, lp2], factors)
+                a = alpha_recursive([x, y, y2], [lp, lp1, lp2], draws.factors)
             if a > 0.0 and logu[j, 1] <= log(a):
                 stage = 2
                 x, lp, rest, ss = y2, lp2, r2, ss2
             elif ntry > 2:
-                path, lps = [x, y, y2], [lp, lp1, lp2]
-                for k in range(2, ntry):
-                    yk = x + steps[k][j]
-                    if bounded and not inside(yk, lo, hi):
-                        lpk, rk, ssk = NEG_INF, NEG_INF, None
-                        n_out += 1
-                    else:
-                        rk, ssk = evaluate(yk)
-                        nev += 1
-                        lpk = rk - 0.5 * float(ssk @ inv_s2) if (is_ss and rk > NEG_INF) else rk
-                    path.append(yk)
-                    lps.append(lpk)
-                    a = alpha_recursive(path, lps, factors) if lpk > NEG_INF else 0.0
-                    if a > 0.0 and logu[j, k] <= log(a):
-                        stage = k + 1
-                        x, lp, rest, ss = yk, lpk, rk, ssk
-                        break
+                (stage, yk, lpk, rk, ssk), (dn, do) = _later_stages(
+                    post, draws, j, [x, y, y2], [lp, lp1, lp2], inv_s2)
+                nev += dn
+                n_out += do
+                if stage:
+                    x, lp, rest, ss = yk, lpk, rk, ssk
         if stage:
             acc[stage - 1] += 1
         else:

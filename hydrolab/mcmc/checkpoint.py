@@ -282,7 +282,7 @@ def _restore(arrays, meta, fingerprint, n_try, n_channels) -> ChainState:
     n_total = int(meta["n_total"])
     if "n_total" in fingerprint and n_total != fingerprint["n_total"]:
         raise ValueError(f"n_total {n_total} differs from the run's {fingerprint['n_total']}")
-    st = ChainState(d, n_total, n_try, n_channels, np.random.Generator(bit_gen))
+    st = ChainState.empty(d, n_total, n_try, n_channels, np.random.Generator(bit_gen))
     i = int(meta["i"])
     if not 0 <= i <= n_total:
         raise ValueError(f"row counter {i} outside 0..{n_total}")

@@ -73,7 +73,7 @@ import json
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import solve_triangular
@@ -163,32 +163,50 @@ class IMHTask:
     progress: bool
 
 
+@dataclass(slots=True, eq=False)
 class IMHState:
-    """The complete state of a run (what a checkpoint holds)."""
+    """The complete state of a run (what a checkpoint holds); made by :meth:`empty`.
 
-    def __init__(self, K, d, nc, cap, rng):
-        self.i = 0
-        self.chain = np.zeros((K, cap, d))
-        self.lp_chain = np.full((K, cap), np.nan)
-        self.acc = np.zeros((K, cap), dtype=np.int8)
-        self.evals = np.zeros((K, cap), dtype=np.int8)
-        self.s2_chain = np.zeros((K, cap, nc))
-        self.ss_chain = np.zeros((K, cap, nc))
-        self.x = np.zeros((K, d))
-        self.rest = np.zeros(K)
-        self.ss = np.zeros((K, nc))
-        self.inv_s2 = np.ones((K, nc))
-        self.lp = np.zeros(K)
-        self.logq = np.zeros(K)
-        self.n_evals = np.zeros(K, dtype=np.int64)
-        self.n_accept = np.zeros(K, dtype=np.int64)
-        self.mu = None
-        self.cov = None
-        self.adapted = False
-        self.checks = []
-        self.converged = False
-        self.done = False
-        self.rng = rng
+    ``chain``, ``lp_chain``, ``acc``, ``evals``, ``s2_chain``, ``ss_chain``: per-chain rows
+    (``i`` filled); ``x``, ``rest``, ``ss``, ``inv_s2``, ``lp``, ``logq``: each chain's current
+    point (internal), the non-likelihood log-density, sums of squares, inverse error variances,
+    log-posterior and proposal log-density; ``mu``, ``cov``: the Gaussian component of the
+    proposal; ``checks``: ``[kept, max R-hat, min ESS]`` of each convergence check.
+    """
+
+    rng: np.random.Generator
+    chain: np.ndarray
+    lp_chain: np.ndarray
+    acc: np.ndarray
+    evals: np.ndarray
+    s2_chain: np.ndarray
+    ss_chain: np.ndarray
+    x: np.ndarray
+    rest: np.ndarray
+    ss: np.ndarray
+    inv_s2: np.ndarray
+    lp: np.ndarray
+    logq: np.ndarray
+    n_evals: np.ndarray
+    n_accept: np.ndarray
+    i: int = 0
+    mu: np.ndarray | None = None
+    cov: np.ndarray | None = None
+    adapted: bool = False
+    checks: list = field(default_factory=list)
+    converged: bool = False
+    done: bool = False
+
+    @classmethod
+    def empty(cls, K: int, d: int, nc: int, cap: int, rng) -> IMHState:
+        """No row filled: ``K`` chains of ``cap`` rows, dimension ``d``, ``nc`` channels."""
+        return cls(rng=rng, chain=np.zeros((K, cap, d)), lp_chain=np.full((K, cap), np.nan),
+                   acc=np.zeros((K, cap), dtype=np.int8),
+                   evals=np.zeros((K, cap), dtype=np.int8), s2_chain=np.zeros((K, cap, nc)),
+                   ss_chain=np.zeros((K, cap, nc)), x=np.zeros((K, d)), rest=np.zeros(K),
+                   ss=np.zeros((K, nc)), inv_s2=np.ones((K, nc)), lp=np.zeros(K),
+                   logq=np.zeros(K), n_evals=np.zeros(K, dtype=np.int64),
+                   n_accept=np.zeros(K, dtype=np.int64))
 
 
 def _layout(n_chains, n_tune, n_draws, settings: IMHSettings):
@@ -204,7 +222,7 @@ def _start(task: IMHTask, post: Posterior) -> IMHState:
     K, d = task.starts.shape
     nc = post.n_channels
     _, _, cap, _, _ = _layout(K, task.n_tune, task.n_draws, task.settings)
-    st = IMHState(K, d, nc, cap, np.random.Generator(np.random.PCG64(task.seed)))
+    st = IMHState.empty(K, d, nc, cap, np.random.Generator(np.random.PCG64(task.seed)))
     st.mu = np.array(task.mu, dtype=float)
     st.cov = np.array(task.cov, dtype=float)
     prop = _proposal(st, task)
@@ -339,7 +357,7 @@ def _load(path, task: IMHTask, post: Posterior):
     _, _, cap, _, _ = _layout(K, task.n_tune, task.n_draws, task.settings)
     bit_gen = getattr(np.random, meta["rng"]["bit_generator"])()
     bit_gen.state = meta["rng"]
-    st = IMHState(K, d, post.n_channels, cap, np.random.Generator(bit_gen))
+    st = IMHState.empty(K, d, post.n_channels, cap, np.random.Generator(bit_gen))
     i = int(meta["i"])
     st.i = i
     for name in ("chain", "lp_chain", "acc", "evals", "s2_chain", "ss_chain"):

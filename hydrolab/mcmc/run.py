@@ -22,7 +22,13 @@ from hydrolab.mcmc.initial_cov import resolve_initial_cov
 from hydrolab.mcmc.models import SumOfSquaresModel
 from hydrolab.mcmc.posterior import Posterior
 from hydrolab.mcmc.result import MCMCResult
-from hydrolab.mcmc.settings import METHODS, DRAMSettings, EmceeSettings, IMHSettings
+from hydrolab.mcmc.settings import (
+    METHODS,
+    DRAMSettings,
+    EmceeSettings,
+    IMHSettings,
+    RunOptions,
+)
 from hydrolab.mcmc.space import ParameterSpace
 
 SAMPLERS = (*METHODS, "emcee", "imh")
@@ -139,15 +145,77 @@ def _check_picklable(model):
             f"lambda or closure); pass workers=1 to run in this process ({exc})"
         ) from exc
 
+@dataclass(frozen=True, eq=False)
+class SampleRequest:
+    """The checked arguments of one :func:`sample` call, handed to the sampler's steps."""
+
+    model: object
+    space: ParameterSpace
+    post: Posterior
+    sampler: str
+    n_draws: int
+    n_tune: int
+    n_chains: int
+    seed: object
+    init_cov: object
+    residuals: object
+    starts: np.ndarray | None
+    run: RunOptions
+
+    @property
+    def checkpoint_dir(self):
+        """``run.checkpoint_dir``."""
+        return self.run.checkpoint_dir
+
+    def resume_seed(self) -> np.random.SeedSequence:
+        """The run's SeedSequence; resuming without a seed takes the one stored in the
+        checkpoint directory."""
+        seed, d = self.seed, self.checkpoint_dir
+        if d is not None and self.run.resume and seed is None and ckpt.has_checkpoint(d):
+            try:
+                entropy = ckpt.stored_fingerprint(d)["seed_entropy"]
+            except (DataError, KeyError) as exc:
+                raise DataError(f"cannot resume without a seed: the run's seed is stored in "
+                                f"{ckpt.run_path(d)}, which is damaged ({exc}); pass the "
+                                "original seed") from None
+            seed = np.random.SeedSequence(int(entropy))
+        return seed_sequence(seed)
+
+    def refuse_other_run(self) -> bool:
+        """Whether the checkpoint directory holds a run; one is refused unless resuming."""
+        d = self.checkpoint_dir
+        if d is None or not ckpt.has_checkpoint(d):
+            return False
+        if not self.run.resume:
+            raise ParameterError(f"checkpoint directory {str(d)!r} already holds a run; pass "
+                                 "resume=True to continue it or use another directory")
+        return True
+
+    def describe(self, ss, settings, **extra) -> dict:
+        """The checkpoint fingerprint: what a resumed run must match."""
+        return as_read_back({
+            "format": ckpt.FORMAT_VERSION, **extra, "sampler": self.sampler,
+            "settings": settings.to_dict(), "space": self.space.to_dict(),
+            "model": _model_description(self.model), "n_tune": self.n_tune,
+            "n_chains": self.n_chains, "seed_entropy": str(ss.entropy),
+            "spawn_key": list(ss.spawn_key),
+            "initial_points": None if self.starts is None else self.starts.tolist(),
+        })
+
+    def info(self, ss, settings, init_desc, **extra) -> dict:
+        """``MCMCResult.info`` common to the samplers."""
+        return {"settings": settings.to_dict(), "space": self.space.to_dict(),
+                "model": _model_description(self.model), "seed_entropy": str(ss.entropy),
+                "init_cov": init_desc, **extra}
+
 
 def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int = 5000,
-           n_tune: int = 5000, n_chains: int = 4, seed=None, settings: DRAMSettings | None = None,
-           init_cov=None, residuals=None, initial_points=None, workers: int | None = None,
-           executor: cf.Executor | None = None, checkpoint_dir=None,
-           checkpoint_interval: float = 30.0, resume: bool = False, progress: bool = True,
-           emcee_settings: EmceeSettings | None = None,
-           imh_settings: IMHSettings | None = None) -> MCMCResult:
-    """Sample a posterior with independent AM/DRAM chains (or the emcee comparison backend).
+           n_tune: int = 5000, n_chains: int = 4, seed=None,
+           settings: DRAMSettings | IMHSettings | EmceeSettings | None = None,
+           init_cov=None, residuals=None, initial_points=None,
+           run: RunOptions | None = None) -> MCMCResult:
+    """Sample a posterior with independent AM/DRAM chains, the batched independence sampler
+    or the emcee comparison backend.
 
     Parameters
     ----------
@@ -158,9 +226,9 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     space : ParameterSpace
         Names, start, bounds, Gaussian priors and transforms.
     sampler : {"dram", "am", "dr", "mh", "emcee", "imh"}
-        Algorithm; overrides ``settings.method``. ``"imh"``: the batched adaptive
-        independence sampler (:mod:`hydrolab.mcmc.imh`; sum-of-squares models with a
-        Laplace ``init_cov``), which stops on convergence with ``n_draws`` as the cap.
+        Algorithm. ``"imh"``: the batched adaptive independence sampler
+        (:mod:`hydrolab.mcmc.imh`; sum-of-squares models with a Laplace ``init_cov``), which
+        stops on convergence with ``n_draws`` as the cap.
     n_draws, n_tune : int
         Kept rows and warm-up rows per chain (the start is warm-up row 0). AM/DRAM adapt over
         the whole run unless ``settings.adapt_end`` says otherwise (mcmcstat default).
@@ -168,8 +236,9 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         Independent chains, seeded by ``SeedSequence(seed).spawn(n_chains)``.
     seed : None, int, SeedSequence or Generator
         Same seed, same draws (bit for bit), whatever the number of workers or interruptions.
-    settings : DRAMSettings, optional
-        Defaults are mcmcstat's.
+    settings : DRAMSettings, IMHSettings or EmceeSettings, optional
+        Settings of ``sampler`` (the type must match it; a DRAMSettings' ``method`` must be
+        ``sampler``). Defaults are mcmcstat's for AM/DRAM.
     init_cov : None, "diag", "laplace", LaplaceInit or array_like
         Initial proposal covariance. ``None``: a Laplace fit when ``residuals`` is given, else
         mcmcstat's 5 % diagonal. ``"laplace"`` without residuals: Laplace approximation of the
@@ -181,31 +250,13 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
         ``residuals(theta)`` for the least-squares Laplace initialisation.
     initial_points : array_like (n_chains, d), optional
         Natural-scale start of each chain; default ``space.x0`` for all.
-    workers : int, optional
-        Processes for the chains (default ``min(n_chains, os.cpu_count())``); 1 runs them one
-        after another in this process. Worker processes are *spawned*, so a script calling
-        ``sample`` with workers must guard its top level with ``if __name__ == "__main__":``.
-    executor : concurrent.futures.Executor, optional
-        Run the chains on this executor instead (e.g. ``dask.distributed.Client(...)
-        .get_executor()``); it is not shut down.
-    checkpoint_dir : path, optional
-        Directory for checkpoints of the whole sampler state, written atomically at block
-        boundaries at most every ``checkpoint_interval`` seconds and at the end.
-    checkpoint_interval : float, default 30
-        Seconds between checkpoints of a chain (0: at every block boundary).
-    resume : bool
-        Continue from ``checkpoint_dir``; the result equals an uninterrupted run bit for bit.
-        Without a checkpoint there, start afresh. A damaged chain checkpoint is replaced by its
-        previous generation or the chain restarts from its seed, and a damaged ``run.npz`` is
-        recomputed (see :func:`~hydrolab.mcmc.checkpoint.repair_chain`); each repair is issued
-        as a :class:`~hydrolab.errors.CheckpointWarning` naming the chain and the file, and
-        listed in ``result.info["checkpoint_repairs"]``.
-    progress : bool
-        One tqdm bar per chain.
-    emcee_settings : EmceeSettings, optional
-        For ``sampler="emcee"``.
-    imh_settings : IMHSettings, optional
-        For ``sampler="imh"``.
+    run : RunOptions, optional
+        Workers or an executor, checkpoints and resume, progress bars (see
+        :class:`~hydrolab.mcmc.settings.RunOptions`). On resume a damaged chain checkpoint is
+        replaced by its previous generation or the chain restarts from its seed, and a
+        damaged ``run.npz`` is recomputed (see :func:`~hydrolab.mcmc.checkpoint.repair_chain`);
+        each repair is issued as a :class:`~hydrolab.errors.CheckpointWarning` naming the
+        chain and the file, and listed in ``result.info["checkpoint_repairs"]``.
 
     Returns
     -------
@@ -231,109 +282,115 @@ def sample(model, space: ParameterSpace, *, sampler: str = "dram", n_draws: int 
     for name, value, minimum in (("n_draws", n_draws, 1), ("n_tune", n_tune, 0),
                                  ("n_chains", n_chains, 1)):
         check_int(name, value, minimum=minimum)
-    check_int("workers", workers, minimum=1, optional=True)
-    if checkpoint_interval < 0:  # may be inf (never between blocks)
-        raise ParameterError(f"checkpoint_interval must be >= 0, got {checkpoint_interval!r}")
-    post = Posterior(model, space)
-    d = space.dim
-    n_total = int(n_tune) + int(n_draws)
+    run = RunOptions() if run is None else run
+    if not isinstance(run, RunOptions):
+        raise ParameterError(f"run must be a RunOptions, got {type(run).__name__}")
     starts = None
     if initial_points is not None:
         starts = np.asarray(initial_points, dtype=float)
-        if starts.shape != (n_chains, d):
-            raise ParameterError(f"initial_points must have shape ({n_chains}, {d}), "
+        if starts.shape != (n_chains, space.dim):
+            raise ParameterError(f"initial_points must have shape ({n_chains}, {space.dim}), "
                                  f"got {starts.shape}")
+    req = SampleRequest(model, space, Posterior(model, space), sampler, int(n_draws),
+                        int(n_tune), int(n_chains), seed, init_cov, residuals, starts, run)
+    settings = _checked_settings(sampler, settings)
     if sampler == "emcee":
         from hydrolab.mcmc.emcee_backend import sample_emcee
 
-        return sample_emcee(post, n_draws=n_draws, n_tune=n_tune, seed=seed_sequence(seed),
-                            settings=emcee_settings or EmceeSettings(), init_cov=init_cov,
-                            residuals=residuals, progress=progress)
+        return sample_emcee(req.post, n_draws=req.n_draws, n_tune=req.n_tune,
+                            seed=seed_sequence(seed), settings=settings, init_cov=init_cov,
+                            residuals=residuals, progress=run.progress)
     if sampler == "imh":
-        return _sample_imh(model, space, post, n_draws=int(n_draws), n_tune=int(n_tune),
-                           n_chains=int(n_chains), seed=seed, settings=imh_settings,
-                           init_cov=init_cov, residuals=residuals, starts=starts,
-                           executor=executor, checkpoint_dir=checkpoint_dir,
-                           checkpoint_interval=checkpoint_interval, resume=resume,
-                           progress=progress)
+        return _sample_imh(req, settings)
+    return _sample_chains(req, settings)
+
+
+def _checked_settings(sampler, settings):
+    """``settings`` of the right type for ``sampler``, or that sampler's defaults."""
+    kind = {"emcee": EmceeSettings, "imh": IMHSettings}.get(sampler, DRAMSettings)
     if settings is None:
-        settings = DRAMSettings(method=sampler)
-    elif not isinstance(settings, DRAMSettings):
-        raise ParameterError(f"settings must be a DRAMSettings, got {type(settings).__name__}")
-    elif settings.method != sampler:
+        return DRAMSettings(method=sampler) if kind is DRAMSettings else kind()
+    if not isinstance(settings, kind):
+        raise ParameterError(f"sampler {sampler!r} takes settings of type {kind.__name__}, "
+                             f"got {type(settings).__name__}")
+    if kind is DRAMSettings and settings.method != sampler:
         raise ParameterError(f"sampler={sampler!r} disagrees with settings.method="
                              f"{settings.method!r}; pass the same method to both")
-    spaces = [space if starts is None else dataclasses.replace(space, x0=starts[k])
+    return settings
+
+
+def _sample_chains(req: SampleRequest, settings: DRAMSettings) -> MCMCResult:
+    """The AM/DRAM branch of :func:`sample`: independent chains, one task each."""
+    n_chains, starts = req.n_chains, req.starts
+    spaces = [req.space if starts is None else dataclasses.replace(req.space, x0=starts[k])
               for k in range(n_chains)]
     for sp in spaces[1:] if starts is not None else []:
-        Posterior(model, sp).check_start(sp.u0)  # counted below as initialisation calls
-    if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
-            checkpoint_dir):
-        try:
-            entropy = ckpt.stored_fingerprint(checkpoint_dir)["seed_entropy"]
-        except (DataError, KeyError) as exc:
-            raise DataError(f"cannot resume without a seed: the run's seed is stored in "
-                            f"{ckpt.run_path(checkpoint_dir)}, which is damaged ({exc}); pass "
-                            "the original seed") from None
-        seed = np.random.SeedSequence(int(entropy))
-    ss = seed_sequence(seed)
-    fingerprint = as_read_back({
-        "format": ckpt.FORMAT_VERSION, "block_rows": BLOCK_ROWS, "sampler": sampler,
-        "settings": settings.to_dict(), "space": space.to_dict(),
-        "model": _model_description(model), "n_total": n_total, "n_tune": int(n_tune),
-        "n_chains": int(n_chains), "seed_entropy": str(ss.entropy),
-        "spawn_key": list(ss.spawn_key),
-        "initial_points": None if starts is None else starts.tolist(),
-        "init_cov": init_cov if isinstance(init_cov, str) or init_cov is None else "given",
-    })
-    stored = None
-    notes = []
-    if checkpoint_dir is not None and ckpt.has_checkpoint(checkpoint_dir):
-        if not resume:
-            raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
-                                 "run; pass resume=True to continue it or use another directory")
-        stored, note = ckpt.load_or_set_aside_run(checkpoint_dir, fingerprint,
-                                                  ("init_evals", "init_desc"))
-        notes += [note] if note else []
-    if checkpoint_dir is not None and resume:
-        notes += [n for k in range(n_chains) if (n := ckpt.repair_chain(
-            checkpoint_dir, k, fingerprint, settings.n_try, post.n_channels))]
+        Posterior(req.model, sp).check_start(sp.u0)  # counted below as initialisation calls
+    ss = req.resume_seed()
+    n_total = req.n_tune + req.n_draws
+    fingerprint = req.describe(
+        ss, settings, block_rows=BLOCK_ROWS, n_total=n_total,
+        init_cov=req.init_cov if isinstance(req.init_cov, str) or req.init_cov is None
+        else "given")
+    stored, notes = _stored_run(req, fingerprint, settings)
     for note in notes:
-        warnings.warn(note, CheckpointWarning, stacklevel=2)
+        warnings.warn(note, CheckpointWarning, stacklevel=3)
     if stored is not None:
         r0, run_info = stored
         init_evals, init_desc = int(run_info["init_evals"]), run_info["init_desc"]
     else:
-        post.check_start(space.u0)
-        cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
-        # every call made here counts: the start checks, and the Laplace fit (which calls
-        # either ``post`` or, for residual fits, the residual function)
-        if residuals is None or not init_desc.startswith("laplace"):
-            init_evals = 0
-        init_evals += post.n_calls + (n_chains - 1 if starts is not None else 0)
-        if init_desc.startswith("laplace"):
-            # a Laplace covariance estimates the target; the proposal is 2.4^2/d times it
-            cov = cov * settings.scale_for(d) ** 2
-        r0 = _cholesky(cov, d)
-        if checkpoint_dir is not None:
-            ckpt.save_run(checkpoint_dir, fingerprint, r0,
-                          {"init_evals": int(init_evals), "init_desc": init_desc})
+        r0, init_evals, init_desc = _initial_proposal(req, settings, fingerprint)
     init_weight = settings.init_weight
     if init_weight is None:
-        init_weight = 20 * d if init_desc.startswith("laplace") else 0
+        init_weight = 20 * req.space.dim if init_desc.startswith("laplace") else 0
     children = ss.spawn(n_chains)
-    tasks = [ChainTask(model, spaces[k], settings, n_total, k, children[k], r0, init_weight,
-                       fingerprint,
-                       None if checkpoint_dir is None else str(checkpoint_dir),
-                       float(checkpoint_interval), bool(resume), bool(progress))
+    run = req.run
+    tasks = [ChainTask(req.model, spaces[k], settings, n_total, k, children[k], r0,
+                       init_weight, fingerprint,
+                       None if run.checkpoint_dir is None else str(run.checkpoint_dir),
+                       float(run.checkpoint_interval), run.resume, run.progress)
              for k in range(n_chains)]
-    outs = _execute(tasks, model, workers, executor)
-    info = {"settings": settings.to_dict(), "space": space.to_dict(),
-            "model": _model_description(model), "seed_entropy": str(ss.entropy),
-            "init_cov": init_desc, "block_rows": BLOCK_ROWS}
+    outs = _execute(tasks, req.model, run.workers, run.executor)
+    info = req.info(ss, settings, init_desc, block_rows=BLOCK_ROWS)
     if notes:
         info["checkpoint_repairs"] = notes
-    return _assemble(outs, space, model, sampler, int(n_tune), init_evals, info, True)
+    return _assemble(outs, req.space, req.model, req.sampler, req.n_tune, init_evals, info,
+                     True)
+
+
+def _stored_run(req: SampleRequest, fingerprint, settings: DRAMSettings):
+    """The stored initial proposal of a resumed run (None without one) and the notes of the
+    checkpoint repairs made on the way."""
+    stored, notes = None, []
+    if req.refuse_other_run():
+        stored, note = ckpt.load_or_set_aside_run(req.checkpoint_dir, fingerprint,
+                                                  ("init_evals", "init_desc"))
+        notes += [note] if note else []
+    if req.checkpoint_dir is not None and req.run.resume:
+        notes += [n for k in range(req.n_chains) if (n := ckpt.repair_chain(
+            req.checkpoint_dir, k, fingerprint, settings.n_try, req.post.n_channels))]
+    return stored, notes
+
+
+def _initial_proposal(req: SampleRequest, settings: DRAMSettings, fingerprint):
+    """Start check and initial covariance: ``(R0, init_evals, init_desc)``, stored in the
+    checkpoint directory."""
+    post, d = req.post, req.space.dim
+    post.check_start(req.space.u0)
+    cov, init_evals, init_desc = resolve_initial_cov(req.init_cov, req.residuals, post)
+    # every call made here counts: the start checks, and the Laplace fit (which calls
+    # either ``post`` or, for residual fits, the residual function)
+    if req.residuals is None or not init_desc.startswith("laplace"):
+        init_evals = 0
+    init_evals += post.n_calls + (req.n_chains - 1 if req.starts is not None else 0)
+    if init_desc.startswith("laplace"):
+        # a Laplace covariance estimates the target; the proposal is 2.4^2/d times it
+        cov = cov * settings.scale_for(d) ** 2
+    r0 = _cholesky(cov, d)
+    if req.checkpoint_dir is not None:
+        ckpt.save_run(req.checkpoint_dir, fingerprint, r0,
+                      {"init_evals": int(init_evals), "init_desc": init_desc})
+    return r0, init_evals, init_desc
 
 
 def _execute(tasks, model, workers, executor):
@@ -366,8 +423,6 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
     )
 
 
-
-
 #: Post-warm-up acceptance rate of the ``imh`` sampler below which an unconverged run's
 #: message points to the random-walk samplers [INFERRED from measurements: converged runs
 #: accepted 0.28-0.70 (issue 13's command on the bundled Fig. 2 logs 0.47, the 2 s SBC
@@ -375,67 +430,68 @@ def _assemble(outs, space, model, sampler, n_tune, init_evals, info, independent
 LOW_ACCEPTANCE = 0.05
 
 
-def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings, init_cov,
-                residuals, starts, executor, checkpoint_dir, checkpoint_interval, resume,
-                progress):
+def _sample_imh(req: SampleRequest, settings: IMHSettings) -> MCMCResult:
     """The ``sampler="imh"`` branch of :func:`sample` (one task: all chains in lanes)."""
     from hydrolab.mcmc.imh import IMHTask, run_imh
     from hydrolab.mcmc.initial_cov import LaplaceInit
 
+    model, space, post, run = req.model, req.space, req.post, req.run
     if not isinstance(model, SumOfSquaresModel):
         raise ParameterError("sampler 'imh' needs a SumOfSquaresModel")
-    if settings is None:
-        settings = IMHSettings()
-    elif not isinstance(settings, IMHSettings):
-        raise ParameterError(f"imh_settings must be an IMHSettings, got "
-                             f"{type(settings).__name__}")
-    d = space.dim
-    if checkpoint_dir is not None and resume and seed is None and ckpt.has_checkpoint(
-            checkpoint_dir):
-        seed = np.random.SeedSequence(int(ckpt.stored_fingerprint(checkpoint_dir)
-                                          ["seed_entropy"]))
-    ss = seed_sequence(seed)
-    if checkpoint_dir is not None and ckpt.has_checkpoint(checkpoint_dir) and not resume:
-        raise ParameterError(f"checkpoint directory {str(checkpoint_dir)!r} already holds a "
-                             "run; pass resume=True to continue it or use another directory")
+    ss = req.resume_seed()
+    req.refuse_other_run()
     post.check_start(space.u0)
-    cov, init_evals, init_desc = resolve_initial_cov(init_cov, residuals, post)
-    if residuals is None or not init_desc.startswith("laplace"):
+    cov, init_evals, init_desc = resolve_initial_cov(req.init_cov, req.residuals, post)
+    if req.residuals is None or not init_desc.startswith("laplace"):
         init_evals = 0
     init_evals += post.n_calls
-    mu = space.to_internal(init_cov.theta) if isinstance(init_cov, LaplaceInit) else \
+    mu = space.to_internal(req.init_cov.theta) if isinstance(req.init_cov, LaplaceInit) else \
         np.array(space.u0, dtype=float)
-    _cholesky(cov, d)
-    u_starts = (np.tile(space.u0, (n_chains, 1)) if starts is None
-                else space.to_internal(starts))
-    fingerprint = as_read_back({
-        "format": ckpt.FORMAT_VERSION, "sampler": "imh", "settings": settings.to_dict(),
-        "space": space.to_dict(), "model": _model_description(model),
-        "n_tune": n_tune, "n_draws": n_draws, "n_chains": n_chains,
-        "seed_entropy": str(ss.entropy), "spawn_key": list(ss.spawn_key),
-        "initial_points": None if starts is None else starts.tolist(),
-        "init_cov": init_desc if not init_desc.startswith("laplace:") else "laplace",
-    })
-    task = IMHTask(model, space, settings, u_starts, mu, cov, n_tune, n_draws, ss,
-                   fingerprint, None if checkpoint_dir is None else str(checkpoint_dir),
-                   float(checkpoint_interval), bool(resume), bool(progress))
-    if executor is not None:
+    _cholesky(cov, space.dim)
+    u_starts = (np.tile(space.u0, (req.n_chains, 1)) if req.starts is None
+                else space.to_internal(req.starts))
+    fingerprint = req.describe(
+        ss, settings, n_draws=req.n_draws,
+        init_cov=init_desc if not init_desc.startswith("laplace:") else "laplace")
+    task = IMHTask(model, space, settings, u_starts, mu, cov, req.n_tune, req.n_draws, ss,
+                   fingerprint, None if run.checkpoint_dir is None else str(run.checkpoint_dir),
+                   float(run.checkpoint_interval), run.resume, run.progress)
+    if run.executor is not None:
         _check_picklable(model)
-        out = executor.submit(run_imh, task).result()
+        out = run.executor.submit(run_imh, task).result()
     else:
         out = run_imh(task)
-    K = n_chains
+    conv = bool(out["converged"])
+    info = req.info(ss, settings, init_desc, checks=out["checks"], converged=conv,
+                    per_generation=out["per_generation"], proposal_mean=out["mu"].tolist())
+    K = req.n_chains
+    return MCMCResult(
+        names=space.names, draws=out["draws"], n_tune=int(out["tune_rows"]), lp=out["lp"],
+        dr_stage=out["acc"], evals=out["evals"].astype(np.int16), sigma2=out["sigma2"],
+        ss=out["ss"], n_accept=out["n_accept"][:, None], n_evals=out["n_evals"],
+        init_evals=int(init_evals), proposal_cov=np.repeat(out["cov"][None], K, axis=0),
+        elapsed=np.full(K, out["elapsed"]), sampler="imh", chains_independent=True,
+        info=as_read_back(info), channel_names=model.channel_names, success=conv,
+        message=_imh_message(out, settings))
+
+
+def _imh_message(out: dict, settings: IMHSettings) -> str:
+    """The convergence verdict of an ``imh`` run (with a hint when acceptance collapsed)."""
     conv = out["converged"]
     last = out["checks"][-1] if out["checks"] else [0, float("nan"), float("nan")]
     kept = out["draws"].shape[1] - out["tune_rows"]
-    msg = (f"converged after {kept} draws per chain: max R-hat {last[1]:.4f} <= "
-           f"{settings.rhat_target}, min bulk ESS {last[2]:.0f} >= {settings.ess_target:g}"
-           if conv else
-           f"NOT CONVERGED: budget of {kept} draws per chain used up with max R-hat "
+    if not settings.stop_on_convergence:
+        return (f"fixed length {kept} draws per chain: max R-hat {last[1]:.4f}, min bulk ESS "
+                f"{last[2]:.0f} ({'targets met' if conv else 'TARGETS NOT MET'})")
+    if conv:
+        return (f"converged after {kept} draws per chain: max R-hat {last[1]:.4f} <= "
+                f"{settings.rhat_target}, min bulk ESS {last[2]:.0f} >= "
+                f"{settings.ess_target:g}")
+    msg = (f"NOT CONVERGED: budget of {kept} draws per chain used up with max R-hat "
            f"{last[1]:.4f} (target <= {settings.rhat_target}) and min bulk ESS {last[2]:.0f} "
            f"(target >= {settings.ess_target:g})")
     acc = float(out["acc"][:, out["tune_rows"]:].mean()) if kept > 0 else float("nan")
-    if not conv and acc < LOW_ACCEPTANCE:
+    if acc < LOW_ACCEPTANCE:
         # an independence proposal fitted at the least-squares optimum only works when the
         # posterior is close to Gaussian there; a misspecified model (or a multimodal or
         # strongly curved posterior) makes nearly every proposal fail
@@ -443,18 +499,4 @@ def _sample_imh(model, space, post, *, n_draws, n_tune, n_chains, seed, settings
                 "proposal (a model that cannot fit the data, or a strongly non-Gaussian "
                 "posterior), where a random-walk sampler copes better: try sampler='am' "
                 "(hydrolab identify --sampler am)")
-    if not settings.stop_on_convergence:
-        msg = f"fixed length {kept} draws per chain: max R-hat {last[1]:.4f}, min bulk ESS " \
-              f"{last[2]:.0f} ({'targets met' if conv else 'TARGETS NOT MET'})"
-    info = {"settings": settings.to_dict(), "space": space.to_dict(),
-            "model": _model_description(model), "seed_entropy": str(ss.entropy),
-            "init_cov": init_desc, "checks": out["checks"], "converged": bool(conv),
-            "per_generation": out["per_generation"], "proposal_mean": out["mu"].tolist()}
-    return MCMCResult(
-        names=space.names, draws=out["draws"], n_tune=int(out["tune_rows"]), lp=out["lp"],
-        dr_stage=out["acc"], evals=out["evals"].astype(np.int16), sigma2=out["sigma2"],
-        ss=out["ss"], n_accept=out["n_accept"][:, None], n_evals=out["n_evals"],
-        init_evals=int(init_evals), proposal_cov=np.repeat(out["cov"][None], K, axis=0),
-        elapsed=np.full(K, out["elapsed"]), sampler="imh", chains_independent=True,
-        info=as_read_back(info), channel_names=model.channel_names, success=bool(conv),
-        message=msg)
+    return msg

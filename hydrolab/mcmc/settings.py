@@ -267,3 +267,49 @@ class IMHSettings:
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""
         return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Where and how the chains of :func:`~hydrolab.mcmc.sample` run. Nothing here changes
+    the draws: the same seed gives the same bytes with any workers or executor and across an
+    interruption and ``resume``.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Processes for the AM/DRAM chains (default ``min(n_chains, os.cpu_count())``); 1 runs
+        them one after another in this process. Worker processes are *spawned*, so a script
+        that uses them must guard its top level with ``if __name__ == "__main__":``.
+    executor : concurrent.futures.Executor, optional
+        Run the chains on this executor instead (e.g. ``dask.distributed.Client(...)
+        .get_executor()``); it is not shut down.
+    checkpoint_dir : path, optional
+        Directory for checkpoints of the whole sampler state, written atomically at block
+        boundaries at most every ``checkpoint_interval`` seconds and at the end.
+    checkpoint_interval : float, default 30
+        Seconds between checkpoints of a chain (0: at every block boundary; may be inf).
+    resume : bool
+        Continue from ``checkpoint_dir``; the result equals an uninterrupted run bit for bit.
+        Without a checkpoint there, start afresh.
+    progress : bool
+        One tqdm bar per chain.
+    """
+
+    workers: int | None = None
+    executor: object = None
+    checkpoint_dir: object = None
+    checkpoint_interval: float = 30.0
+    resume: bool = False
+    progress: bool = True
+
+    def __post_init__(self):
+        check_int("workers", self.workers, minimum=1, optional=True)
+        ci = self.checkpoint_interval
+        if isinstance(ci, bool) or not isinstance(ci, (int, float)) or math.isnan(ci) or ci < 0:
+            raise ParameterError(f"checkpoint_interval must be >= 0, got {ci!r}")
+        if self.executor is not None and not hasattr(self.executor, "submit"):
+            raise ParameterError(f"executor must be a concurrent.futures.Executor, got "
+                                 f"{type(self.executor).__name__}")
+        object.__setattr__(self, "resume", bool(self.resume))
+        object.__setattr__(self, "progress", bool(self.progress))

@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from hydrolab.errors import DataError, ParameterError
-from hydrolab.ident import HydraulicLikelihood, identify, make_priors
+from hydrolab.ident import (
+    HydraulicLikelihood,
+    IdentConfig,
+    RunOptions,
+    identify,
+    make_priors,
+)
 from hydrolab.ident.identify import prepare_experiments
+from hydrolab.mcmc import DRAMSettings
 from tests.ident.conftest import TRUTH
 
 
@@ -62,9 +69,10 @@ def test_divergence_is_inf_and_counted(logs):
 def test_divergences_inside_a_run_are_rejected_and_counted(logs):
     # only the spool signal is observed: it does not depend on a1, so the chain roams the
     # whole prior (-1, 1) and every proposal with a1 < ~0 diverges; the run must finish
-    idata = identify(logs[:1], free="a1", channels="us", priors=make_priors(
-        "a1", bounds={"a1": (-1.0, 1.0)}, transform={"a1": "scale"}), n_chains=1,
-        n_draws=300, n_tune=100, seed=2, workers=1, progress=False)
+    idata = identify(logs[:1], IdentConfig(channels="us", n_chains=1, n_draws=300, n_tune=100),
+                     priors=make_priors("a1", bounds={"a1": (-1.0, 1.0)},
+                                        transform={"a1": "scale"}),
+                     seed=2, run=RunOptions(workers=1, progress=False))
     import json
 
     prov = json.loads(idata.posterior.attrs["ident"])
@@ -83,8 +91,8 @@ def test_log_with_nan_is_rejected_by_the_reader(tmp_path, log_files):
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(text) + "\n")
     with pytest.raises(DataError, match=r"bad.csv, line \d+, column xp"):
-        identify([bad], free="cs", n_chains=1, n_draws=10, n_tune=0, workers=1,
-                 progress=False)
+        identify([bad], IdentConfig(free="cs", n_chains=1, n_draws=10, n_tune=0),
+                 run=RunOptions(workers=1, progress=False))
 
 
 def test_bad_arguments(logs):
@@ -92,5 +100,11 @@ def test_bad_arguments(logs):
         _lik(logs, channels=("xp", "flow"))
     with pytest.raises(ParameterError, match="initial_state must be"):
         _lik(logs, initial_state="zero")
-    with pytest.raises(ParameterError, match="unknown argument"):
-        identify(logs, free="cs", n_chain=2)
+    with pytest.raises(TypeError, match="n_chain"):
+        IdentConfig(free="cs", n_chain=2)
+    with pytest.raises(ParameterError, match="config must be an IdentConfig"):
+        identify(logs, {"free": "cs"})
+    with pytest.raises(ParameterError, match="takes settings of type IMHSettings"):
+        identify(logs, IdentConfig(free="cs"), settings=DRAMSettings())
+    with pytest.raises(ParameterError, match="workers must be"):
+        RunOptions(workers=0)

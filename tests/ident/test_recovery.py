@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from hydrolab.ident import (
+    IdentConfig,
+    RunOptions,
     identify,
     interval_contains,
     load,
@@ -28,10 +30,10 @@ def run(log_files, tmp_path_factory):
     pri = make_priors(FREE, base=TRUTH, start={n: THESIS_START[n] for n in FREE})
     # 4000 draws: over seeds 11-14 the largest R-hat of the five was 1.017-1.043 (2000 draws
     # left the R-hat < 1.1 gate below to chance: 1.13 for kv at seed 11)
-    idata = identify(log_files, priors=pri, channels="xp,p1,p2,us", initial_state="estimate",
-                     sampler="dram", n_chains=2, n_draws=4000, n_tune=2000, seed=11,
-                     workers=1,
-                     progress=False, n_predictive=10, out=out)
+    cfg = IdentConfig(channels="xp,p1,p2,us", initial_state="estimate", sampler="dram",
+                      n_chains=2, n_draws=4000, n_tune=2000, n_predictive=10)
+    idata = identify(log_files, cfg, priors=pri, seed=11,
+                     run=RunOptions(workers=1, progress=False), out=out)
     return idata, out
 
 

@@ -3,6 +3,7 @@ identify() with the same seed."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 
 from hydrolab.cli import main
 from hydrolab.errors import ParameterError
-from hydrolab.ident import identify, load
+from hydrolab.ident import IdentConfig, RunOptions, identify, load
 
 HERE = Path(__file__).resolve().parent
 ARGS = ["--free", "cs,zeta,wn", "--chains", "2", "--draws", "4000", "--tune", "2000",
@@ -36,8 +37,9 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_midwa
     del args[i:i + 2]
     assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
                  "--resume", *args]) == 0
-    ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=2, n_draws=4000, n_tune=2000,
-                   seed=7, workers=1, progress=False, sampler="dram")
+    ref = identify([log_files[0]], IdentConfig(free="cs,zeta,wn", n_chains=2, n_draws=4000,
+                                               n_tune=2000, sampler="dram"),
+                   seed=7, run=RunOptions(workers=1, progress=False))
     got = load(out)
     for v in ("cs", "zeta", "wn", "sigma2"):
         assert np.array_equal(got.posterior[v].values, ref.posterior[v].values), v
@@ -71,8 +73,8 @@ def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_m
     del args[i:i + 2]
     assert main(["identify", str(log_files[0]), "--out", str(out), "--checkpoint", str(ck),
                  "--resume", *args]) == 0
-    ref = identify([log_files[0]], free="cs,zeta,wn", n_chains=4, n_draws=1200, seed=7,
-                   progress=False)
+    ref = identify([log_files[0]], IdentConfig(free="cs,zeta,wn", n_chains=4, n_draws=1200),
+                   seed=7, run=RunOptions(progress=False))
     got = load(out)
     assert got.posterior.attrs["sampler"] == "imh"
     for v in ("cs", "zeta", "wn", "sigma2"):
@@ -83,10 +85,10 @@ def test_imh_sigkill_then_resume_is_bit_identical(tmp_path, log_files, sigkill_m
 
 def test_checkpoint_of_other_data_is_refused(tmp_path, log_files):
     ck = tmp_path / "ck"
-    kw = dict(free="cs", n_chains=1, n_draws=50, n_tune=0, seed=1, workers=1, progress=False,
-              checkpoint_dir=ck)
-    identify([log_files[0]], **kw)
+    cfg = IdentConfig(free="cs", n_chains=1, n_draws=50, n_tune=0)
+    run = RunOptions(workers=1, progress=False, checkpoint_dir=ck)
+    identify([log_files[0]], cfg, seed=1, run=run)
     with pytest.raises(ParameterError, match="already holds a run"):
-        identify([log_files[0]], **kw)
+        identify([log_files[0]], cfg, seed=1, run=run)
     with pytest.raises(ParameterError, match="other data or settings"):
-        identify([log_files[1]], resume=True, **kw)
+        identify([log_files[1]], cfg, seed=1, run=dataclasses.replace(run, resume=True))

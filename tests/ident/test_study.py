@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hydrolab.ident import IdentConfig, identify
+from hydrolab.ident import IdentConfig, RunOptions, identify
 from hydrolab.ident.study import merge_study, run_study, separate_and_joint, study_table
 
 
@@ -40,7 +40,7 @@ def test_study_on_local_cluster(tmp_path, log_files, client):
     assert merged.posterior["cs"].shape[:2] == (3, 2)
     assert "joint" in study_table(merged)
     # distributing the chains changes nothing: same seed, same draws as a direct run
-    direct = identify(log_files, config=cfg, seed=5 + 2, workers=1, progress=False)
+    direct = identify(log_files, cfg, seed=5 + 2, run=RunOptions(workers=1, progress=False))
     assert direct.posterior.attrs["sampler"] == "imh"
     np.testing.assert_array_equal(merged.posterior["cs"].sel(task="joint").values,
                                   direct.posterior["cs"].values)

@@ -65,7 +65,7 @@ def valid(tmp_path_factory):
     from hydrolab.io.atical import read_cal
     from hydrolab.io.calsession import format_session, read_session
     from hydrolab.io.logs import write_log
-    from hydrolab.mcmc import LogDensityModel, ParameterSpace, sample
+    from hydrolab.mcmc import LogDensityModel, ParameterSpace, RunOptions, sample
     from hydrolab.mcmc.toy import correlated_gaussian
     from hydrolab.plant.params import ServoParams
     from hydrolab.plant.testbed import get_experiment
@@ -97,10 +97,10 @@ def valid(tmp_path_factory):
     # a (toy) chain checkpoint and its run description
     space = ParameterSpace(names=("a", "b"), x0=[0.1, 0.2])
     sample(LogDensityModel(correlated_gaussian(2, 0.5)), space, n_draws=300, n_tune=0,
-           n_chains=1, seed=1, workers=1, checkpoint_dir=d / "ck", checkpoint_interval=0.0,
-           progress=False)
+           n_chains=1, seed=1, run=RunOptions(workers=1, checkpoint_dir=d / "ck",
+                                              checkpoint_interval=0.0, progress=False))
     res = sample(LogDensityModel(correlated_gaussian(2, 0.5)), space, n_draws=60, n_tune=20,
-                 n_chains=2, seed=2, workers=1, progress=False)
+                 n_chains=2, seed=2, run=RunOptions(workers=1, progress=False))
     res.save(d / "mcmc.nc")
     out["mcmc_result"] = (d / "mcmc.nc").read_bytes()
     from hydrolab.optim import minimize

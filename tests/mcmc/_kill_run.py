@@ -10,6 +10,7 @@ from hydrolab.mcmc import (
     IMHSettings,
     LaplaceInit,
     ParameterSpace,
+    RunOptions,
     SumOfSquaresModel,
     sample,
 )
@@ -41,9 +42,9 @@ def problem(slow):
 def run(directory, slow, resume):
     model, space = problem(slow)
     return sample(model, space, sampler="dram", settings=DRAMSettings(adapt_interval=50),
-                  n_draws=3000, n_tune=1000, n_chains=2, seed=123, workers=1,
-                  checkpoint_dir=directory, checkpoint_interval=0.0, resume=resume,
-                  progress=False)
+                  n_draws=3000, n_tune=1000, n_chains=2, seed=123,
+                  run=RunOptions(workers=1, checkpoint_dir=directory, checkpoint_interval=0.0,
+                                 resume=resume, progress=False))
 
 
 class SlowBatch:
@@ -67,10 +68,10 @@ def run_imh(directory, slow, resume):
     lap = LaplaceInit(theta=np.array([2.0, 0.5]), cov=cov, cov_natural=cov, sigma2=None,
                       n_evals=0, success=True, message="t")
     return sample(model, space, sampler="imh", n_draws=1500, n_tune=33, n_chains=2, seed=7,
-                  init_cov=lap, checkpoint_dir=directory, checkpoint_interval=0.0,
-                  resume=resume, progress=False,
-                  imh_settings=IMHSettings(lanes=16, check_every=16,
-                                           stop_on_convergence=False))
+                  init_cov=lap,
+                  settings=IMHSettings(lanes=16, check_every=16, stop_on_convergence=False),
+                  run=RunOptions(checkpoint_dir=directory, checkpoint_interval=0.0,
+                                 resume=resume, progress=False))
 
 
 if __name__ == "__main__":

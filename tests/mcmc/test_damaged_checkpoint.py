@@ -5,32 +5,33 @@ from __future__ import annotations
 
 import json
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from _resume import CrashAfter, same_run
 
 from hydrolab.errors import CheckpointWarning, DataError, ParameterError
-from hydrolab.mcmc import LogDensityModel, ParameterSpace, sample
+from hydrolab.mcmc import LogDensityModel, ParameterSpace, RunOptions, sample
 from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.toy import correlated_gaussian
 
 TARGET = correlated_gaussian(3, 0.6)
 SPACE = ParameterSpace(names=("a", "b", "c"), x0=[0.1, -0.2, 0.3])
-KW = dict(sampler="dram", n_draws=2000, n_tune=400, n_chains=2, seed=11, workers=1,
-          progress=False)
+KW = dict(sampler="dram", n_draws=2000, n_tune=400, n_chains=2, seed=11)
+RUN = RunOptions(workers=1, progress=False)
 
 
 @pytest.fixture(scope="module")
 def reference():
-    return sample(LogDensityModel(TARGET), SPACE, **KW)
+    return sample(LogDensityModel(TARGET), SPACE, run=RUN, **KW)
 
 
 def _interrupted(directory, calls=3000):
     """A run killed inside chain 0 after several checkpoint generations."""
     with pytest.raises(KeyboardInterrupt):
-        sample(LogDensityModel(CrashAfter(TARGET, calls)), SPACE, checkpoint_dir=directory,
-               checkpoint_interval=0.0, **KW)
+        sample(LogDensityModel(CrashAfter(TARGET, calls)), SPACE,
+               run=replace(RUN, checkpoint_dir=directory, checkpoint_interval=0.0), **KW)
     cur = ckpt.chain_path(directory, 0)
     assert cur.exists() and ckpt.previous_path(cur).exists()
     return cur
@@ -43,8 +44,8 @@ def _rows(path):
 def _resume(directory):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = sample(LogDensityModel(TARGET), SPACE, checkpoint_dir=directory, resume=True,
-                     **KW)
+        res = sample(LogDensityModel(TARGET), SPACE,
+                     run=replace(RUN, checkpoint_dir=directory, resume=True), **KW)
     notes = [str(w.message) for w in caught if issubclass(w.category, CheckpointWarning)]
     return res, notes
 
@@ -111,18 +112,20 @@ def test_damaged_run_description_without_a_seed_is_a_data_error(tmp_path):
     run.write_bytes(b"\x00" * 10)
     kw = dict(KW, seed=None)
     with pytest.raises(DataError, match="pass the original seed") as info:
-        sample(LogDensityModel(TARGET), SPACE, checkpoint_dir=tmp_path, resume=True, **kw)
+        sample(LogDensityModel(TARGET), SPACE,
+               run=replace(RUN, checkpoint_dir=tmp_path, resume=True), **kw)
     assert str(run) in str(info.value)
 
 
 def test_checkpoint_of_another_run_is_still_refused_not_repaired(tmp_path):
     cur = _interrupted(tmp_path)
     other = tmp_path / "other"
-    sample(LogDensityModel(TARGET), SPACE, checkpoint_dir=other, checkpoint_interval=0.0,
-           **dict(KW, seed=12))
+    sample(LogDensityModel(TARGET), SPACE,
+           run=replace(RUN, checkpoint_dir=other, checkpoint_interval=0.0), **dict(KW, seed=12))
     cur.write_bytes(ckpt.chain_path(other, 0).read_bytes())
     with pytest.raises(ParameterError, match="different run"):
-        sample(LogDensityModel(TARGET), SPACE, checkpoint_dir=tmp_path, resume=True, **KW)
+        sample(LogDensityModel(TARGET), SPACE,
+               run=replace(RUN, checkpoint_dir=tmp_path, resume=True), **KW)
 
 
 def test_restored_bit_generator_is_only_a_numpy_bit_generator(tmp_path):

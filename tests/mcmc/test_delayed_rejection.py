@@ -13,6 +13,7 @@ from hydrolab.mcmc import (
     DRAMSettings,
     LogDensityModel,
     ParameterSpace,
+    RunOptions,
     alpha2,
     alpha_recursive,
     sample,
@@ -72,7 +73,7 @@ def test_dr_leaves_gaussian_invariant(method, n_try):
     settings = DRAMSettings(method=method, n_try=n_try, adapt_interval=100)
     res = sample(LogDensityModel(target), space, sampler=method, settings=settings,
                  n_draws=40000, n_tune=1000, n_chains=1, seed=11, init_cov=[[36.0]],
-                 progress=False)
+                 run=RunOptions(progress=False))
     x = res.posterior[0, :, 0]
     # stage 2 must have been used, or the test would not test DR
     assert res.acceptance()[1] > 0.05

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from hydrolab.mcmc import ParameterSpace, SumOfSquaresModel, sample
+from hydrolab.mcmc import ParameterSpace, RunOptions, SumOfSquaresModel, sample
 from hydrolab.mcmc.toy import ConstantSS
 
 
@@ -15,7 +15,7 @@ def test_sigma2_draws_follow_inverse_gamma():
                               channel_names=("p1", "xp"))
     space = ParameterSpace(names=("a",), x0=[0.0])
     res = sample(model, space, sampler="mh", n_draws=3000, n_tune=1, n_chains=1, seed=9,
-                 progress=False)
+                 run=RunOptions(progress=False))
     s2 = res.sigma2[0, 1:]
     for c in range(2):
         # SS does not depend on theta, so the draws are iid IG((N0+N)/2, (N0 S0^2 + SS)/2)
@@ -28,5 +28,5 @@ def test_sigma2_draws_follow_inverse_gamma():
 def test_fixed_sigma2_is_not_updated():
     model = SumOfSquaresModel(ConstantSS([1.0]), n_obs=(5,), sigma2=(0.3,), update_sigma=False)
     res = sample(model, ParameterSpace(names=("a",), x0=[0.0]), sampler="mh", n_draws=50,
-                 n_tune=0, n_chains=1, seed=1, progress=False)
+                 n_tune=0, n_chains=1, seed=1, run=RunOptions(progress=False))
     assert np.all(res.sigma2 == 0.3)

@@ -12,7 +12,14 @@ import numpy as np
 import pytest
 
 from hydrolab.errors import CheckpointWarning, ParameterError
-from hydrolab.mcmc import IMHSettings, LaplaceInit, ParameterSpace, SumOfSquaresModel, sample
+from hydrolab.mcmc import (
+    IMHSettings,
+    LaplaceInit,
+    ParameterSpace,
+    RunOptions,
+    SumOfSquaresModel,
+    sample,
+)
 from hydrolab.mcmc.toy import LinearRegressionSS
 
 HERE = Path(__file__).resolve().parent
@@ -60,8 +67,9 @@ def _run(seed=4, n_draws=4000, settings=None, **kw):
                       n_evals=0, success=True, message="test")
     starts = mean + 2 * sd * np.array([[1, -1, 1], [-1, 1, -1], [1, 1, -1], [-1, -1, 1]])
     res = sample(model, space, sampler="imh", n_draws=n_draws, n_tune=65, n_chains=4,
-                 seed=seed, init_cov=lap, initial_points=starts, progress=False,
-                 imh_settings=settings or IMHSettings(ess_target=2000), **kw)
+                 seed=seed, init_cov=lap, initial_points=starts,
+                 settings=settings or IMHSettings(ess_target=2000),
+                 run=RunOptions(progress=False), **kw)
     return res, mean, cov, batch
 
 
@@ -112,9 +120,9 @@ def _gibbs(batch, directory=None, resume=False):
     lap = LaplaceInit(theta=mean, cov=cov, cov_natural=cov, sigma2=None, n_evals=0,
                       success=True, message="t")
     return sample(model, space, sampler="imh", n_draws=3000, n_tune=33, n_chains=2, seed=1,
-                  init_cov=lap, progress=False, checkpoint_dir=directory,
-                  checkpoint_interval=0.0, resume=resume,
-                  imh_settings=IMHSettings(lanes=16, check_every=32, ess_target=1500))
+                  init_cov=lap, settings=IMHSettings(lanes=16, check_every=32, ess_target=1500),
+                  run=RunOptions(progress=False, checkpoint_dir=directory,
+                                 checkpoint_interval=0.0, resume=resume))
 
 
 def test_interruption_and_resume_bit_identical(tmp_path):

@@ -9,8 +9,10 @@ from hydrolab.errors import ParameterError
 from hydrolab.mcmc import (
     DRAMSettings,
     EmceeSettings,
+    IMHSettings,
     LogDensityModel,
     ParameterSpace,
+    RunOptions,
     SumOfSquaresModel,
     sample,
 )
@@ -42,14 +44,14 @@ def test_bad_space(kwargs, match):
 
 def test_non_finite_log_density_at_x0():
     with pytest.raises(ParameterError, match="log-density at x0 is not finite"):
-        sample(LogDensityModel(lambda x: -np.inf), _ok_space(), n_draws=10, progress=False,
-               n_chains=1)
+        sample(LogDensityModel(lambda x: -np.inf), _ok_space(), n_draws=10, n_chains=1,
+               run=RunOptions(progress=False))
 
 
 def test_wrong_ss_shape():
     model = SumOfSquaresModel(ConstantSS([1.0, 2.0, 3.0]), n_obs=(5, 5), sigma2=(1.0, 1.0))
     with pytest.raises(ParameterError, match=r"shape \(2,\)"):
-        sample(model, _ok_space(), n_draws=10, n_chains=1, progress=False)
+        sample(model, _ok_space(), n_draws=10, n_chains=1, run=RunOptions(progress=False))
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
@@ -73,10 +75,13 @@ def test_bad_ss_model(kwargs, match):
     ({"initial_points": np.zeros((3, 2))}, r"initial_points must have shape \(1, 2\)"),
     ({"settings": DRAMSettings(method="am")}, "disagrees with settings.method"),
     ({"seed": -1}, "seed must be"),
+    ({"settings": IMHSettings()}, "takes settings of type DRAMSettings"),
+    ({"sampler": "emcee", "settings": DRAMSettings()}, "takes settings of type EmceeSettings"),
+    ({"run": {"workers": 1}}, "run must be a RunOptions"),
 ])
 def test_bad_sample_arguments(kwargs, match):
     t = correlated_gaussian(2, 0.5)
-    args = {"n_draws": 10, "n_tune": 0, "n_chains": 1, "progress": False}
+    args = {"n_draws": 10, "n_tune": 0, "n_chains": 1, "run": RunOptions(progress=False)}
     args.update(kwargs)
     with pytest.raises(ParameterError, match=match):
         sample(LogDensityModel(t), _ok_space(), **args)
@@ -85,7 +90,7 @@ def test_bad_sample_arguments(kwargs, match):
 def test_unpicklable_model_with_worker_processes():
     with pytest.raises(ParameterError, match="picklable by reference"):
         sample(LogDensityModel(lambda x: 0.0), _ok_space(), n_draws=10, n_chains=2,
-               workers=2, progress=False)
+               run=RunOptions(workers=2, progress=False))
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [

@@ -12,6 +12,7 @@ from hydrolab.mcmc import (
     MCMCResult,
     ParameterSpace,
     Posterior,
+    RunOptions,
     SumOfSquaresModel,
     laplace_from_residuals,
     sample,
@@ -37,7 +38,7 @@ def test_transforms_sample_the_natural_scale_density(transform):
     g = GammaLogPdf(3.0, 2e-13)
     space = ParameterSpace(names=("cs",), x0=[5e-13], lower=[0.0], transform=transform)
     res = sample(LogDensityModel(g), space, sampler="am", n_draws=20000, n_tune=2000,
-                 n_chains=2, seed=21, workers=1, progress=False)
+                 n_chains=2, seed=21, run=RunOptions(workers=1, progress=False))
     x = res.posterior.ravel()
     ess = res.ess()["cs"]
     mean, sd = 6e-13, np.sqrt(3.0) * 2e-13
@@ -72,7 +73,8 @@ def test_ss_model_run_and_netcdf_round_trip(tmp_path):
                               channel_names=("xp", "p1"))
     space = ParameterSpace(names=("a", "b"), x0=[0.9, 2.1])
     res = sample(model, space, sampler="dram", n_draws=3000, n_tune=1000, n_chains=2, seed=8,
-                 workers=1, residuals=LinearRegressionResiduals(reg), progress=False)
+                 residuals=LinearRegressionResiduals(reg),
+                 run=RunOptions(workers=1, progress=False))
     assert res.init_evals > 0 and res.total_evals > res.init_evals
     assert res.sigma2.shape == (2, 4000, 2)
     assert abs(np.mean(res.sigma2[:, 1000:, 0]) - 0.04) < 0.02
@@ -101,7 +103,7 @@ def test_eval_count_is_exact():
 
     space = ParameterSpace(names=("a", "b"), x0=[0.1, 0.1], lower=[-1, -1], upper=[1, 1])
     res = sample(LogDensityModel(f), space, sampler="dram", n_draws=2000, n_tune=0,
-                 n_chains=1, seed=2, progress=False, init_cov=np.eye(2))
+                 n_chains=1, seed=2, init_cov=np.eye(2), run=RunOptions(progress=False))
     # out-of-bounds proposals are rejected without a call; every call is counted
     assert res.total_evals == len(calls) == int(res.evals.sum()) + res.init_evals
     assert res.total_evals < 2 * 2000
@@ -112,7 +114,7 @@ def test_emcee_backend(moves, checker):
     t = correlated_gaussian(3, 0.6)
     space = ParameterSpace(names=("a", "b", "c"), x0=[0.1, 0.2, -0.1])
     res = sample(LogDensityModel(t), space, sampler="emcee", n_draws=3000, n_tune=500,
-                 seed=3, progress=False, emcee_settings=EmceeSettings(moves=moves))
+                 seed=3, settings=EmceeSettings(moves=moves), run=RunOptions(progress=False))
     assert not res.chains_independent and res.n_chains == 8
     checker(res, t.mean, t.cov, max_rhat=1.1)
 
@@ -122,7 +124,7 @@ def test_emcee_ss_model_draws_sigma2():
     model = SumOfSquaresModel(reg, n_obs=(60, 60), sigma2=(0.05, 0.2))
     space = ParameterSpace(names=("a", "b"), x0=[0.9, 2.1])
     res = sample(model, space, sampler="emcee", n_draws=1500, n_tune=300, seed=3,
-                 progress=False)
+                 run=RunOptions(progress=False))
     assert abs(np.mean(res.sigma2[:, 300:, 1]) - 0.25) < 0.12
 
 
@@ -139,6 +141,6 @@ def test_progress_bars_run(capsys):
     t = correlated_gaussian(2, 0.5)
     space = ParameterSpace(names=("a", "b"), x0=[0.1, 0.2])
     res = sample(LogDensityModel(t), space, n_draws=600, n_tune=0, n_chains=2, seed=1,
-                 workers=1, progress=True)
+                 run=RunOptions(workers=1, progress=True))
     assert res.draws.shape == (2, 600, 2)
     assert "chain 1" in capsys.readouterr().err
