@@ -7,37 +7,28 @@ import math
 from pathlib import Path
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a positive finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
+def _argument_type(name: str, convert, accept, expected: str):
+    """An argparse type: ``convert(text)``, accepted when ``accept(value)``; otherwise an
+    :class:`argparse.ArgumentTypeError` saying what was expected and what was given."""
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    parse.__name__ = parse.__qualname__ = name
+    parse.__doc__ = f"argparse type: {expected}."
+    return parse
 
 
-def nonneg_int(text: str) -> int:
-    """argparse type: a non-negative integer."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    """argparse type: a positive integer."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
+positive_float = _argument_type("positive_float", float,
+                                lambda v: math.isfinite(v) and v > 0, "a positive number")
+nonneg_int = _argument_type("nonneg_int", int, lambda v: v >= 0, "a non-negative integer")
+positive_int = _argument_type("positive_int", int, lambda v: v >= 1, "a positive integer")
 
 
 def out_path(text: str) -> Path:

@@ -88,6 +88,9 @@ def read_mat_log(path) -> ExperimentLog:
     ``supply_pressure_pa`` and ``tank_pressure_pa`` may be absent and are then defaulted or
     derived (see :mod:`hydrolab.io.logs`); ``mass_kg`` is required.
 
+    Steps: :func:`_load_mat` (the variables), :func:`_mat_columns`, :func:`_mat_meta`, then
+    the defaults and derived metadata (:func:`_complete_meta`) and the data contract.
+
     Parameters
     ----------
     path : str or os.PathLike
@@ -105,6 +108,18 @@ def read_mat_log(path) -> ExperimentLog:
         ``save(..., '-v7')``), or violates the data contract; messages name the variable and the
         0-based sample index.
     """
+    variables = _load_mat(path)
+    columns = _mat_columns(variables, path)
+    where = Where(path, kind="mat")
+    meta = _mat_meta(variables, path)
+    check_columns(columns, where)  # derived metadata needs sound columns
+    ordered = _complete_meta(meta, columns, path)
+    validate(columns, ordered, where)
+    return ExperimentLog(data=columns, meta=ordered, path=str(path))
+
+
+def _load_mat(path) -> dict:
+    """The variables of a MAT file (scipy's ``__header__`` etc. dropped)."""
     import scipy.io
 
     raw = read_bytes(path, "log file")
@@ -118,7 +133,12 @@ def read_mat_log(path) -> ExperimentLog:
         ) from None
     except Exception as exc:  # scipy raises many types on a corrupt file
         raise DataError(f"not a readable MATLAB .mat file ({exc})", path=path) from None
-    variables = {k: v for k, v in contents.items() if not k.startswith("__")}
+    return {k: v for k, v in contents.items() if not k.startswith("__")}
+
+
+def _mat_columns(variables: dict, path) -> dict:
+    """The known columns, plus any other numeric vector as long as ``t``; the required ones
+    must all be there."""
     meta_vars = set(META_KEY_MAT.values()) | {"meta"}
     columns = {}
     for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
@@ -134,7 +154,6 @@ def read_mat_log(path) -> ExperimentLog:
                     and array.shape[0] == n:
                 columns[name] = array
     columns = {name: as_column(name, values) for name, values in columns.items()}
-    where = Where(path, kind="mat")
     missing = [name for name in REQUIRED_COLUMNS if name not in columns]
     if missing:
         raise DataError(
@@ -143,44 +162,63 @@ def read_mat_log(path) -> ExperimentLog:
             + f"; variables found: {', '.join(variables) or 'none'}",
             path=path, column=missing[0],
         )
+    return columns
 
-    meta, origin = {}, {}
 
-    def put(key, value, source):
-        if key in meta and meta[key] != value:
+class _Meta(dict):
+    """Metadata collected from several variables; a key given twice must agree."""
+
+    def __init__(self, path):
+        super().__init__()
+        self.path = path
+        self.origin = {}
+
+    def put(self, key, value, source):
+        if key in self and self[key] != value:
             raise DataError(
-                f"metadata {key!r} given twice with different values: {meta[key]!r} in "
-                f"{origin[key]} and {value!r} in {source}",
-                path=path,
+                f"metadata {key!r} given twice with different values: {self[key]!r} in "
+                f"{self.origin[key]} and {value!r} in {source}",
+                path=self.path,
             )
-        meta.setdefault(key, value)
-        origin.setdefault(key, source)
+        self.setdefault(key, value)
+        self.origin.setdefault(key, source)
 
+
+def _mat_meta(variables: dict, path) -> _Meta:
+    """Metadata from the key variables (``mass_kg``, ``hydrolab_log``, ...) and from ``meta``
+    (a struct, or a char array of ``key: value`` lines)."""
+    meta = _Meta(path)
     for key, var in META_KEY_MAT.items():
         if var in variables:
-            put(key, _mat_meta_value(f"variable {var!r}", variables[var], path).strip(),
-                f"variable {var!r}")
-    if "meta" in variables:
-        block = variables["meta"]
-        if isinstance(block, dict):
-            for field, value in block.items():
-                key = "hydrolab-log" if field == "hydrolab_log" else field
-                put(key, _mat_meta_value(f"field meta.{field}", value, path).strip(),
-                    f"field meta.{field}")
-        elif isinstance(block, str) or (isinstance(block, np.ndarray) and block.dtype.kind == "U"):
-            text_lines = [block] if isinstance(block, str) else [str(s) for s in block.ravel()]
-            text_lines = [part for text in text_lines for part in text.splitlines()]
-            for key, value in _mat_meta_lines(text_lines, path):
-                key = "hydrolab-log" if key == "hydrolab_log" else key
-                put(key, value, "variable 'meta'")
-        else:
-            raise DataError(
-                f"variable 'meta' must be a struct or a char array of 'key: value' lines, got "
-                f"{type(block).__name__}",
-                path=path,
-            )
+            meta.put(key, _mat_meta_value(f"variable {var!r}", variables[var], path).strip(),
+                     f"variable {var!r}")
+    if "meta" not in variables:
+        return meta
+    block = variables["meta"]
+    if isinstance(block, dict):
+        for field, value in block.items():
+            key = "hydrolab-log" if field == "hydrolab_log" else field
+            meta.put(key, _mat_meta_value(f"field meta.{field}", value, path).strip(),
+                     f"field meta.{field}")
+    elif isinstance(block, str) or (isinstance(block, np.ndarray) and block.dtype.kind == "U"):
+        text_lines = [block] if isinstance(block, str) else [str(s) for s in block.ravel()]
+        text_lines = [part for text in text_lines for part in text.splitlines()]
+        for key, value in _mat_meta_lines(text_lines, path):
+            key = "hydrolab-log" if key == "hydrolab_log" else key
+            meta.put(key, value, "variable 'meta'")
+    else:
+        raise DataError(
+            f"variable 'meta' must be a struct or a char array of 'key: value' lines, got "
+            f"{type(block).__name__}",
+            path=path,
+        )
+    return meta
 
-    check_columns(columns, where)  # derived metadata needs sound columns
+
+def _complete_meta(meta: _Meta, columns: dict, path) -> dict:
+    """Defaults (``hydrolab-log``, ``source``) and metadata derived from the columns
+    (``sample_rate_hz`` from the median step, nominal pressures from the medians of ``ps`` and
+    ``pt``, listed in ``derived_meta``); required keys first."""
     derived = []
     defaults = {"hydrolab-log": str(LOG_FORMAT_VERSION), "source": f"MATLAB file {Path(path).name}"}
     for key, value in defaults.items():
@@ -194,8 +232,7 @@ def read_mat_log(path) -> ExperimentLog:
             meta[key] = _derived_text(float(np.median(columns[name])))
             derived.append(key)
     if derived:
-        put("derived_meta", ", ".join(derived), "hydrolab")
+        meta.put("derived_meta", ", ".join(derived), "hydrolab")
     ordered = {key: meta[key] for key in REQUIRED_META if key in meta}
     ordered.update((key, value) for key, value in meta.items() if key not in ordered)
-    validate(columns, ordered, where)
-    return ExperimentLog(data=columns, meta=ordered, path=str(path))
+    return ordered

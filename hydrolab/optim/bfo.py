@@ -87,20 +87,26 @@ class BFOOptions:
     boundary: str = "clip"
 
     def __post_init__(self):
-        check_int("S", self.S, minimum=2)
-        check_int("Nc", self.Nc, minimum=1)
-        check_int("Ns", self.Ns, minimum=0)
-        check_int("Nre", self.Nre, minimum=1)
-        check_int("Ned", self.Ned, minimum=1, optional=True)
-        check_real("Ped", self.Ped, low=0.0, high=1.0)
-        check_step("C", self.C)
-        if self.C is not None and not np.isscalar(self.C):
-            object.__setattr__(self, "C", tuple(float(c) for c in self.C))
+        check_foraging(self)
         check_bool("swarming", self.swarming)
         for name in ("d_attract", "w_attract", "h_repellant", "w_repellant"):
             check_real(name, getattr(self, name), low=0.0)
         check_bool("reevaluate", self.reevaluate)
         check_choice("boundary", self.boundary, BOUNDARY_RULES)
+
+
+def check_foraging(opts) -> None:
+    """Check the foraging schedule shared by BFO and BF-PSO options (``S``, ``Nc``, ``Ns``,
+    ``Nre``, ``Ned``, ``Ped``, run length ``C``; a sequence ``C`` is stored as a tuple)."""
+    check_int("S", opts.S, minimum=2)
+    check_int("Nc", opts.Nc, minimum=1)
+    check_int("Ns", opts.Ns, minimum=0)
+    check_int("Nre", opts.Nre, minimum=1)
+    check_int("Ned", opts.Ned, minimum=1, optional=True)
+    check_real("Ped", opts.Ped, low=0.0, high=1.0)
+    check_step("C", opts.C)
+    if opts.C is not None and not np.isscalar(opts.C):
+        object.__setattr__(opts, "C", tuple(float(c) for c in opts.C))
 
 
 def run_length(C, box: Box, fraction: float) -> np.ndarray:
@@ -154,20 +160,8 @@ def reproduce(health, arrays):
 
 
 def run_bfo(run: Run, box: Box, opts: BFOOptions, rng: np.random.Generator, x0=None):
-    """Passino's bacterial foraging optimisation on ``run``'s cost (see the module docstring).
-
-    Parameters
-    ----------
-    run : Run
-        Evaluation bookkeeping (budget, history, stopping rules).
-    box : Box
-        Search box.
-    opts : BFOOptions
-        Method options.
-    rng : numpy.random.Generator
-        Random stream.
-    x0 : ndarray, shape (m, d), optional
-        Points placed in the first ``m`` slots of the initial population.
+    """Passino's bacterial foraging optimisation on ``run``'s cost (see the module docstring);
+    an :class:`~hydrolab.optim.run.Engine` (its parameters are documented there).
 
     References
     ----------
@@ -175,9 +169,7 @@ def run_bfo(run: Run, box: Box, opts: BFOOptions, rng: np.random.Generator, x0=N
     """
     S, d = opts.S, box.dim
     C = run_length(opts.C, box, DEFAULT_C_FRACTION)
-    theta = box.uniform(rng, S)
-    if x0 is not None:
-        theta[: len(x0)] = x0
+    theta = box.population(rng, S, x0)
     J = np.full(S, np.inf)
     if not opts.reevaluate:
         J[:] = run.evaluate(theta)

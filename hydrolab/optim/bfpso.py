@@ -34,9 +34,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrolab._checks import check_bool, check_choice, check_int, check_real, check_step
+from hydrolab._checks import check_bool, check_choice, check_real
 from hydrolab.errors import ParameterError
-from hydrolab.optim.bfo import elimination_blocks, elimination_count, reproduce, run_length
+from hydrolab.optim.bfo import (
+    check_foraging,
+    elimination_blocks,
+    elimination_count,
+    reproduce,
+    run_length,
+)
 from hydrolab.optim.box import BOUNDARY_RULES, Box
 from hydrolab.optim.chemotaxis import chemotactic_step
 from hydrolab.optim.run import Run
@@ -121,17 +127,9 @@ class BFPSOOptions:
     boundary: str = "clip"
 
     def __post_init__(self):
-        check_int("S", self.S, minimum=2)
-        check_int("Nc", self.Nc, minimum=1)
-        check_int("Ns", self.Ns, minimum=0)
-        check_int("Nre", self.Nre, minimum=1)
-        check_int("Ned", self.Ned, minimum=1, optional=True)
-        check_real("Ped", self.Ped, low=0.0, high=1.0)
         if self.C is None:
             raise ParameterError("C must be a positive number or 1-D sequence, got None")
-        check_step("C", self.C)
-        if not np.isscalar(self.C):
-            object.__setattr__(self, "C", tuple(float(c) for c in self.C))
+        check_foraging(self)
         check_real("w", self.w, low=0.0)
         check_real("c1", self.c1, low=0.0)
         check_real("c2", self.c2, low=0.0)
@@ -157,20 +155,8 @@ class BFPSOOptions:
 
 
 def run_bfpso(run: Run, box: Box, opts: BFPSOOptions, rng: np.random.Generator, x0=None):
-    """BF-PSO on ``run``'s cost (see the module docstring).
-
-    Parameters
-    ----------
-    run : Run
-        Evaluation bookkeeping (budget, history, stopping rules).
-    box : Box
-        Search box.
-    opts : BFPSOOptions
-        Method options.
-    rng : numpy.random.Generator
-        Random stream.
-    x0 : ndarray, shape (m, d), optional
-        Points placed in the first ``m`` slots of the initial population.
+    """BF-PSO on ``run``'s cost (see the module docstring); an
+    :class:`~hydrolab.optim.run.Engine` (its parameters are documented there).
 
     References
     ----------
@@ -187,9 +173,7 @@ def run_bfpso(run: Run, box: Box, opts: BFPSOOptions, rng: np.random.Generator, 
     def fresh_direction(n):
         return (2.0 * (rng.random((n, d)) < 0.5) - 1.0) * rng.random((n, d)) * scale
 
-    theta = box.uniform(rng, S)
-    if x0 is not None:
-        theta[: len(x0)] = x0
+    theta = box.population(rng, S, x0)
     v = fresh_velocity(S)
     delta = fresh_direction(S)
     R1 = R2 = None

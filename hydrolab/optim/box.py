@@ -42,6 +42,15 @@ class Box:
         """Draw ``n`` points uniformly in the box, shape (n, d)."""
         return self.low + rng.random((n, self.dim)) * self.width
 
+    def population(self, rng: np.random.Generator, n: int, x0=None) -> np.ndarray:
+        """The initial population of an engine: ``n`` uniform points (:meth:`uniform`, so the
+        stream is consumed the same way with or without ``x0``), the first ``len(x0)`` of
+        them replaced by the given points ``x0`` (shape (m, d))."""
+        X = self.uniform(rng, n)
+        if x0 is not None:
+            X[: len(x0)] = x0
+        return X
+
     def contains(self, X: np.ndarray) -> np.ndarray:
         """Boolean mask of the rows of ``X`` that lie inside the closed box."""
         return np.all((X >= self.low) & (X <= self.high), axis=-1)

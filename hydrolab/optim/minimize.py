@@ -154,11 +154,9 @@ def minimize(cost, bounds, method="bfpso", *, max_evals=None, seed=None, callbac
 
     References
     ----------
-    .. [1] J. Kennedy, R. Eberhart, "Particle swarm optimization", Proc. IEEE ICNN, 1995.
-    .. [2] Y. Shi, R. Eberhart, "A modified particle swarm optimizer", Proc. IEEE CEC, 1998.
-    .. [3] M. Clerc, J. Kennedy, IEEE Trans. Evol. Comput. 6(1), 58-73, 2002.
-    .. [4] K. M. Passino, IEEE Control Systems Magazine 22(3), 52-67, 2002.
-    .. [5] W. M. Korani, H. T. Dorrah, H. M. Emara, Proc. GECCO 2008.
+    Kennedy & Eberhart 1995 and Shi & Eberhart 1998 (PSO), Clerc & Kennedy 2002
+    (constriction), Passino 2002 (BFO), Korani et al. 2008 (BF-PSO): full entries in
+    :mod:`hydrolab.optim`.
 
     Examples
     --------

@@ -107,20 +107,8 @@ def run_pso(run: Run, box: Box, opts: PSOOptions, rng: np.random.Generator, x0=N
 
     ``V <- w V + c1 R1 o (P_local - X) + c2 R2 o (P_global - X)``, ``X <- X + V``, with ``R1``,
     ``R2`` ~ U(0, 1) redrawn element-wise every iteration; personal and global bests are
-    updated after each batch.
-
-    Parameters
-    ----------
-    run : Run
-        Evaluation bookkeeping (budget, history, stopping rules).
-    box : Box
-        Search box.
-    opts : PSOOptions
-        Method options.
-    rng : numpy.random.Generator
-        Random stream.
-    x0 : ndarray, shape (m, d), optional
-        Points placed in the first ``m`` slots of the initial swarm.
+    updated after each batch. An :class:`~hydrolab.optim.run.Engine` (its parameters are
+    documented there).
 
     References
     ----------
@@ -128,9 +116,7 @@ def run_pso(run: Run, box: Box, opts: PSOOptions, rng: np.random.Generator, x0=N
     """
     n, d = opts.n_particles, box.dim
     T = pso_iterations(opts, run.max_evals)
-    X = box.uniform(rng, n)
-    if x0 is not None:
-        X[: len(x0)] = x0
+    X = box.population(rng, n, x0)
     V = (2.0 * rng.random((n, d)) - 1.0) * opts.v0 * box.width
     vmax = None if opts.vmax is None else opts.vmax * box.width
     J = run.evaluate(X)

@@ -5,17 +5,47 @@ last batch so that the budget ``max_evals`` is never exceeded, maps non-finite c
 keeps the best point, records the history and applies the stopping rules. Engines call
 :meth:`Run.evaluate` on whole batches and :meth:`Run.end_iteration` after each main-loop iteration;
 a stop is signalled by raising :class:`Stop`, which :func:`hydrolab.optim.minimize` catches.
+
+Every engine (:func:`~hydrolab.optim.pso.run_pso`, :func:`~hydrolab.optim.bfo.run_bfo`,
+:func:`~hydrolab.optim.bfpso.run_bfpso`) is an :class:`Engine`: it takes the run, the box,
+its options, the random stream and optional start points, and returns nothing (the result is
+in the run).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from hydrolab._checks import check_int, check_real
 from hydrolab.errors import ParameterError
 from hydrolab.optim.box import Box
+
+
+class Engine(Protocol):
+    """The call signature of an optimisation engine (what :data:`~hydrolab.optim.minimize.
+    METHODS` holds)."""
+
+    def __call__(self, run: Run, box: Box, opts, rng: np.random.Generator, x0=None) -> None:
+        """Minimise ``run``'s cost over ``box``.
+
+        Parameters
+        ----------
+        run : Run
+            Evaluation bookkeeping (budget, history, stopping rules): the engine's only way
+            to the cost, and where the result is kept.
+        box : Box
+            Search box.
+        opts : PSOOptions, BFOOptions or BFPSOOptions
+            The engine's options.
+        rng : numpy.random.Generator
+            Random stream.
+        x0 : ndarray, shape (m, d), optional
+            Points placed in the first ``m`` slots of the initial population
+            (:meth:`Box.population`).
+        """
 
 
 class Stop(Exception):  # noqa: N818 - a control-flow signal, not an error
