@@ -16,10 +16,11 @@ the disturbance changes: its largest relative error from 2 s after the step to t
 (``n/i``: not identified — Fc, see :mod:`hydrolab.control.learning`; ``-``: no parameter
 changes).
 
-Usage: ``python benchmarks/bench_switch.py [--full] [--seeds N] [--scenarios a,b]
+Usage: ``python benchmarks/bench_switch.py [--quick | --full] [--seeds N] [--scenarios a,b]
 [--workers N]``. The default runs seeds 1-3 at the scenarios' full durations (what is
-measured is unchanged, only the number of seeds); ``--full`` runs seeds 1-5, the issue's
-targets. Runs are spread over ``--workers`` processes (default: the machine's cores, at most
+measured is unchanged, only the number of seeds); ``--quick`` seed 1 only (a few minutes);
+``--full`` runs seeds 1-5, the issue's targets. Runs are spread over ``--workers`` processes
+(default: the machine's cores, at most
 2; the project's spawn process pool, :func:`hydrolab.ident.executors.process_executor`).
 Wall-clock time depends on the machine's load.
 """
@@ -136,12 +137,14 @@ def main(argv=None):
     from hydrolab.ident.executors import process_executor
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--full", action="store_true", help="seeds 1-5 (the issue's targets)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--full", action="store_true", help="seeds 1-5 (the issue's targets)")
+    mode.add_argument("--quick", action="store_true", help="seed 1 only")
     ap.add_argument("--seeds", type=int, default=None, help="number of seeds (default 3)")
     ap.add_argument("--scenarios", default=None, help="comma-separated scenario names")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     a = ap.parse_args(argv)
-    seeds = list(range(1, 1 + (a.seeds or (5 if a.full else 3))))
+    seeds = list(range(1, 1 + (a.seeds or (5 if a.full else 1 if a.quick else 3))))
     names = a.scenarios.split(",") if a.scenarios else list(ORDER)
     unknown = [n for n in names if n not in ORDER]
     if unknown:

@@ -445,6 +445,20 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     -------
     CosimResult
     """
+    sc, T, seed = _resolve(scenario, duration, seed)
+    run = _CosimRun(sc, T, seed, ModelOptions() if options is None else options, realtime)
+    try:
+        for k in range(run.n):
+            run.tick(k)
+            if progress is not None and (k % 100 == 99 or k == run.n - 1):
+                progress(k + 1, run.n)
+    finally:
+        run.runner.close()
+    return run.result()
+
+
+def _resolve(scenario, duration, seed):
+    """The scenario, run length and seed of a :func:`cosimulate` call, checked."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(sc, Scenario):
         raise ParameterError("scenario must be a Scenario or a scenario name")
@@ -454,140 +468,172 @@ def cosimulate(scenario: Scenario | str, *, duration: float | None = None, seed:
     seed = sc.seed if seed is None else seed
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ParameterError(f"seed must be a non-negative int, got {seed!r}")
-    spec, sw, se = sc.spec, sc.switch, sc.search
-    dt = spec.dt
-    n = int(round(T / dt))
-    W = int(round(se.window / dt))
-    n_lead = int(round(se.lead / dt))
-    n_rec = int(round(sw.gate.recovery / dt))
-    n_blend = int(round(sw.blend / dt))
-    n_gap = max(1, int(round(se.round_gap / dt)))
-    n_ahead = max(W + n_rec, int(round(se.horizon / dt)))  # reference known ahead
-    horizon = n + n_lead + n_ahead + 2
-    t_all = dt * np.arange(horizon)
-    ref_all = sc.reference.sample(t_all)
-    gains0 = sc.gains0
-    options = ModelOptions() if options is None else options
-    ss = np.random.SeedSequence(seed)
-    tb_seed = int(ss.generate_state(1)[0])
-    tb = _RealPlant(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
-                    seed=tb_seed, friction_ramp=sc.friction_ramp, options=options)
-    bias_t0, bias = sc.sensor_bias if sc.sensor_bias is not None else (np.inf, 0.0)
-    meas = tb.reset(rest_state(sc.truth, float(ref_all[0])))
-    est = StateEstimator(sc.sim, dt)
-    est.reset(meas)
-    learner = PlantLearner(sc.sim, dt, sc.learner)
-    learner.update(meas)
-    ctrl = Controller(spec, gains0)
-    switch = IntelligentSwitch(gains0, sw, dt=dt, n_window=W, ps_nominal=sc.sim.ps,
-                               L=sc.sim.L)
-    # shadow simulator under the intelligent controller's best gains
-    shadow_x = rest_state(sc.sim, float(ref_all[0]))
-    shadow_ctrl = Controller(spec, gains0)
-    P_sim = sc.sim.to_vector()
-    O_sim = pk.pack_options(options, None, 0.5)
-    cache_sim = valve_cache(P_sim, dt, O_sim)
-    runner = ProcessRunner() if realtime else LockStepRunner()
-    clock = TickClock(dt, n) if realtime else None
-    names = ["t", "xref", "xp", "xp_true", "xs", "u", "v", "us", "p1", "p2", "ps", "pt",
-             "event"] + [f"g_{g}" for g in spec.gain_names]
-    cols = {k: np.zeros(n) for k in names}
-    handovers = []
-    convergence = []
-    rounds = 0
-    k_next_round = 0
-    theta_best = None
-    try:
-        for k in range(n):
-            if clock is not None:
-                clock.wait(k)
-            r = float(ref_all[k])
-            # 1. a proposal due now?
-            got = runner.poll(k)
-            if got == "late":
-                switch._log(k, "late", switch.gains_at(k), switch.gains_at(k), np.inf, np.inf,
-                            switch.realised_window_ise, "search round missed its deadline",
-                            se.method)
-            elif got is not None:
-                if got.safe and not sc.adversary:
-                    theta_best = got.theta.copy()
-                    shadow_ctrl.set_gains(got.theta)
-                convergence.append((k * dt, got.best_fun))
-                if switch.consider(k, got, meas.xp):
-                    handovers.append([k, switch._from.copy(), got.theta.copy(),
-                                      tb.true_state, ctrl.state.copy(), got.source, False])
-            # 2. control
-            g = switch.gains_at(k)
-            ctrl.theta = g
-            u = ctrl.step(r, meas.xp)
-            # 3. monitor
-            reason = switch.monitor(k, r - meas.xp, meas.xp, meas.p1, meas.p2,
-                                    abs(ctrl.raw) >= spec.u_max, ps=est.ps)
-            if reason is not None and handovers:
-                handovers[-1][6] = True
-            # 4. a new search round?
-            if sc.handovers and not runner.busy() and switch.idle(k) and k >= k_next_round:
-                sl = slice(k, k + n_lead + n_ahead)
-                learned = learner.params()
-                PP = param_matrix([learned, *learner.draws(), *sc.draws])
-                switch.model_version = learner.version
-                req = SearchRequest(
-                    round=rounds, k_snapshot=k, n_lead=n_lead, n_window=W, n_blend=n_blend,
-                    n_recovery=n_rec, spec=spec, search=se, gate=sw.gate, cost=sc.cost, PP=PP,
-                    options=options, x=est.state(), c=ctrl.state.copy(), theta=g.copy(),
-                    theta_best=theta_best, ref=ref_all[sl].copy(),
-                    ps=np.full(sl.stop - sl.start, learned.ps),
-                    mass=np.full(sl.stop - sl.start, learned.m),
-                    seed=(seed, 7, rounds), adversary=sc.adversary, version=switch.version)
-                runner.submit(req)
-                rounds += 1
-                k_next_round = k + n_gap
-            # 5. log
-            xt = tb.true_state
-            cols["t"][k] = k * dt
-            cols["xref"][k] = r
-            cols["xp"][k] = meas.xp
-            cols["xp_true"][k] = xt[0]
-            cols["xs"][k] = shadow_x[0]
-            cols["u"][k] = u
-            cols["v"][k] = ctrl.raw
-            cols["us"][k] = meas.us
-            cols["p1"][k] = meas.p1
-            cols["p2"][k] = meas.p2
-            cols["ps"][k] = meas.ps
-            cols["pt"][k] = meas.pt
-            for i, gname in enumerate(spec.gain_names):
-                cols[f"g_{gname}"][k] = g[i]
-            # 6. advance the shadow simulator and the real plant
-            us_ = shadow_ctrl.step(r, shadow_x[0])
-            rs = pk.step_sample(shadow_x, us_, est.ps, sc.sim.pt, sc.sim.m, 0.0, P_sim, O_sim,
-                                dt, cache_sim)
-            if rs < 0:  # the shadow never drives anything; restart it from the real state
-                shadow_x = est.state()
-                shadow_ctrl.reset()
-            meas = tb.step(u)
-            if (k + 1) * dt >= bias_t0:
-                meas = replace(meas, xp=meas.xp + bias)
-            est.update(meas)
-            learner.update(meas)
-            if k % 100 == 99:
-                learner.record((k + 1) * dt)
-            if clock is not None:
-                clock.done(k)
-            if progress is not None and (k % 100 == 99 or k == n - 1):
-                progress(k + 1, n)
-    finally:
-        runner.close()
-    for k, code in switch.event_at.items():
-        if k < n:
-            cols["event"][k] = code
-    hos = tuple(Handover(k=h[0], theta_old=h[1], theta_new=h[2], true_state=h[3],
-                         controller_state=h[4], source=h[5], reverted=h[6]) for h in handovers)
-    return CosimResult(scenario=sc, seed=seed, columns=cols, events=tuple(switch.events),
-                       handovers=hos, realtime=None if clock is None else clock.stats(),
-                       rounds=rounds, convergence=tuple(convergence),
-                       estimates=np.array(learner.history).reshape(-1, 1 + 2 * len(
-                           PlantLearner.names)), gains0=tuple(gains0), options=options)
+    return sc, T, seed
+
+
+#: the logged columns of :class:`CosimResult` besides the gains
+_COLUMNS = ("t", "xref", "xp", "xp_true", "xs", "u", "v", "us", "p1", "p2", "ps", "pt", "event")
+
+
+class _CosimRun:
+    """The state of one :func:`cosimulate` run and its tick, in the named steps of the module
+    docstring: proposal, control, monitor, search round, log, advance."""
+
+    def __init__(self, sc: Scenario, T: float, seed: int, options: ModelOptions, realtime: bool):
+        spec, sw, se = sc.spec, sc.switch, sc.search
+        self.sc, self.seed, self.options, self.dt = sc, seed, options, spec.dt
+        dt = spec.dt
+        self.n = n = int(round(T / dt))
+        self.W = int(round(se.window / dt))
+        self.n_lead = int(round(se.lead / dt))
+        self.n_rec = int(round(sw.gate.recovery / dt))
+        self.n_blend = int(round(sw.blend / dt))
+        self.n_gap = max(1, int(round(se.round_gap / dt)))
+        self.n_ahead = max(self.W + self.n_rec, int(round(se.horizon / dt)))  # reference ahead
+        horizon = n + self.n_lead + self.n_ahead + 2
+        self.ref_all = sc.reference.sample(dt * np.arange(horizon))
+        self.gains0 = gains0 = sc.gains0
+        ss = np.random.SeedSequence(seed)
+        tb_seed = int(ss.generate_state(1)[0])
+        self.tb = _RealPlant(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
+                             seed=tb_seed, friction_ramp=sc.friction_ramp, options=options)
+        self.bias_t0, self.bias = sc.sensor_bias if sc.sensor_bias is not None else (np.inf, 0.0)
+        self.meas = self.tb.reset(rest_state(sc.truth, float(self.ref_all[0])))
+        self.est = StateEstimator(sc.sim, dt)
+        self.est.reset(self.meas)
+        self.learner = PlantLearner(sc.sim, dt, sc.learner)
+        self.learner.update(self.meas)
+        self.ctrl = Controller(spec, gains0)
+        self.switch = IntelligentSwitch(gains0, sw, dt=dt, n_window=self.W,
+                                        ps_nominal=sc.sim.ps, L=sc.sim.L)
+        # shadow simulator under the intelligent controller's best gains
+        self.shadow_x = rest_state(sc.sim, float(self.ref_all[0]))
+        self.shadow_ctrl = Controller(spec, gains0)
+        self.P_sim = sc.sim.to_vector()
+        self.O_sim = pk.pack_options(options, None, 0.5)
+        self.cache_sim = valve_cache(self.P_sim, dt, self.O_sim)
+        self.runner = ProcessRunner() if realtime else LockStepRunner()
+        self.clock = TickClock(dt, n) if realtime else None
+        names = list(_COLUMNS) + [f"g_{g}" for g in spec.gain_names]
+        self.cols = {k: np.zeros(n) for k in names}
+        self.handovers: list[Handover] = []
+        self.convergence = []
+        self.rounds = 0
+        self.k_next_round = 0
+        self.theta_best = None
+
+    def tick(self, k: int) -> None:
+        """One sample: the six steps in order."""
+        if self.clock is not None:
+            self.clock.wait(k)
+        r = float(self.ref_all[k])
+        self._proposal(k)
+        g, u = self._control(k, r)
+        self._watch(k, r)
+        if (self.sc.handovers and not self.runner.busy() and self.switch.idle(k)
+                and k >= self.k_next_round):
+            self._start_round(k, g)
+        self._log_sample(k, r, u, g)
+        self._advance(k, r, u)
+        if self.clock is not None:
+            self.clock.done(k)
+
+    def _proposal(self, k):
+        """1. A proposal due now: the switch decides on it (a hand-over is recorded)."""
+        got = self.runner.poll(k)
+        if got == "late":
+            self.switch.note_late(k, self.sc.search.method)
+        elif got is not None:
+            if got.safe and not self.sc.adversary:
+                self.theta_best = got.theta.copy()
+                self.shadow_ctrl.set_gains(got.theta)
+            self.convergence.append((k * self.dt, got.best_fun))
+            if self.switch.consider(k, got, self.meas.xp):
+                self.handovers.append(Handover(
+                    k=k, theta_old=self.switch.blend_from.copy(), theta_new=got.theta.copy(),
+                    true_state=self.tb.true_state, controller_state=self.ctrl.state.copy(),
+                    source=got.source, reverted=False))
+
+    def _control(self, k, r):
+        """2. The linear controller under the gains the switch applies now."""
+        g = self.switch.gains_at(k)
+        self.ctrl.theta = g
+        return g, self.ctrl.step(r, self.meas.xp)
+
+    def _watch(self, k, r):
+        """3. The monitor on this sample; a revert marks the last hand-over."""
+        m = self.meas
+        reason = self.switch.monitor(k, r - m.xp, m.xp, m.p1, m.p2,
+                                     abs(self.ctrl.raw) >= self.sc.spec.u_max, ps=self.est.ps)
+        if reason is not None and self.handovers:
+            self.handovers[-1] = replace(self.handovers[-1], reverted=True)
+
+    def _start_round(self, k, g):
+        """4. A search round from a snapshot of the measured state, on the learned
+        simulator and its draws."""
+        sc = self.sc
+        sl = slice(k, k + self.n_lead + self.n_ahead)
+        learned = self.learner.params()
+        PP = param_matrix([learned, *self.learner.draws(), *sc.draws])
+        self.switch.model_version = self.learner.version
+        m = sl.stop - sl.start
+        req = SearchRequest(
+            round=self.rounds, k_snapshot=k, n_lead=self.n_lead, n_window=self.W,
+            n_blend=self.n_blend, n_recovery=self.n_rec, spec=sc.spec, search=sc.search,
+            gate=sc.switch.gate, cost=sc.cost, PP=PP, options=self.options, x=self.est.state(),
+            c=self.ctrl.state.copy(), theta=g.copy(), theta_best=self.theta_best,
+            ref=self.ref_all[sl].copy(), ps=np.full(m, learned.ps), mass=np.full(m, learned.m),
+            seed=(self.seed, 7, self.rounds), adversary=sc.adversary,
+            version=self.switch.version)
+        self.runner.submit(req)
+        self.rounds += 1
+        self.k_next_round = k + self.n_gap
+
+    def _log_sample(self, k, r, u, g):
+        """5. The sample's columns."""
+        c, m = self.cols, self.meas
+        c["t"][k] = k * self.dt
+        c["xref"][k] = r
+        c["xp"][k] = m.xp
+        c["xp_true"][k] = self.tb.true_state[0]
+        c["xs"][k] = self.shadow_x[0]
+        c["u"][k] = u
+        c["v"][k] = self.ctrl.raw
+        for name in ("us", "p1", "p2", "ps", "pt"):
+            c[name][k] = getattr(m, name)
+        for i, gname in enumerate(self.sc.spec.gain_names):
+            c[f"g_{gname}"][k] = g[i]
+
+    def _advance(self, k, r, u):
+        """6. Advance the shadow simulator and the real plant; measure."""
+        sc, dt = self.sc, self.dt
+        us_ = self.shadow_ctrl.step(r, self.shadow_x[0])
+        rs = pk.step_sample(self.shadow_x, us_, self.est.ps, sc.sim.pt, sc.sim.m, 0.0,
+                            self.P_sim, self.O_sim, dt, self.cache_sim)
+        if rs < 0:  # the shadow never drives anything; restart it from the real state
+            self.shadow_x = self.est.state()
+            self.shadow_ctrl.reset()
+        meas = self.tb.step(u)
+        if (k + 1) * dt >= self.bias_t0:
+            meas = replace(meas, xp=meas.xp + self.bias)
+        self.meas = meas
+        self.est.update(meas)
+        self.learner.update(meas)
+        if k % 100 == 99:
+            self.learner.record((k + 1) * dt)
+
+    def result(self) -> CosimResult:
+        """The finished run."""
+        n, cols, sw = self.n, self.cols, self.switch
+        for k, code in sw.event_at.items():
+            if k < n:
+                cols["event"][k] = code
+        est = np.array(self.learner.history).reshape(-1, 1 + 2 * len(PlantLearner.names))
+        return CosimResult(scenario=self.sc, seed=self.seed, columns=cols,
+                           events=tuple(sw.events), handovers=tuple(self.handovers),
+                           realtime=None if self.clock is None else self.clock.stats(),
+                           rounds=self.rounds, convergence=tuple(self.convergence),
+                           estimates=est, gains0=tuple(self.gains0), options=self.options)
 
 
 def _ramp_factor(ramp, t):

@@ -239,6 +239,68 @@ class SwitchEvent:
                    source=d.get("source", ""))
 
 
+@dataclass(eq=False)
+class Probation:
+    """The hand-over being watched by :meth:`IntelligentSwitch.monitor`.
+
+    Attributes
+    ----------
+    k0 : int
+        Sample of the hand-over.
+    prop : Proposal
+        The proposal handed over (:class:`hydrolab.control.search.Proposal`).
+    old : ndarray
+        Gains applied just before the hand-over.
+    trusted : ndarray
+        The baseline a revert returns to.
+    e2 : float
+        Sum of the squared real errors since the hand-over (m²).
+    emax : float
+        Largest |e| since the hand-over (m).
+    """
+
+    k0: int
+    prop: object
+    old: np.ndarray
+    trusted: np.ndarray
+    e2: float = 0.0
+    emax: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """The realised/predicted ISE ratio of one ended hand-over: evidence on gains of its kind.
+
+    Attributes
+    ----------
+    theta : ndarray
+        The gains handed over.
+    ratio : float
+        Realised over predicted window ISE (a revert's at least 2).
+    kind : {"revert", "commit"}
+    version : int
+        :attr:`IntelligentSwitch.model_version` when it ended.
+    t : float
+        When it ended (s).
+    """
+
+    theta: np.ndarray
+    ratio: float
+    kind: str
+    version: int
+    t: float
+
+
+@dataclass(eq=False)
+class _Track:
+    """A baseline window being followed to learn the model bias (predicted cumulative ISE
+    ``cum`` from sample ``k0``; ``e2`` the realised squared errors summed so far)."""
+
+    k0: int
+    cum: np.ndarray
+    e2: float = 0.0
+
+
 class IntelligentSwitch:
     """Gains in use, hand-over decisions, blending, probation monitor and the event log.
 
@@ -274,19 +336,19 @@ class IntelligentSwitch:
         self._n_blend = 0
         self.version = 0
         self.k_last_change = -(10**9)
-        self.probation = None
+        self.probation: Probation | None = None
         self.events: list[SwitchEvent] = []
         self.event_at: dict[int, int] = {}
         self.bias_log = deque(maxlen=settings.bias_memory)
-        self._tracks = []
+        self._tracks: list[_Track] = []
         self._e2 = deque(maxlen=self.W)
         self._sat = deque(maxlen=max(1, int(round(settings.sat_window / dt))))
         self.handovers = []  #: (k, proposal) of every hand-over
         #: version of the learned simulator (the caller sets it); penalties of reverted gains
         #: last until it changes
         self.model_version = 0
-        #: realised/predicted ISE ratio of every ended hand-over: (theta, ratio, kind, version)
-        self.regions: list[tuple] = []
+        #: realised/predicted ISE ratio of every ended hand-over
+        self.regions: list[Region] = []
 
     # -- gains -----------------------------------------------------------------------------
     def gains_at(self, k: int) -> np.ndarray:
@@ -301,6 +363,16 @@ class IntelligentSwitch:
     def target(self) -> np.ndarray:
         """The gains being blended to (or in use)."""
         return self._to
+
+    @property
+    def blend_from(self) -> np.ndarray:
+        """The gains the last change blends from (the gains applied just before it)."""
+        return self._from
+
+    @property
+    def blend_samples(self) -> int:
+        """Length of the last change's blend (samples)."""
+        return self._n_blend
 
     @property
     def bias(self) -> float:
@@ -333,6 +405,12 @@ class IntelligentSwitch:
         """Realised ISE of the last window (m² s)."""
         return self.dt * float(sum(self._e2))
 
+    def note_late(self, k: int, source: str = "") -> None:
+        """Log that the search round due at sample ``k`` missed its deadline."""
+        g = self.gains_at(k)
+        self._log(k, "late", g, g, np.inf, np.inf, self.realised_window_ise,
+                  "search round missed its deadline", source)
+
     # -- hand-over ---------------------------------------------------------------------------
     def consider(self, k: int, prop, xp_measured: float) -> bool:
         """Decide on a proposal at its hand-over sample ``k``; returns ``True`` on hand-over."""
@@ -340,73 +418,73 @@ class IntelligentSwitch:
         pj, bj = float(np.mean(prop.J_c)), float(np.mean(prop.J_b))
         rj = self.realised_window_ise
         cur = self.gains_at(k)
-        if prop.version != self.version or self.probation is not None:
-            self._log(k, "stale", cur, prop.theta, pj, bj, rj,
-                      "the gains changed since the snapshot", prop.source)
+
+        def refuse(kind, reason, track=True):
+            self._log(k, kind, cur, prop.theta, pj, bj, rj, reason, prop.source)
+            if track:
+                self._track_baseline(k, prop)
             return False
+
+        if prop.version != self.version or self.probation is not None:
+            return refuse("stale", "the gains changed since the snapshot", track=False)
         dx = abs(xp_measured - prop.x_handover[0])
         self._stale_run = self._stale_run + 1 if dx > s.state_tol else 0
         if dx > s.state_tol:
-            self._log(k, "stale", cur, prop.theta, pj, bj, rj,
-                      f"measured position {dx * 1e3:.2f} mm from the predicted one", prop.source)
-            return False
+            return refuse("stale", f"measured position {dx * 1e3:.2f} mm from the predicted "
+                          "one", track=False)
         if (k - self.k_last_change) * self.dt < s.dwell:
-            self._log(k, "reject", cur, prop.theta, pj, bj, rj, "minimum dwell time",
-                      prop.source)
-            return False
-        if prop.reasons:
-            self._log(k, "reject", cur, prop.theta, pj, bj, rj, "gate: " + "; ".join(
-                prop.reasons[:3]), prop.source)
-            self._track_baseline(k, prop)
-            return False
+            return refuse("reject", "minimum dwell time", track=False)
         ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
+        why = self._refusal(prop, pj, ref_j)
+        if why is not None:
+            return refuse("reject", why)
+        old = cur.copy()
+        self._change(k, prop.theta, round(s.blend / self.dt))
+        self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy())
+        self._log(k, "switch", old, prop.theta, pj, bj, rj,
+                  f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}", prop.source)
+        self.handovers.append((k, prop))
+        return True
+
+    def _refusal(self, prop, pj, ref_j) -> str | None:
+        """Why a fresh proposal is refused after the dwell time (items 3-4 of the module
+        docstring, in order), or ``None``: the gate's reasons, a reverted region, the ISE
+        criterion after the model-gap correction and its uncertainty margin, every draw, the
+        decision horizon."""
+        s = self.s
+        if prop.reasons:
+            return "gate: " + "; ".join(prop.reasons[:3])
         corr_c = corr_b = 1.0
         if s.correct:
             failed = self._failed_region(prop.theta)
             if failed is not None:
-                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
-                          f"gains of the kind reverted at t={failed:.3g} s; the model has not "
-                          "changed since", prop.source)
-                self._track_baseline(k, prop)
-                return False
+                return (f"gains of the kind reverted at t={failed:.3g} s; the model has not "
+                        "changed since")
             corr_b = self.bias
             corr_c = self.region_ratio(prop.theta)
             if s.criterion == "realised":
                 corr_b = 1.0
         spread = math.exp(s.margin_sigma * self.ratio_spread) if s.correct else 1.0
-        if not pj * corr_c * spread < (1.0 - s.hysteresis) * ref_j * corr_b:
-            self._log(k, "reject", cur, prop.theta, pj, bj, rj,
-                      f"not better by {100 * s.hysteresis:g} % after the model-gap correction "
-                      f"and its uncertainty ({pj:.3g} x {corr_c:.3g} x {spread:.3g} vs "
-                      f"{ref_j:.3g} x {corr_b:.3g})", prop.source)
-            self._track_baseline(k, prop)
-            return False
-        if s.every_draw and prop.J_c.size > 1 and s.criterion == "predicted":
+        eta = 1.0 - s.hysteresis
+        if not pj * corr_c * spread < eta * ref_j * corr_b:
+            return (f"not better by {100 * s.hysteresis:g} % after the model-gap correction "
+                    f"and its uncertainty ({pj:.3g} x {corr_c:.3g} x {spread:.3g} vs "
+                    f"{ref_j:.3g} x {corr_b:.3g})")
+        if s.criterion != "predicted":
+            return None
+        if s.every_draw and prop.J_c.size > 1:
             rat = np.asarray(prop.J_c, dtype=float) / np.maximum(prop.J_b, 1e-30)
-            if not np.all(rat < 1.0 - s.hysteresis):
-                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
-                          f"not better by {100 * s.hysteresis:g} % under every parameter draw "
-                          f"(worst candidate/baseline {np.max(rat):.3g})", prop.source)
-                self._track_baseline(k, prop)
-                return False
+            if not np.all(rat < eta):
+                return (f"not better by {100 * s.hysteresis:g} % under every parameter draw "
+                        f"(worst candidate/baseline {np.max(rat):.3g})")
         Jh_c = np.asarray(getattr(prop, "Jh_c", ()), dtype=float)
-        if s.criterion == "predicted" and Jh_c.size:
+        if Jh_c.size:
             rat = Jh_c * corr_c * spread / (np.maximum(prop.Jh_b, 1e-30) * corr_b)
-            if not np.all(rat < 1.0 - s.hysteresis):
-                self._log(k, "reject", cur, prop.theta, pj, bj, rj,
-                          f"not better by {100 * s.hysteresis:g} % over the decision horizon "
-                          f"under every draw after the correction (worst candidate/baseline "
-                          f"{np.max(rat):.3g})", prop.source)
-                self._track_baseline(k, prop)
-                return False
-        old = cur.copy()
-        self._change(k, prop.theta, round(s.blend / self.dt))
-        self.probation = {"k0": k, "prop": prop, "e2": 0.0, "old": old,
-                          "trusted": self.trusted.copy()}
-        self._log(k, "switch", old, prop.theta, pj, bj, rj,
-                  f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}", prop.source)
-        self.handovers.append((k, prop))
-        return True
+            if not np.all(rat < eta):
+                return (f"not better by {100 * s.hysteresis:g} % over the decision horizon "
+                        f"under every draw after the correction (worst candidate/baseline "
+                        f"{np.max(rat):.3g})")
+        return None
 
     def _distance(self, a, b) -> float:
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
@@ -416,10 +494,10 @@ class IntelligentSwitch:
 
     def _failed_region(self, theta):
         """Time of a revert of the same kind of gains under the current model, or None."""
-        for th, _, kind, ver, t in self.regions:
-            if kind == "revert" and ver == self.model_version and \
-                    self._distance(th, theta) < self.s.region_radius:
-                return t
+        for g in self.regions:
+            if g.kind == "revert" and g.version == self.model_version and \
+                    self._distance(g.theta, theta) < self.s.region_radius:
+                return g.t
         return None
 
     def region_ratio(self, theta) -> float:
@@ -427,8 +505,9 @@ class IntelligentSwitch:
         ended hand-overs of the same kind under the current model, else the running ratio of
         the gains in use (:attr:`bias`). Ratios are floored at 1/2: a lucky window is weaker
         evidence than an unlucky one."""
-        r = [rat for th, rat, _, ver, _ in self.regions
-             if ver == self.model_version and self._distance(th, theta) < self.s.region_radius]
+        r = [g.ratio for g in self.regions
+             if g.version == self.model_version
+             and self._distance(g.theta, theta) < self.s.region_radius]
         if not r:
             return self.bias
         return float(math.exp(np.mean(np.log(np.maximum(r, 0.5)))))
@@ -439,7 +518,7 @@ class IntelligentSwitch:
         ratios seen so far — baseline windows and ended hand-overs under the current model —
         or ``default_spread`` with fewer than three of them: how far one window's prediction
         can be off after the bias correction."""
-        r = [rat for _, rat, _, ver, _ in self.regions if ver == self.model_version]
+        r = [g.ratio for g in self.regions if g.version == self.model_version]
         r += list(self.bias_log)
         if len(r) < 3:
             return self.s.default_spread
@@ -447,7 +526,7 @@ class IntelligentSwitch:
 
     def _track_baseline(self, k, prop):
         """Remember the baseline's predicted window to learn the model bias."""
-        self._tracks.append({"k0": k, "cum": prop.cum_b, "e2": 0.0})
+        self._tracks.append(_Track(k, prop.cum_b))
 
     def _fallback(self, k, e=0.0):
         """Fall back to :attr:`safe` when committed gains (not the initial baseline) do far
@@ -472,8 +551,8 @@ class IntelligentSwitch:
             return None
         rj = self.realised_window_ise
         cur = self.gains_at(k)
-        self.regions.append((self.trusted.copy(), max(b, 2.0), "revert", self.model_version,
-                             k * self.dt))
+        self.regions.append(Region(self.trusted.copy(), max(b, 2.0), "revert",
+                                   self.model_version, k * self.dt))
         self._change(k + 1, self.safe, round(s.revert_blend / self.dt))
         self._log(k, "revert", cur, self.safe, np.nan, np.nan, rj,
                   why + "; back to the initial baseline", "fallback")
@@ -497,22 +576,22 @@ class IntelligentSwitch:
             self.ps = float(ps)
         # learn the bias of the baseline's predictions on windows where it stayed in use
         for tr in list(self._tracks):
-            j = k - tr["k0"]
-            if 0 <= j < tr["cum"].size:
-                tr["e2"] += e2
-            if j == tr["cum"].size - 1:
-                pred = tr["cum"][-1]
+            j = k - tr.k0
+            if 0 <= j < tr.cum.size:
+                tr.e2 += e2
+            if j == tr.cum.size - 1:
+                pred = tr.cum[-1]
                 if pred > s.ise_floor:
-                    self.bias_log.append(max(self.dt * tr["e2"], 1e-12) / pred)
+                    self.bias_log.append(max(self.dt * tr.e2, 1e-12) / pred)
                 self._tracks.remove(tr)
         pr = self.probation
         if pr is None:
             return self._fallback(k, e)
-        j = k - pr["k0"]
-        pr["e2"] += e2
-        pr["emax"] = max(pr.get("emax", 0.0), abs(e))
-        prop = pr["prop"]
-        realised = self.dt * pr["e2"]
+        j = k - pr.k0
+        pr.e2 += e2
+        pr.emax = max(pr.emax, abs(e))
+        prop = pr.prop
+        realised = self.dt * pr.e2
         jj = min(j, prop.cum_c.size - 1)
         reason = None
         if abs(e) > s.error_factor * prop.max_e_c + s.error_tol:
@@ -538,22 +617,22 @@ class IntelligentSwitch:
                           f"{b * prop.cum_b[jj]:.3g}")
         if reason is not None:
             pred = max(float(prop.cum_c[jj]), s.ise_floor)
-            self.regions.append((prop.theta.copy(), max(realised / pred, 2.0), "revert",
-                                 self.model_version, k * self.dt))
+            self.regions.append(Region(prop.theta.copy(), max(realised / pred, 2.0), "revert",
+                                       self.model_version, k * self.dt))
             cur = self.gains_at(k)
-            self._change(k + 1, pr["trusted"], round(s.revert_blend / self.dt))
+            self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt))
             self.probation = None
-            self._log(k, "revert", cur, pr["trusted"], float(np.mean(prop.J_c)),
+            self._log(k, "revert", cur, pr.trusted, float(np.mean(prop.J_c)),
                       float(np.mean(prop.J_b)), realised, reason, prop.source)
             return reason
         if j >= self.W - 1:
-            self.regions.append((prop.theta.copy(), max(realised, 1e-12) / max(
+            self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
                 float(prop.cum_c[-1]), s.ise_floor), "commit", self.model_version, k * self.dt))
             self.trusted = prop.theta.copy()
-            self._commit_emax = max(float(prop.max_e_c), pr.get("emax", 0.0))
+            self._commit_emax = max(float(prop.max_e_c), pr.emax)
             self.probation = None
             self.bias_log.clear()  # the bias belongs to the old baseline
-            self._log(k, "commit", pr["old"], prop.theta, float(np.mean(prop.J_c)),
+            self._log(k, "commit", pr.old, prop.theta, float(np.mean(prop.J_c)),
                       float(np.mean(prop.J_b)), realised,
                       f"probation passed (realised {realised:.3g}, predicted "
                       f"{prop.cum_c[-1]:.3g})", prop.source)

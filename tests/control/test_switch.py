@@ -19,7 +19,7 @@ from hydrolab.control.cosim import (
 from hydrolab.control.limits import SafetyLimits
 from hydrolab.control.loop import METRIC_NAMES
 from hydrolab.control.search import Proposal
-from hydrolab.control.switch import IntelligentSwitch, SwitchSettings
+from hydrolab.control.switch import IntelligentSwitch, Region, SwitchSettings
 from hydrolab.errors import ParameterError
 from hydrolab.io.logs import read_log
 
@@ -99,14 +99,14 @@ def test_a_revert_bars_the_same_kind_of_gains_until_the_model_changes():
                            ps_nominal=14e6)
     k = 5000
     # a reverted hand-over of (150, 6000, 1.5) under model version 0
-    sw.regions.append((np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
+    sw.regions.append(Region(np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
     assert not sw.consider(k, _proposal([160.0, 6200.0, 1.6]), 0.5)
     assert "reverted" in sw.events[-1].reason
     # different gains are judged on their merits: predicted 2x better -> hand-over
     assert sw.consider(k, _proposal([60.0, 3000.0, 0.5]), 0.5)
     sw2 = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
                             ps_nominal=14e6)
-    sw2.regions.append((np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
+    sw2.regions.append(Region(np.array([150.0, 6000.0, 1.5]), 5.0, "revert", 0, 1.0))
     sw2.model_version = 1  # the learned simulator changed since the revert
     assert sw2.consider(k, _proposal([160.0, 6200.0, 1.6]), 0.5)
 
@@ -116,13 +116,13 @@ def test_the_model_gap_correction_can_veto_a_predicted_gain():
     # 2x better is then predicted 1.5x worse after the correction, and refused
     sw = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(), dt=1e-3, n_window=100,
                            ps_nominal=14e6)
-    sw.regions.append((np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
+    sw.regions.append(Region(np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
     assert sw.region_ratio([155.0, 6100.0, 1.5]) == pytest.approx(3.0)
     assert not sw.consider(5000, _proposal([155.0, 6100.0, 1.5]), 0.5)
     assert "correction" in sw.events[-1].reason
     off = IntelligentSwitch((100.0, 5000.0, 1.0), SwitchSettings(correct=False), dt=1e-3,
                             n_window=100, ps_nominal=14e6)
-    off.regions.append((np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
+    off.regions.append(Region(np.array([150.0, 6000.0, 1.5]), 3.0, "commit", 0, 1.0))
     assert off.consider(5000, _proposal([155.0, 6100.0, 1.5]), 0.5)
 
 
