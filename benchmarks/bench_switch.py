@@ -8,8 +8,14 @@ tune`` finds it, in the box from the linearised plant with the gain-margin check
 the issue measured (Kp 120, Ki 5000, Kd 0.3: the tuned gains of the old default box). ISE of
 the real system from 2 s to the end (m² s).
 
+In the sensor-bias scenario the switched run has the supervisor's position-sensor check
+(:mod:`hydrolab.control.sensorcheck`, off in every fixed run); the fixed offline-tuned
+controller is also run with the same check there, and the line after the targets says how much
+of the switch's gain is the check's.
+
 Printed per scenario: medians over the seeds of the four ISEs, switch/tuned (median of the
-per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), unsafe
+per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), restores
+(``rst``: back to the offline-tuned controller on a re-check, median), unsafe
 hand-overs (applied gains that break the safety limits on the hidden truth, summed over the
 seeds), time to recover the pre-disturbance 1 s ISE, and the online estimate of the parameter
 the disturbance changes: its largest relative error from 2 s after the step to the end
@@ -40,6 +46,9 @@ ORDER = ("nominal", "pressure-disturbance", "mass-disturbance", "wrong-model",
 #: the parameter each scenario's disturbance changes (None: no plant parameter changes)
 CHANGED = {"pressure-disturbance": "ps", "mass-disturbance": "m", "wrong-model": "cs",
            "friction-increase": "Fc"}
+#: scenarios where the fixed offline-tuned controller is also run with the supervisor's
+#: sensor check (:mod:`hydrolab.control.sensorcheck`): how much of the switch's gain is the check
+WITH_CHECK = ("sensor-bias",)
 DISTURBANCE = ("pressure-disturbance", "mass-disturbance", "wrong-model", "friction-increase",
                "sensor-bias", "reference-change")
 
@@ -71,14 +80,17 @@ def _run(name, seed, kind, gains):
     from hydrolab.control.experiments import disturbance_metrics, unsafe_handovers
 
     sc = SCENARIOS[name].with_(baseline=tuple(gains["tuned"]))
-    if kind != "switch":
+    if kind == "tuned+check":
+        sc = sc.fixed(gains["tuned"], sensor_check=True)
+    elif kind != "switch":
         sc = sc.fixed(gains[kind])
     r = cosimulate(sc, seed=seed)
     out = {"name": name, "seed": seed, "kind": kind, "ise": r.ise_between(2.0, 1e9)}
     if kind == "switch":
         t_d = sc.disturbance_time
         T = r.t[-1]
-        out.update(ho=r.count("switch"), rev=r.count("revert"), unsafe=unsafe_handovers(r),
+        out.update(ho=r.count("switch"), rev=r.count("revert"), rst=r.count("restore"),
+                   unsafe=unsafe_handovers(r),
                    rec=(disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
                         else float("nan")),
                    est=estimate_error(r, CHANGED.get(name), t_d))
@@ -94,6 +106,7 @@ def _table(rows, seeds, full):
              "worst = the largest"]
     hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
            f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
+           f"{'rst':>4}"
            f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
     lines.append(hdr)
     for name, m in rows:
@@ -103,6 +116,7 @@ def _table(rows, seeds, full):
         lines.append(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
                      f"{m['issue']:>10.3g}{m['ratio']:>9.2f}{m['worst']:>7.2f}"
                      f"{m['sw_issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{m['maxrev']:>7d}"
+                     f"{m['rst']:>4.0f}"
                      f"{m['unsafe']:>7d}{m['rec']:>10.2f}{est_s:>8}")
     return lines
 
@@ -156,8 +170,10 @@ def main(argv=None):
         futs = {}
         for name in names:
             gains = {"tuned": tuned[name], "base": P_BASELINE, "issue": ISSUE_PID}
+            kinds = ("switch", "tuned", "base", "issue") + (
+                ("tuned+check",) if name in WITH_CHECK else ())
             futs[name] = [ex.submit(_run, name, seed, kind, gains) for seed in seeds
-                          for kind in ("switch", "tuned", "base", "issue")]
+                          for kind in kinds]
         by = {}
         for name in names:  # in order, each as soon as its runs are done
             for f in futs[name]:
@@ -180,6 +196,7 @@ def main(argv=None):
                                          zip(sw, ise["issue"], strict=True)])),
             "ho": float(np.median([w["ho"] for w in sw])),
             "rev": float(np.median([w["rev"] for w in sw])),
+            "rst": float(np.median([w["rst"] for w in sw])),
             "maxrev": int(max(w["rev"] for w in sw)),
             "unsafe": int(sum(w["unsafe"] for w in sw)),
             "rec": float(np.median([w["rec"] for w in sw])),
@@ -188,6 +205,14 @@ def main(argv=None):
     print("\n".join(_table(rows, seeds, a.full)))
     print("\ntargets:")
     print("\n".join(_targets(rows)))
+    for name in names:
+        if name in WITH_CHECK:
+            r = [by[name, s, "switch"]["ise"] / by[name, s, "tuned+check"]["ise"] for s in seeds]
+            c = [by[name, s, "tuned+check"]["ise"] / by[name, s, "tuned"]["ise"] for s in seeds]
+            print(f"  {name}: the fixed offline-tuned controller with the same sensor check: "
+                  f"its ISE / fixed tuned median {np.median(c):.2f}; switch / it median "
+                  f"{np.median(r):.2f}, worst {max(r):.2f} (what the gains add beyond the "
+                  "check)")
     print("\noffline-tuned gains per scenario (Kp, Ki, Kd): " + "; ".join(
         f"{n} ({', '.join(f'{v:.4g}' for v in tuned[n])})" for n in names))
     print(f"total wall time {time.time() - t_start:.0f} s ({a.workers} worker processes; "

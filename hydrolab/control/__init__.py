@@ -12,7 +12,9 @@ Layers: imports errors, _rng, io, optim and plant only (DESIGN.md).
 * :mod:`~hydrolab.control.boxes` — gain boxes and stability checks from the linearised plant;
 * :mod:`~hydrolab.control.tuning` — :func:`tune` on the simulator (box widened on an edge);
 * :mod:`~hydrolab.control.learning` — the simulator that learns the plant as it runs
-  (streaming estimates of supply pressure and valve coefficient, RLS);
+  (streaming estimates of supply pressure, mass, viscous friction and valve coefficient, RLS);
+* :mod:`~hydrolab.control.sensorcheck` — the supervisor's position-sensor check (offset steps
+  the piston cannot make are found and removed);
 * :mod:`~hydrolab.control.switch`, :mod:`~hydrolab.control.cosim` — the intelligent switch
   (a Simplex run-time-assurance monitor) and the co-simulation of Figs. 3-4.
 

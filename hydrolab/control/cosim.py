@@ -15,7 +15,15 @@ Scenarios (:data:`SCENARIOS`, docs/model.md §11) [INFERRED: the thesis gives ti
 ``nominal``, ``pressure-disturbance`` (supply 14 → 11 MPa during a sine, Figs. 37-38),
 ``mass-disturbance`` (210 → 238 kg during a ramp, Fig. 39), ``adversarial`` (the optimizer
 replaced by destabilising/saturating/random proposals), ``wrong-model`` (a simulator 30 % off
-in the valve flow coefficient, cs).
+in the valve flow coefficient, cs), ``friction-increase`` (Fc doubling over 5 s),
+``sensor-bias`` (the position sensor reading 2 mm high from 6 s) and ``reference-change``
+(sine, ramp, steps).
+
+In a switched run the supervisor also checks the position sensor
+(:mod:`hydrolab.control.sensorcheck`): an offset step the piston cannot make is found and
+removed from the reading before the controller, the estimator, the learner and the monitor see
+it (``CosimResult.sensor_faults``); the ``xp`` column keeps the sensor's reading. A fixed-gain
+run (:meth:`Scenario.fixed`) has no supervisor, so no check unless asked for.
 
 References
 ----------
@@ -40,6 +48,7 @@ from hydrolab.control.learning import LearnerSettings, PlantLearner
 from hydrolab.control.realtime import LockStepRunner, ProcessRunner, TickClock
 from hydrolab.control.reference import Reference
 from hydrolab.control.search import SearchRequest, SearchSettings
+from hydrolab.control.sensorcheck import SensorCheckSettings, SensorJumpCheck
 from hydrolab.control.switch import EVENT_CODES, IntelligentSwitch, SwitchEvent, SwitchSettings
 from hydrolab.errors import ParameterError
 from hydrolab.io.logs import ExperimentLog, write_log
@@ -103,6 +112,10 @@ class Scenario:
     handovers : bool
         ``False``: no search round is started and the gains never change (the fixed-gain
         comparison of :meth:`fixed`).
+    sensor_check : SensorCheckSettings
+        The supervisor's position-sensor check (:mod:`hydrolab.control.sensorcheck`): an
+        offset step of the reading is found and removed before the controller, the
+        estimator, the learner and the monitor see it. Off in :meth:`fixed`.
     """
 
     name: str
@@ -126,6 +139,7 @@ class Scenario:
     sensor_bias: tuple | None = None
     t_disturbance: float | None = None
     handovers: bool = True
+    sensor_check: SensorCheckSettings = field(default_factory=SensorCheckSettings)
 
     def __post_init__(self):
         if not (isinstance(self.duration, (int, float)) and 0.1 <= self.duration <= 3600):
@@ -172,13 +186,15 @@ class Scenario:
             ts.append(self.sensor_bias[0])
         return min(ts) if ts else None
 
-    def fixed(self, gains=None) -> Scenario:
+    def fixed(self, gains=None, *, sensor_check: bool = False) -> Scenario:
         """The scenario with hand-overs disabled (no search round, no learning: neither can
         touch the real plant's loop then), under ``gains`` (default the baseline): the
-        fixed-gain comparison, on the same sensor-noise stream for the same seed."""
+        fixed-gain comparison, on the same sensor-noise stream for the same seed. The
+        supervisor's sensor check is off too unless ``sensor_check``."""
         return replace(self, baseline=self.baseline if gains is None else tuple(gains),
                        handovers=False, adversary=False,
-                       learner=replace(self.learner, enabled=False))
+                       learner=replace(self.learner, enabled=False),
+                       sensor_check=replace(self.sensor_check, enabled=sensor_check))
 
 
 def tuning_problem(sc: Scenario):
@@ -286,7 +302,8 @@ class CosimResult:
     scenario : Scenario
     seed : int
     columns : dict of ndarray
-        Per sample: ``t``, ``xref``, ``xp`` (measured real position), ``xp_true``, ``xs``
+        Per sample: ``t``, ``xref``, ``xp`` (measured real position: the sensor's reading,
+        before the supervisor's sensor check removes an offset step), ``xp_true``, ``xs``
         (shadow simulator), ``u``, ``v`` (raw command), ``us``, ``p1``, ``p2``, ``ps``,
         ``pt`` (measured), ``g_<name>`` (gains applied), ``event`` (0 none, else
         :data:`~hydrolab.control.switch.EVENT_CODES`).
@@ -296,6 +313,16 @@ class CosimResult:
         Timing statistics of a wall-clock run (deadline misses, tick jitter p50/p99/max).
     rounds : int
         Search rounds started.
+    convergence : tuple of (float, ndarray)
+        Time and best-cost history of every search round's proposal.
+    estimates : ndarray (n, 11)
+        The learned simulator's ``(t, values, std)`` every 0.1 s (:meth:`estimate`).
+    gains0 : tuple
+        The baseline gains the run started from.
+    options : ModelOptions
+    sensor_faults : tuple of (float, float)
+        ``(t, estimated offset)`` of every position-sensor offset step the supervisor's
+        sensor check found (:mod:`hydrolab.control.sensorcheck`).
     """
 
     scenario: Scenario
@@ -309,6 +336,7 @@ class CosimResult:
     estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 11)))
     gains0: tuple = ()
     options: ModelOptions = field(default_factory=ModelOptions)
+    sensor_faults: tuple = ()
 
     def estimate(self, name: str):
         """``(t, value, std)`` of the learned simulator's estimate of ``name`` (every 0.1 s;
@@ -370,7 +398,7 @@ class CosimResult:
                          f"misses, jitter p50 {r['jitter_p50_us']:.0f} us, p99 "
                          f"{r['jitter_p99_us']:.0f} us, max {r['jitter_max_us']:.0f} us")
         for e in self.events:
-            if e.kind in ("switch", "revert", "commit"):
+            if e.kind in ("switch", "revert", "commit", "restore"):
                 lines.append(f"    t={e.t:7.3f} {e.kind:<6} {e.source:<22} "
                              f"{_fmt(e.old)} -> {_fmt(e.new)}  pred {e.predicted_ise:.3g} "
                              f"real {e.realised_ise:.3g}  {e.reason}")
@@ -399,6 +427,8 @@ class CosimResult:
         if self.realtime:
             meta["realtime"] = json.dumps(self.realtime)
         meta["baseline_gains"] = json.dumps(list(self.gains0))
+        if self.sensor_faults:
+            meta["sensor_faults"] = json.dumps([list(f) for f in self.sensor_faults])
         names = ["t", "u", "us", "xp", "p1", "p2", "ps", "pt", "xref", "xs", "xp_true", "v"]
         names += [f"g_{n}" for n in s.spec.gain_names] + ["event"]
         return ExperimentLog.from_arrays(meta=meta, **{n: c[n] for n in names})
@@ -498,7 +528,9 @@ class _CosimRun:
         self.tb = _RealPlant(sc.truth, sensors=SensorModel(), disturbances=sc.disturbances,
                              seed=tb_seed, friction_ramp=sc.friction_ramp, options=options)
         self.bias_t0, self.bias = sc.sensor_bias if sc.sensor_bias is not None else (np.inf, 0.0)
+        self.check = SensorJumpCheck(sc.sim, dt, sc.sensor_check)
         self.meas = self.tb.reset(rest_state(sc.truth, float(self.ref_all[0])))
+        self.xp_read = self.meas.xp  #: the sensor's reading (before the sensor check)
         self.est = StateEstimator(sc.sim, dt)
         self.est.reset(self.meas)
         self.learner = PlantLearner(sc.sim, dt, sc.learner)
@@ -584,7 +616,7 @@ class _CosimRun:
             c=self.ctrl.state.copy(), theta=g.copy(), theta_best=self.theta_best,
             ref=self.ref_all[sl].copy(), ps=np.full(m, learned.ps), mass=np.full(m, learned.m),
             seed=(self.seed, 7, self.rounds), adversary=sc.adversary,
-            version=self.switch.version)
+            version=self.switch.version, theta_safe=self.switch.safe.copy())
         self.runner.submit(req)
         self.rounds += 1
         self.k_next_round = k + self.n_gap
@@ -594,7 +626,7 @@ class _CosimRun:
         c, m = self.cols, self.meas
         c["t"][k] = k * self.dt
         c["xref"][k] = r
-        c["xp"][k] = m.xp
+        c["xp"][k] = self.xp_read
         c["xp_true"][k] = self.tb.true_state[0]
         c["xs"][k] = self.shadow_x[0]
         c["u"][k] = u
@@ -616,6 +648,9 @@ class _CosimRun:
         meas = self.tb.step(u)
         if (k + 1) * dt >= self.bias_t0:
             meas = replace(meas, xp=meas.xp + self.bias)
+        self.xp_read = meas.xp
+        if self.check.s.enabled:
+            meas = replace(meas, xp=self.check.correct(meas.xp, (k + 1) * dt))
         self.meas = meas
         self.est.update(meas)
         self.learner.update(meas)
@@ -633,7 +668,8 @@ class _CosimRun:
                            events=tuple(sw.events), handovers=tuple(self.handovers),
                            realtime=None if self.clock is None else self.clock.stats(),
                            rounds=self.rounds, convergence=tuple(self.convergence),
-                           estimates=est, gains0=tuple(self.gains0), options=self.options)
+                           estimates=est, gains0=tuple(self.gains0), options=self.options,
+                           sensor_faults=tuple(self.check.faults))
 
 
 def _ramp_factor(ramp, t):

@@ -190,6 +190,9 @@ class SearchRequest:
     #: Hunt–Crossley contact (x_c, k, n, lam) the simulator includes (e.g. the teleoperated
     #: slave squeezing the test ball); None: free space.
     contact: tuple | None = None
+    #: the switch's initial baseline (the offline-tuned controller); when it differs from
+    #: ``theta`` the round also predicts it over the decision horizon (``Proposal.Jh_safe``)
+    theta_safe: np.ndarray | None = None
 
 
 @dataclass
@@ -221,7 +224,11 @@ class Proposal:
     Jh_c, Jh_b : ndarray (nd,)
         Predicted ISE of candidate and baseline over the decision horizon
         (``SearchSettings.horizon``) under each draw; empty when disabled, when the
-        reference known ahead is shorter than the window, or when the gate refused.
+        reference known ahead is shorter than the window, or when the gate refused (``Jh_b``
+        is still given when ``Jh_safe`` is).
+    Jh_safe : ndarray (nd,)
+        The same for the switch's initial baseline (``SearchRequest.theta_safe``, blended to
+        from the gains in use); empty when it is the gains in use or the horizon is off.
     """
 
     round: int
@@ -244,6 +251,7 @@ class Proposal:
     best_fun: np.ndarray = field(default_factory=lambda: np.zeros(0))
     Jh_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
     Jh_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Jh_safe: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def safe(self) -> bool:
@@ -425,6 +433,37 @@ class _RobustPenalty:
                         + np.where(np.isfinite(J), J, 0.0), J)
 
 
+def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass):
+    """Predicted ISE over the decision horizon (``SearchSettings.horizon``) under every draw
+    of the candidate (when the gate ``passed`` it), of the gains in use and of the initial
+    baseline ``req.theta_safe`` (when it differs from them): ``(Jh_c, Jh_b, Jh_safe)``, empty
+    arrays for what is not predicted."""
+    spec, nd, W = req.spec, req.PP.shape[0], req.n_window
+    Hn = min(int(round(req.search.horizon / spec.dt)), ref.size)
+    safe = req.theta_safe
+    if safe is not None and np.array_equal(safe, theta):
+        safe = None
+    empty = np.zeros(0)
+    if Hn <= W or (not passed and safe is None):
+        return empty, empty, empty
+    rows = ([cand] if passed else []) + [theta] + ([] if safe is None else [safe])
+    J = np.full((nd, len(rows)), np.inf)
+    for j in range(nd):
+        evh = SwarmEvaluator(spec, ref[:Hn], n=Hn, params=req.PP[j], x0=XH[j], c0=CH[j],
+                             theta_from=theta, n_blend=req.n_blend, ps=ps[:Hn],
+                             mass=mass[:Hn], options=req.options, cost=req.cost,
+                             contact=req.contact)
+        mh = evh.metrics(np.array(rows))[:, 0]
+        J[j] = mh[:, loop.M_ISE]
+    i = 0
+    Jh_c = empty
+    if passed:
+        Jh_c, i = J[:, 0].copy(), 1
+    Jh_b = J[:, i].copy()
+    Jh_safe = empty if safe is None else J[:, i + 1].copy()
+    return Jh_c, Jh_b, Jh_safe
+
+
 def search_round(req: SearchRequest) -> Proposal:
     """Run one round: lead prediction, search (or adversary), gate. Deterministic in
     ``req.seed``.
@@ -517,18 +556,8 @@ def search_round(req: SearchRequest) -> Proposal:
                 J_c[j], J_b[j] = jc, jb
         if not np.isfinite(J_c[j]):
             J_c[j] = np.inf
-    # 4. the decision horizon: candidate and baseline over the next seconds, every draw
-    Hn = min(int(round(req.search.horizon / spec.dt)), ref.size)
-    Jh_c = Jh_b = np.zeros(0)
-    if Hn > W and not reasons:
-        Jh_c, Jh_b = np.full(nd, np.inf), np.full(nd, np.inf)
-        for j in range(nd):
-            evh = SwarmEvaluator(spec, ref[:Hn], n=Hn, params=req.PP[j], x0=XH[j], c0=CH[j],
-                                 theta_from=theta, n_blend=req.n_blend, ps=ps[:Hn],
-                                 mass=mass[:Hn], options=req.options, cost=req.cost,
-                                 contact=req.contact)
-            mh = evh.metrics(np.array([cand, theta]))[:, 0]
-            Jh_c[j], Jh_b[j] = mh[0][loop.M_ISE], mh[1][loop.M_ISE]
+    # 4. the decision horizon: candidate, baseline and the initial baseline, every draw
+    Jh_c, Jh_b, Jh_safe = _horizon(req, cand, theta, not reasons, XH, CH, ref, ps, mass)
     # 5. nominal predicted trajectories for the monitor
     xc, _, _ = _record(req, cand, theta, req.n_blend, req.PP[0], XH[0], CH[0], ref[:W],
                        ps[:W], mass[:W], W)
@@ -542,4 +571,4 @@ def search_round(req: SearchRequest) -> Proposal:
                     claimed_cost=claimed, J_c=J_c, J_b=J_b, reasons=tuple(reasons),
                     x_handover=XH[0].copy(), cum_c=h * np.cumsum(ec * ec),
                     cum_b=h * np.cumsum(eb * eb), xs_c=xc[:W, 0].copy(), max_e_c=max_e_c,
-                    nfev=nfev, best_fun=best_fun, Jh_c=Jh_c, Jh_b=Jh_b)
+                    nfev=nfev, best_fun=best_fun, Jh_c=Jh_c, Jh_b=Jh_b, Jh_safe=Jh_safe)

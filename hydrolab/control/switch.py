@@ -51,6 +51,10 @@ A candidate that survives its probation window is *committed*: it becomes the ba
 committed gains later fail (realised ISE far beyond their prediction, or a model that no longer
 predicts the loop under them), the switch falls back to the initial baseline, the Simplex
 safety controller.
+Committed gains are also re-checked in every round (``recheck``): the round predicts the
+initial baseline over the decision horizon on the current learned simulator too, and when it is
+predicted no worse than the committed gains the switch goes back to it (a ``restore``; the
+gains it leaves are barred until the model changes).
 Every hand-over, revert, commit and refusal is logged as a :class:`SwitchEvent`.
 
 References
@@ -74,7 +78,8 @@ from hydrolab.errors import ParameterError
 
 #: stale proposals in a row (position off the prediction) that make committed gains fall back
 FALLBACK_STALE = 4
-EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6}
+EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6,
+               "restore": 7}
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,15 @@ class SwitchSettings:
         With the predicted criterion, the candidate must beat the baseline by the hysteresis
         under *every* parameter draw (the learned simulator and its ±2σ draws), not only on
         the mean; default ``True`` [INFERRED].
+    recheck : bool
+        Re-check committed gains against the initial baseline in every round [INFERRED]:
+        both are predicted over the decision horizon on the current learned simulator
+        (``Proposal.Jh_safe``, ``Jh_b``); when the initial baseline is predicted no worse
+        (mean over the draws), the switch goes back to it (a ``restore`` event, blended
+        over ``blend``) and bars gains of the kind it leaves until the model changes.
+        Committed gains were chosen on an older model: measured on the mass scenario, gains
+        committed before the mass step did worse than the offline-tuned controller after it.
+        Default ``True``.
     """
 
     gate: GateSettings = field(default_factory=GateSettings)
@@ -162,6 +176,7 @@ class SwitchSettings:
     margin_sigma: float = 1.0
     default_spread: float = 0.2
     every_draw: bool = True
+    recheck: bool = True
 
     def __post_init__(self):
         if self.criterion not in ("predicted", "realised"):
@@ -179,10 +194,9 @@ class SwitchSettings:
             raise ParameterError("SwitchSettings.hysteresis must lie in [0, 1)")
         if not (isinstance(self.region_radius, (int, float)) and self.region_radius > 0):
             raise ParameterError("SwitchSettings.region_radius must be > 0")
-        if not isinstance(self.correct, bool):
-            raise ParameterError("SwitchSettings.correct must be True or False")
-        if not isinstance(self.every_draw, bool):
-            raise ParameterError("SwitchSettings.every_draw must be True or False")
+        for name in ("correct", "every_draw", "recheck"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"SwitchSettings.{name} must be True or False")
         if not (isinstance(self.bias_memory, int) and self.bias_memory >= 1):
             raise ParameterError("SwitchSettings.bias_memory must be an int >= 1")
 
@@ -195,7 +209,7 @@ class SwitchEvent:
     ----------
     t : float
         Time (s).
-    kind : {"switch", "revert", "commit", "reject", "stale", "late"}
+    kind : {"switch", "revert", "commit", "reject", "stale", "late", "restore"}
     old, new : tuple of float
         Gains before and after (for a refusal: in use, proposed).
     predicted_ise : float
@@ -277,7 +291,7 @@ class Region:
         The gains handed over.
     ratio : float
         Realised over predicted window ISE (a revert's at least 2).
-    kind : {"revert", "commit"}
+    kind : {"revert", "commit", "restore"}
     version : int
         :attr:`IntelligentSwitch.model_version` when it ended.
     t : float
@@ -434,6 +448,9 @@ class IntelligentSwitch:
                           "one", track=False)
         if (k - self.k_last_change) * self.dt < s.dwell:
             return refuse("reject", "minimum dwell time", track=False)
+        if self._restore_due(prop):
+            self._restore(k, prop, cur, rj)
+            return False
         ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
         why = self._refusal(prop, pj, ref_j)
         if why is not None:
@@ -486,6 +503,29 @@ class IntelligentSwitch:
                         f"{np.max(rat):.3g})")
         return None
 
+    def _restore_due(self, prop) -> bool:
+        """Committed gains are in use and the initial baseline is predicted no worse than them
+        over the decision horizon on the current model (``recheck``)."""
+        jh_s = np.asarray(getattr(prop, "Jh_safe", ()), dtype=float)
+        if not (self.s.recheck and jh_s.size and not np.array_equal(self.trusted, self.safe)):
+            return False
+        a, b = float(np.mean(jh_s)), float(np.mean(prop.Jh_b))
+        return math.isfinite(a) and not a > b
+
+    def _restore(self, k, prop, cur, rj):
+        """Back to the initial baseline (see ``recheck``)."""
+        a, b = float(np.mean(prop.Jh_safe)), float(np.mean(prop.Jh_b))
+        self.regions.append(Region(self.trusted.copy(), max(self.bias, 1.0), "restore",
+                                   self.model_version, k * self.dt))
+        self._change(k, self.safe, round(self.s.blend / self.dt))
+        self._log(k, "restore", cur, self.safe, a, b, rj,
+                  f"the initial baseline is predicted no worse on the learned simulator over "
+                  f"the decision horizon ({a:.3g} vs {b:.3g} for the committed gains)",
+                  "recheck")
+        self.trusted = self.safe.copy()
+        self.bias_log.clear()
+        self._stale_run = 0
+
     def _distance(self, a, b) -> float:
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         sc = 0.01 * np.maximum(np.abs(a), np.abs(b)) + 1e-12
@@ -495,7 +535,7 @@ class IntelligentSwitch:
     def _failed_region(self, theta):
         """Time of a revert of the same kind of gains under the current model, or None."""
         for g in self.regions:
-            if g.kind == "revert" and g.version == self.model_version and \
+            if g.kind in ("revert", "restore") and g.version == self.model_version and \
                     self._distance(g.theta, theta) < self.s.region_radius:
                 return g.t
         return None

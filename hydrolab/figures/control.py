@@ -15,7 +15,8 @@ __all__ = ["fig9_search_behaviour", "fig10_answer_space", "fig11_convergence",
            "fig37_pressure_disturbance", "fig38_minimum_error", "fig39_mass_disturbance",
            "fig_learned_parameters", "fig_switch_log"]
 
-_EVENT_STYLE = {"switch": ("C2", "-"), "revert": ("C3", "--"), "commit": ("C0", ":")}
+_EVENT_STYLE = {"switch": ("C2", "-"), "revert": ("C3", "--"), "commit": ("C0", ":"),
+                "restore": ("C7", "-.")}
 
 
 def fig9_search_behaviour(result, *, title=None) -> Figure:
@@ -124,7 +125,7 @@ def fig14_valve_sine(lr, *, title=None) -> Figure:
     return fig
 
 
-def _events(ax, result, kinds=("switch", "revert")):
+def _events(ax, result, kinds=("switch", "revert", "restore")):
     seen = set()
     for e in result.events:
         if e.kind in kinds:

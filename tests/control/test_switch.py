@@ -241,3 +241,33 @@ def test_committed_gains_fall_back_at_once_when_the_error_outgrows_their_probati
     why = sw.monitor(k + 1, 0.03, 0.5, 5e6, 5e6, False)  # a 30 mm excursion: limit cycle
     assert why is not None and "bound" in why
     assert np.allclose(sw.target, safe) and sw.events[-1].kind == "revert"
+
+
+def test_committed_gains_go_back_to_the_offline_baseline_when_it_is_predicted_better():
+    safe = (100.0, 5000.0, 1.0)
+    sw = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+    assert sw.consider(5000, _proposal([60.0, 3000.0, 0.5]), 0.5)
+    for k in range(5000, 5100):
+        sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
+    assert sw.events[-1].kind == "commit"
+    # a later round on a changed model predicts the offline baseline no worse than the
+    # committed gains over the decision horizon: back to it, blended, not a revert
+    p = dataclasses.replace(_proposal([62.0, 3100.0, 0.5], version=sw.version),
+                            Jh_b=np.array([3e-6, 4e-6]), Jh_safe=np.array([2.5e-6, 4e-6]))
+    assert not sw.consider(8000, p, 0.5)
+    assert sw.events[-1].kind == "restore" and not [e for e in sw.events if e.kind == "revert"]
+    assert np.array_equal(sw.trusted, safe) and np.allclose(sw.gains_at(8000 + 200), safe)
+    # the gains it left are barred until the learned model changes
+    assert not sw.consider(9500, _proposal([61.0, 3050.0, 0.5], version=sw.version), 0.5)
+    assert "reverted" in sw.events[-1].reason
+    sw.model_version += 1
+    assert sw.consider(9500, _proposal([61.0, 3050.0, 0.5], version=sw.version), 0.5)
+    # committed gains predicted better than the baseline stay
+    sw2 = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+    sw2.consider(5000, _proposal([60.0, 3000.0, 0.5]), 0.5)
+    for k in range(5000, 5100):
+        sw2.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
+    p = dataclasses.replace(_proposal([62.0, 3100.0, 0.5], version=sw2.version),
+                            Jh_b=np.array([3e-6]), Jh_safe=np.array([3.1e-6]))
+    sw2.consider(8000, p, 0.5)
+    assert sw2.events[-1].kind != "restore" and not np.array_equal(sw2.trusted, safe)
