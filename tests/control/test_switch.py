@@ -141,6 +141,21 @@ def test_new_scenarios_and_fixed_variants():
     late = b.t > 6.5
     assert np.mean(b.columns["xp"][late] - b.columns["xp_true"][late]) == pytest.approx(
         0.002, abs=2e-4)
+    assert b.sensor_faults == ()
+    # with the supervisor's sensor check the 2 mm step is found at 6 s and removed: the true
+    # position tracks again (same noise stream); the log's xp keeps the sensor's reading
+    c = cosimulate(get_scenario("sensor-bias").fixed(ISSUE_PID, sensor_check=True),
+                   duration=7.0)
+    (t_f, off), = c.sensor_faults
+    assert t_f == pytest.approx(6.0, abs=2e-3)
+    assert off == pytest.approx(0.002, abs=5e-5)  # 4 sigma of one noise second difference
+    assert np.mean(c.columns["xp"][late] - c.columns["xp_true"][late]) == pytest.approx(
+        0.002, abs=2e-4)
+    # the second after the fault: with the check the ISE is that of the second before
+    # (measured 2.1e-6 vs 1.7e-6 m^2 s: the sine's own tracking error); without it the
+    # controller drives the true piston 2 mm off (1.0e-5)
+    assert c.ise_between(6.0, 7.0) < 1.5 * c.ise_between(5.0, 6.0)
+    assert b.ise_between(6.0, 7.0) > 4.0 * c.ise_between(6.0, 7.0)
 
 
 def test_lockstep_same_seed_same_bytes(tmp_path):
