@@ -53,8 +53,8 @@ predicts the loop under them), the switch falls back to the initial baseline, th
 safety controller.
 Committed gains are also re-checked in every round (``recheck``): the round predicts the
 initial baseline over the decision horizon on the current learned simulator too, and when it is
-predicted no worse than the committed gains the switch goes back to it (a ``restore``; the
-gains it leaves are barred until the model changes).
+predicted better than the committed gains by the hysteresis the switch goes back to it (a
+``restore``; the gains it leaves are barred until the model changes).
 Every hand-over, revert, commit and refusal is logged as a :class:`SwitchEvent`.
 
 References
@@ -145,12 +145,15 @@ class SwitchSettings:
     recheck : bool
         Re-check committed gains against the initial baseline in every round [INFERRED]:
         both are predicted over the decision horizon on the current learned simulator
-        (``Proposal.Jh_safe``, ``Jh_b``); when the initial baseline is predicted no worse
-        (mean over the draws), the switch goes back to it (a ``restore`` event, blended
-        over ``blend``) and bars gains of the kind it leaves until the model changes.
-        Committed gains were chosen on an older model: measured on the mass scenario, gains
-        committed before the mass step did worse than the offline-tuned controller after it.
-        Default ``True``.
+        (``Proposal.Jh_safe``, ``Jh_b``); when the initial baseline is predicted better by
+        the hysteresis (mean over the draws, ``J_safe < (1 − η) J_committed``), the switch
+        goes back to it (a ``restore`` event, blended over ``blend``) and bars gains of the
+        kind it leaves until the model changes. Committed gains were chosen on an older
+        model: measured on the mass scenario, gains committed before the mass step did worse
+        than the offline-tuned controller after it. A tie keeps the committed gains:
+        measured on the reference-change scenario (seed 2), restoring on a tie (both
+        predicted 1.19e-4 m² s) barred the committed gains and cost the run 0.96x the fixed
+        controller's ISE against 0.64x without the re-check. Default ``True``.
     """
 
     gate: GateSettings = field(default_factory=GateSettings)
@@ -504,13 +507,13 @@ class IntelligentSwitch:
         return None
 
     def _restore_due(self, prop) -> bool:
-        """Committed gains are in use and the initial baseline is predicted no worse than them
-        over the decision horizon on the current model (``recheck``)."""
+        """Committed gains are in use and the initial baseline is predicted better than them by
+        the hysteresis over the decision horizon on the current model (``recheck``)."""
         jh_s = np.asarray(getattr(prop, "Jh_safe", ()), dtype=float)
         if not (self.s.recheck and jh_s.size and not np.array_equal(self.trusted, self.safe)):
             return False
         a, b = float(np.mean(jh_s)), float(np.mean(prop.Jh_b))
-        return math.isfinite(a) and not a > b
+        return math.isfinite(a) and a < (1.0 - self.s.hysteresis) * b
 
     def _restore(self, k, prop, cur, rj):
         """Back to the initial baseline (see ``recheck``)."""
@@ -519,7 +522,7 @@ class IntelligentSwitch:
                                    self.model_version, k * self.dt))
         self._change(k, self.safe, round(self.s.blend / self.dt))
         self._log(k, "restore", cur, self.safe, a, b, rj,
-                  f"the initial baseline is predicted no worse on the learned simulator over "
+                  f"the initial baseline is predicted better on the learned simulator over "
                   f"the decision horizon ({a:.3g} vs {b:.3g} for the committed gains)",
                   "recheck")
         self.trusted = self.safe.copy()

@@ -265,8 +265,9 @@ def test_committed_gains_go_back_to_the_offline_baseline_when_it_is_predicted_be
     for k in range(5000, 5100):
         sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
     assert sw.events[-1].kind == "commit"
-    # a later round on a changed model predicts the offline baseline no worse than the
-    # committed gains over the decision horizon: back to it, blended, not a revert
+    # a later round on a changed model predicts the offline baseline better than the committed
+    # gains by more than the 5 % hysteresis over the decision horizon (mean 3.25e-6 vs 3.5e-6):
+    # back to it, blended, not a revert
     p = dataclasses.replace(_proposal([62.0, 3100.0, 0.5], version=sw.version),
                             Jh_b=np.array([3e-6, 4e-6]), Jh_safe=np.array([2.5e-6, 4e-6]))
     assert not sw.consider(8000, p, 0.5)
@@ -277,12 +278,15 @@ def test_committed_gains_go_back_to_the_offline_baseline_when_it_is_predicted_be
     assert "reverted" in sw.events[-1].reason
     sw.model_version += 1
     assert sw.consider(9500, _proposal([61.0, 3050.0, 0.5], version=sw.version), 0.5)
-    # committed gains predicted better than the baseline stay
-    sw2 = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
-    sw2.consider(5000, _proposal([60.0, 3000.0, 0.5]), 0.5)
-    for k in range(5000, 5100):
-        sw2.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
-    p = dataclasses.replace(_proposal([62.0, 3100.0, 0.5], version=sw2.version),
-                            Jh_b=np.array([3e-6]), Jh_safe=np.array([3.1e-6]))
-    sw2.consider(8000, p, 0.5)
-    assert sw2.events[-1].kind != "restore" and not np.array_equal(sw2.trusted, safe)
+    # committed gains predicted better than the baseline stay, and so do gains it ties with
+    # (within the hysteresis: a tie is no evidence)
+    for jh_safe in (3.1e-6, 2.9e-6):
+        sw2 = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+        sw2.consider(5000, _proposal([60.0, 3000.0, 0.5]), 0.5)
+        for k in range(5000, 5100):
+            sw2.monitor(k, 5e-4, 0.5, 5e6, 5e6, False)
+        assert sw2.events[-1].kind == "commit"
+        p = dataclasses.replace(_proposal([62.0, 3100.0, 0.5], version=sw2.version),
+                                Jh_b=np.array([3e-6]), Jh_safe=np.array([jh_safe]))
+        sw2.consider(8000, p, 0.5)
+        assert sw2.events[-1].kind != "restore" and not np.array_equal(sw2.trusted, safe)
