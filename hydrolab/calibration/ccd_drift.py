@@ -18,7 +18,10 @@ axis i) run one CCD per row (6 factors); the gain models run one 6-factor CCD. T
 ``gauge-gain+element`` model runs one 6-factor CCD on the gauge gains, at the drift scales
 inferred from the session (their most probable grid values), with its 36 element residuals
 profiled out (closed form, like the offsets): the response is still exactly quadratic in the
-gains and the converged point is the joint posterior mode at those scales. [INFERRED]
+gains and the converged point is the joint posterior mode at those scales. Likewise
+``element`` runs at its inferred element scale, and ``gauge-gain+offset`` after a tare (whose
+load offsets carry a prior with an inferred scale) profiles its offsets with that prior.
+[INFERRED]
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from hydrolab.calibration.drift import (
     DriftProblem,
     apply_params,
     fit_drift,
+    map_scales,
     n_params,
 )
 from hydrolab.calibration.fits import fit_response_surface
@@ -116,33 +120,36 @@ def ccd_drift_fit(problem: DriftProblem, model: str, *, step_pct: float = 2.0,
         As :func:`~hydrolab.calibration.drift.fit_drift`.
     """
     ls = fit_drift(problem, model)          # identifiability check and covariance
-    scales = None
-    if model in HIERARCHICAL:               # the CCD runs at the inferred (MAP) drift scales
-        scales = (ls.scales_pct["gain_map"], ls.scales_pct["element_map"])
+    scales = map_scales(ls)                 # the CCD runs at the inferred (MAP) drift scales
     X, y, P = problem.design(model, scales)
     k = n_params(model)
-    Xt, Xd = X[:, :k], X[:, k:]
+    off_pen = X.shape[1] > k and bool(np.all(P[k:] > 0))
+    if off_pen:             # offsets with a prior are profiled like the hierarchical residuals
+        Xt, Xd = X, X[:, :0]
+    else:
+        Xt, Xd = X[:, :k], X[:, k:]
+    profile = model in HIERARCHICAL or off_pen
     step = step_pct / 100.0
-    theta = np.zeros(k)
+    theta = np.zeros(Xt.shape[1])
     log, surfaces = [], []
     converged = True
     n = problem.n
+    in_block = np.zeros(Xt.shape[1], bool)
     for name, idx, row in _blocks(model):
         done, rs = _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha,
-                              max_iterations, tol_step, log, profile=model in HIERARCHICAL)
+                              max_iterations, tol_step, log, profile=profile)
         converged = converged and done
         surfaces.append(rs)
-    if model in HIERARCHICAL:               # the profiled element residuals at the CCD gains
-        Z = Xt[:, 6:]
-        H = Z.T @ Z + np.diag(P[6:k])
+        in_block[idx] = True
+    rest = np.flatnonzero(~in_block)
+    if rest.size:                           # the profiled unknowns at the CCD factors
+        Z = Xt[:, rest]
+        r = y - Xt[:, in_block] @ theta[in_block]
         if Xd.shape[1]:
             Qd, _ = np.linalg.qr(Xd)
-            Zp = Z - Qd @ (Qd.T @ Z)
-            H = Zp.T @ Zp + np.diag(P[6:k])
-            r = y - Xt[:, :6] @ theta[:6]
-            theta[6:] = np.linalg.solve(H, Zp.T @ (r - Qd @ (Qd.T @ r)))
-        else:
-            theta[6:] = np.linalg.solve(H, Z.T @ (y - Xt[:, :6] @ theta[:6]))
+            Z = Z - Qd @ (Qd.T @ Z)
+            r = r - Qd @ (Qd.T @ r)
+        theta[rest] = np.linalg.solve(Z.T @ Z + np.diag(P[rest]), Z.T @ r)
     return _finish(problem, model, ls, X, y, Xt, Xd, theta, log, surfaces, converged)
 
 
@@ -218,18 +225,20 @@ def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iteratio
     return done, rs
 
 
-def _finish(problem, model, ls, X, y, Xt, Xd, theta, log, surfaces, converged):
-    # offsets at the CCD point (closed form: they enter linearly)
+def _finish(problem, model, ls, X, y, Xt, Xd, theta_all, log, surfaces, converged):
+    k = n_params(model)
+    theta = theta_all[:k]
+    res = y - Xt @ theta_all
     offset = np.zeros(6)
-    if Xd.shape[1]:
-        r = y - Xt @ theta
-        dd = np.linalg.lstsq(Xd, r, rcond=None)[0]
+    if theta_all.size > k:                  # offsets profiled with their prior
+        offset = theta_all[k:] * problem.full_scale
+    elif Xd.shape[1]:                       # free offsets at the CCD point (closed form)
+        dd = np.linalg.lstsq(Xd, res, rcond=None)[0]
         offset = dd * problem.full_scale
+        res = res - Xd @ dd
     fit = DriftFit(model=model, theta=theta, offset=offset, cov=ls.cov,
                    matrix=apply_params(model, problem.C0, theta), sigma2=ls.sigma2, dof=ls.dof,
-                   rss=float(np.sum((y - Xt @ theta - (Xd @ (offset / problem.full_scale)
-                                                         if Xd.shape[1] else 0)) ** 2)),
-                   n_loadings=ls.n_loadings, matrix_prior=ls.matrix_prior)
+                   rss=float(res @ res), n_loadings=ls.n_loadings, matrix_prior=ls.matrix_prior)
     if not math.isfinite(fit.rss):  # pragma: no cover - defensive
         converged = False
     return fit, tuple(log), tuple(surfaces), converged

@@ -8,11 +8,18 @@ needed, a load-space offset ``d`` (``U = C(θ)·(V − V0) + d``):
 ``gauge-gain``          ``C = C0·diag(1 + θ)`` — one gain per gauge (strain-gauge factor or
                         amplifier gain), 6 unknowns; the commonest drift of a strain-gauge body.
 ``gauge-gain+offset``   the same plus a gauge zero that moved after the tare reading
-                        (``d = −C·δV0``), 12 unknowns.
+                        (``d = −C·δV0``), 12 unknowns. After a tare the shift is small, so the
+                        load offsets carry a prior ``d_i/FS_i ~ N(0, s_o²)`` whose scale s_o is
+                        *inferred from the session* (integrated out on a grid, 0.01–3 % FS) and
+                        the gains the drift prior σ_d: 3 loadings that cannot pin the offsets
+                        (loads planned for the gains alone) leave them near zero instead of
+                        returning the near-singular free fit (tens of % FS on the Nano25).
 ``axis-gain``           ``C = diag(1 + θ)·C0`` — one scale per output axis, 6 unknowns.
-``element``             ``c_ij ← c_ij·(1 + θ_ij)`` with the drift prior ``θ_ij ~ N(0, σ_d²)``
-                        (σ_d = ``drift_prior_pct``): 36 unknowns held by the prior, so any number
-                        of loadings gives a (regularised) answer; this is the relative ridge of
+``element``             ``c_ij ← c_ij·(1 + θ_ij)`` with the drift prior ``θ_ij ~ N(0, s_e²)``:
+                        36 unknowns held by the prior, so any number of loadings gives a
+                        (regularised) answer. The scale s_e is *inferred from the session*
+                        (integrated out on the element grid, 0.01–10 %), not taken from
+                        ``drift_prior_pct``; with s_e fixed at σ_d it is the relative ridge of
                         :func:`~hydrolab.calibration.recalibrate.ridge_update`.
 ``gauge-gain+element``  the hierarchical model ``c_ij ← c_ij·(1 + g_j + e_ij)``: one gain per
                         gauge plus a small element residual, ``g ~ N(0, s_g²)``,
@@ -41,13 +48,24 @@ thesis gives no uncertainty for its matrices.]
 Automatic choice (:func:`choose_model`), by default an information criterion: the Bayesian evidence
 (marginal likelihood, :func:`log_evidence`) of each model the loadings identify, every unknown
 under the same drift prior σ_d (and load offsets under 1 % FS); taken simplest first, a model with
-more unknowns wins only with a log Bayes factor above 3 over the current choice ("strong" on the
-scale of Kass & Raftery 1995), and the reason quotes the Bayes factor. The hierarchical
-``gauge-gain+element`` model enters with its evidence averaged over its drift-scale grid (the
-scales integrated out, :mod:`~hydrolab.calibration.hierarchical`), so the Occam penalty of not
-knowing the scales is in its score; it is ordered after ``gauge-gain+offset`` and before
-``element`` (``element`` states its scale, ``drift_prior_pct``, and must beat the model that infers
-it by the same factor). Its covariance is the mixture covariance over the scale grid (σ̂² = 1).
+later in the order wins only with a log Bayes factor above 3 over the current choice ("strong"
+on the scale of Kass & Raftery 1995), above 5 ("very strong") when it has more unknowns than the
+session has equations — except against a model with as many unknowns (offsets counted), which
+it replaces on any larger evidence (``axis-gain`` and ``gauge-gain``; ``element`` and ``full``)
+— and the reason quotes the Bayes factor. The "very strong" bar is the evidence guard of a
+session too short for the model: from 3 loadings (18 equations) the 42 unknowns of
+``gauge-gain+element`` are mostly held by their prior, and a chance misfit of a pure gain drift
+reached a log Bayes factor of 3.5 for it on the Nano43, where it cost 1.25 % FS against 0.51 %
+for ``gauge-gain``. The models whose scales are inferred
+(:data:`SCALED`: ``gauge-gain+offset`` after a tare, ``gauge-gain+element``, ``element``) enter
+with their evidence averaged over their scale grids (the scales integrated out,
+:mod:`~hydrolab.calibration.hierarchical`), so the Occam penalty of not knowing the scales is in
+their score; their fit is the posterior mean and their covariance the mixture covariance over the
+grid (σ̂² = 1). The order keeps ``gauge-gain+element`` before ``element`` although it has more
+unknowns: it nests ``element`` (s_g → 0) and keeps the gain structure, and a chance misfit of a
+gauge-gain session (a log Bayes factor of 6 for the element residuals was seen on the Nano43)
+must not hand the fit to 36 free elements on a small Bayes factor (+0.3 there): ``element`` must
+beat it by the same factor 3.
 [INFERRED: the hierarchical model, its grids and its place in the order are ours.] Evidence
 penalises unknowns the data do not need, so 3 loadings under a gauge-gain drift choose
 ``gauge-gain`` and 6 under element drift choose ``element`` or ``gauge-gain+element``. The
@@ -76,11 +94,13 @@ import numpy as np
 from hydrolab.calibration.hierarchical import (
     ELEMENT_GRID_PCT,
     GAIN_GRID_PCT,
+    OFFSET_GRID_PCT_FS,
     marginalise_scales,
 )
 from hydrolab.errors import ParameterError
 
-__all__ = ["DRIFT_MODELS", "HIERARCHICAL", "UnderdeterminedError", "DriftProblem", "DriftFit",
+__all__ = ["DRIFT_MODELS", "HIERARCHICAL", "SCALED", "UnderdeterminedError", "DriftProblem",
+           "DriftFit", "prior_groups", "map_scales",
            "fit_drift",
            "has_offset", "choose_model", "log_evidence", "fit_with_choice", "ModelChoice",
            "min_loadings", "model_jacobian", "n_params", "apply_params", "predict_loads"]
@@ -88,8 +108,13 @@ __all__ = ["DRIFT_MODELS", "HIERARCHICAL", "UnderdeterminedError", "DriftProblem
 #: The drift models, simplest first (the order breaks cross-validation ties).
 DRIFT_MODELS = ("axis-gain", "gauge-gain", "gauge-gain+offset", "gauge-gain+element", "element",
                 "full")
-#: Models whose prior is held by scales estimated from the session.
+#: The hierarchical reference model (gains and element residuals, both scales inferred): the
+#: predicted error of the narrower models is drawn under it.
 HIERARCHICAL = ("gauge-gain+element",)
+#: Models whose prior scales are inferred from the session (integrated out on a grid): the
+#: element drift scale of ``element``, both scales of ``gauge-gain+element`` and, after a tare,
+#: the offset scale of ``gauge-gain+offset``.
+SCALED = ("gauge-gain+offset", "gauge-gain+element", "element")
 
 
 class UnderdeterminedError(ParameterError):
@@ -112,6 +137,10 @@ def n_params(model: str) -> int:
 def has_offset(model: str, tare: bool) -> bool:
     """Whether the fit carries the free load offset ``d`` (gauge zero unknown)."""
     return model == "gauge-gain+offset" or not tare
+
+
+def _n_unknowns(model: str, tare: bool) -> int:
+    return n_params(model) + (6 if has_offset(model, tare) else 0)
 
 
 def min_loadings(model: str, tare: bool = True) -> int:
@@ -231,8 +260,9 @@ class DriftProblem:
     def design(self, model: str, scales_pct=None):
         """Weighted design ``X`` (6n, p[+6]), response ``y`` (6n,), prior precision ``P``.
 
-        ``scales_pct``: for ``gauge-gain+element``, the (gain, element) prior scales in %
-        (default ``drift_prior_pct`` for both; the fit infers them, :func:`fit_drift`).
+        ``scales_pct``: for the models of :data:`SCALED`, a dict of prior scales (%; offsets in
+        % FS) by group name (``gain``, ``element``, ``offset``; see :func:`prior_groups`); a
+        group not given takes ``drift_prior_pct`` (offsets: no prior).
         """
         J = model_jacobian(model, self.C0, self.dV)            # (n, 6, p)
         s = self.eq_std
@@ -240,18 +270,50 @@ class DriftProblem:
         X = J / s[None, :, None]
         p = X.shape[2]
         P = np.zeros(p)
+        sc = dict(scales_pct or {})
         if model == "element":
-            P[:] = 1.0 / (self.drift_prior_pct / 100) ** 2
+            P[:] = 1.0 / (sc.get("element", self.drift_prior_pct) / 100) ** 2
         if model in HIERARCHICAL:
-            sg, se = scales_pct or (self.drift_prior_pct, self.drift_prior_pct)
-            P[:6] = 1.0 / (sg / 100) ** 2
-            P[6:] = 1.0 / (se / 100) ** 2
+            P[:6] = 1.0 / (sc.get("gain", self.drift_prior_pct) / 100) ** 2
+            P[6:] = 1.0 / (sc.get("element", self.drift_prior_pct) / 100) ** 2
+        if model == "gauge-gain+offset" and "offset" in sc:
+            P[:] = 1.0 / (self.drift_prior_pct / 100) ** 2
         if has_offset(model, self.tare):
             D = np.broadcast_to((self.full_scale / s)[None, :, None] * np.eye(6)[None],
                                 (self.n, 6, 6))
             X = np.concatenate([X, D], axis=2)
-            P = np.concatenate([P, np.zeros(6)])
+            Po = np.zeros(6)
+            if "offset" in sc:
+                Po[:] = 1.0 / (sc["offset"] / 100) ** 2
+            P = np.concatenate([P, Po])
         return X.reshape(6 * self.n, -1), (r / s[None, :]).ravel(), P
+
+
+def prior_groups(problem: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0):
+    """The unknowns whose prior scale a :data:`SCALED` model infers, and the fixed priors.
+
+    Returns ``(groups, fixed_var)`` for
+    :func:`~hydrolab.calibration.hierarchical.marginalise_scales`
+    (``groups``: name -> (columns, grid in %)), or None when the model states its prior (or,
+    ``gauge-gain+offset`` without a tare, has nothing small to infer: its offset is the unknown
+    bias). Fixed priors: matrix unknowns outside a group ``drift_prior_pct``, load offsets
+    outside a group ``offset_prior_pct_fs`` of full scale.
+    """
+    if model not in SCALED or (model == "gauge-gain+offset" and not problem.tare):
+        return None
+    p = n_params(model)
+    q = p + (6 if has_offset(model, problem.tare) else 0)
+    fixed = np.full(q, np.nan)
+    fixed[p:] = (offset_prior_pct_fs / 100) ** 2
+    if model == "element":
+        groups = {"element": (np.arange(36), np.asarray(ELEMENT_GRID_PCT, float))}
+    elif model in HIERARCHICAL:
+        groups = {"gain": (np.arange(6), np.asarray(GAIN_GRID_PCT, float)),
+                  "element": (np.arange(6, 42), np.asarray(ELEMENT_GRID_PCT, float))}
+    else:
+        fixed[:p] = (problem.drift_prior_pct / 100) ** 2
+        groups = {"offset": (np.arange(p, p + 6), np.asarray(OFFSET_GRID_PCT_FS, float))}
+    return groups, fixed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -335,13 +397,12 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
             f"drift model {model!r} has {n_params(model)} unknowns"
             + (" plus 6 offsets" if has_offset(model, pr.tare) else "")
             + f" and needs at least {need} loading(s); the session has {pr.n}")
-    if model in HIERARCHICAL:
-        return _fit_hierarchical(pr, model)
     X, y, P = pr.design(model)
-    p = X.shape[1]
-    A = X.T @ X + np.diag(P)
-    # identifiability: the unpenalised directions must be excited by the loadings
+    # identifiability: the unpenalised directions must be excited by the loadings (the gains of
+    # gauge-gain+offset too: only its offsets are held by their inferred prior)
     free = P == 0
+    if model == "gauge-gain+offset" and pr.tare:
+        free[n_params(model):] = False
     if free.any():
         Xf = X[:, free]
         sv = np.linalg.svd(Xf, compute_uv=False)
@@ -352,6 +413,10 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
                 f"drift model {model!r}: the {pr.n} loading(s) do not excite all "
                 f"{int(free.sum())} unknowns (rank-deficient design); add loadings along other "
                 "directions")
+    if prior_groups(pr, model) is not None:
+        return _fit_hierarchical(pr, model)
+    p = X.shape[1]
+    A = X.T @ X + np.diag(P)
     theta_all = np.linalg.solve(A, X.T @ y)
     res = y - X @ theta_all
     rss = float(res @ res)
@@ -372,8 +437,8 @@ def fit_drift(problem: DriftProblem, model: str) -> DriftFit:
 
 def _fit_hierarchical(pr: DriftProblem, model: str, *, offset_prior_pct_fs: float = 1.0,
                       scales_pct=None) -> DriftFit:
-    """Posterior of ``gauge-gain+element`` with both drift scales integrated out (or held at
-    ``scales_pct`` = (gain, element) %, as the cross-validation folds do)."""
+    """Posterior of a :data:`SCALED` model with its drift scales integrated out (or held at
+    ``scales_pct``, a dict by group in %, as the cross-validation folds do)."""
     post = _hier_posterior(pr, model, offset_prior_pct_fs, scales_pct)
     X, y, _ = pr.design(model)
     k = n_params(model)
@@ -385,23 +450,29 @@ def _fit_hierarchical(pr: DriftProblem, model: str, *, offset_prior_pct_fs: floa
         cov = c
     theta = post.mean[:k]
     offset = post.mean[k:] * pr.full_scale if has_offset(model, pr.tare) else np.zeros(6)
-    sc = dict(gain=post.scales_pct["gain"], element=post.scales_pct["element"],
-              gain_map=post.map_scales_pct["gain"], element_map=post.map_scales_pct["element"])
+    sc = {}
+    for g in post.scales_pct:
+        sc[g] = post.scales_pct[g]
+        sc[f"{g}_map"] = post.map_scales_pct[g]
     return DriftFit(model=model, theta=theta, offset=offset, cov=cov,
                     matrix=apply_params(model, pr.C0, theta), sigma2=1.0, dof=0,
                     rss=float(res @ res), n_loadings=pr.n, matrix_prior=np.asarray(pr.C0, float),
                     scales_pct=sc)
 
 
+def map_scales(fit: DriftFit) -> dict | None:
+    """The most probable grid scales (%) of a :data:`SCALED` fit, by group (None otherwise)."""
+    if fit.scales_pct is None:
+        return None
+    return {g[:-4]: v for g, v in fit.scales_pct.items() if g.endswith("_map")}
+
+
 def _hier_posterior(pr: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0,
                     scales_pct=None):
     X, y, _ = pr.design(model)
-    fixed = np.full(X.shape[1], np.nan)
-    fixed[n_params(model):] = (offset_prior_pct_fs / 100) ** 2
-    gg, ge = ((GAIN_GRID_PCT, ELEMENT_GRID_PCT) if scales_pct is None
-              else ([scales_pct[0]], [scales_pct[1]]))
-    groups = {"gain": (np.arange(6), np.asarray(gg, float)),
-              "element": (np.arange(6, 42), np.asarray(ge, float))}
+    groups, fixed = prior_groups(pr, model, offset_prior_pct_fs)
+    if scales_pct is not None:
+        groups = {g: (cols, [scales_pct[g]]) for g, (cols, _) in groups.items()}
     return marginalise_scales(X, y, groups, fixed)
 
 
@@ -454,7 +525,7 @@ def log_evidence(problem: DriftProblem, model: str, *,
     A model with more unknowns spreads its prior over more data sets, so it wins only when the
     data need it (MacKay 1992, "Bayesian interpolation").
     """
-    if model in HIERARCHICAL:
+    if prior_groups(problem, model, offset_prior_pct_fs) is not None:
         return _hier_posterior(problem, model, offset_prior_pct_fs).log_evidence
     X, y, _ = problem.design(model)
     p = n_params(model)
@@ -468,13 +539,16 @@ def log_evidence(problem: DriftProblem, model: str, *,
 
 def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
                  selection: str = "evidence", parsimony: float = 0.2,
-                 strong: float = 3.0) -> ModelChoice:
+                 strong: float = 3.0, very_strong: float = 5.0) -> ModelChoice:
     """Choose the drift model from the session (see module docstring).
 
     ``selection="evidence"`` (default): the Bayesian evidence (:func:`log_evidence`) of the
     models the loadings identify, simplest first; a model with more unknowns replaces a simpler
     one only with a log Bayes factor above ``strong`` (3: "strong" evidence, Kass & Raftery
-    1995); ``"cv"``: the smallest leave-one-loading-out error,
+    1995), above ``very_strong`` (5: "very strong") when it has more unknowns than the session
+    has equations (``6·n``: a prior-held model such as ``gauge-gain+element`` from 3 loadings,
+    whose extra unknowns the loadings cannot determine); ``"cv"``: the smallest
+    leave-one-loading-out error,
     a model with more unknowns having to beat a simpler one by ``parsimony``. The
     cross-validation scores are computed either way (they are reported and floor σ̂²).
 
@@ -511,9 +585,8 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
         s_eq = problem.eq_std
         try:
             full_scales = None
-            if m in HIERARCHICAL:           # folds reuse the session's most probable scales
-                sc = fit_drift(problem, m).scales_pct
-                full_scales = (sc["gain_map"], sc["element_map"])
+            if prior_groups(problem, m) is not None:   # folds reuse the most probable scales
+                full_scales = map_scales(fit_drift(problem, m))
             for k in range(n):
                 train = problem.subset([j for j in range(n) if j != k])
                 f = (fit_drift(train, m) if full_scales is None
@@ -552,14 +625,23 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
             raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
         best = None
         for m in cands:                 # simplest first: a larger model needs strong evidence
-            if m in evid and (best is None or evid[m] > evid[best] + strong):
+            if m not in evid:
+                continue
+            if best is None:
+                best = m
+                continue
+            k_m = _n_unknowns(m, problem.tare)
+            bar = (0.0 if k_m == _n_unknowns(best, problem.tare)
+                   else very_strong if k_m > 6 * n else strong)
+            if evid[m] > evid[best] + bar:
                 best = m
         order = sorted(evid, key=evid.get, reverse=True)
         runner = next((m for m in order if m != best), None)
         why = f"{best}: Bayesian evidence over {n} loadings"
         if runner is not None:
             why += (f" (log Bayes factor {evid[best] - evid[runner]:+.3g} against {runner}; a "
-                    f"model with more unknowns needs > {strong:g})")
+                    f"model later in the order needs > {strong:g}, > {very_strong:g} with more "
+                    f"unknowns than the {6 * n} equations)")
         return ModelChoice(best, scores, why, zscale, evid)
     best = None
     for m in cands:                     # simplest first: a later model must win by `parsimony`

@@ -32,12 +32,17 @@ import numpy as np
 
 from hydrolab.errors import ParameterError
 
-__all__ = ["ScalePosterior", "marginalise_scales", "GAIN_GRID_PCT", "ELEMENT_GRID_PCT"]
+__all__ = ["ScalePosterior", "marginalise_scales", "GAIN_GRID_PCT", "ELEMENT_GRID_PCT",
+           "OFFSET_GRID_PCT_FS"]
 
 #: Grid of the gauge-gain drift scale (%), log-spaced [INFERRED].
 GAIN_GRID_PCT = np.geomspace(0.1, 10.0, 9)
 #: Grid of the element-residual drift scale (%), log-spaced [INFERRED].
 ELEMENT_GRID_PCT = np.geomspace(0.01, 10.0, 10)
+#: Grid of the scale of the load offsets a gauge-zero shift after the tare leaves (% FS),
+#: log-spaced [INFERRED: 0.01 % FS is no shift; a 20 mV shift of every gauge of the corpus's
+#: sensors gives 0.15–0.45 % FS per axis; 3 % FS is a gross one].
+OFFSET_GRID_PCT_FS = np.geomspace(0.01, 3.0, 8)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -235,9 +235,10 @@ class RecalibrationResult:
         elif self.model is not None:
             lines.append(f"  drift model: {self.model} (given)")
         if self.fit is not None and self.fit.scales_pct is not None:
-            sc = self.fit.scales_pct
-            lines.append(f"  drift scales inferred from the session: gauge gains "
-                         f"{sc['gain']:.3g} %, element residuals {sc['element']:.3g} %")
+            names = {"gain": "gauge gains", "element": "elements", "offset": "load offsets"}
+            lines.append("  drift scales inferred from the session: " + ", ".join(
+                f"{names.get(g, g)} {v:.3g} " + ("% FS" if g == "offset" else "%")
+                for g, v in self.fit.scales_pct.items() if not g.endswith("_map")))
         if self.predicted is not None:
             lines.append("  " + self.predicted.summary())
         return "\n".join(lines)

@@ -20,9 +20,10 @@ Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone by
 
 Methods: ``auto`` (model chosen from the session, least squares), ``ccd`` (the Fig. 21 loop over
 the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-true`` (least
-squares in the scenario's true model; for ``element`` that is the posterior mean under the
-true 3 % prior — an oracle no user has, since the drift scale is unknown in practice; for
-``mixed`` the hierarchical ``gauge-gain+element`` model with its scales inferred). The
+squares in the scenario's true model; for ``element`` the posterior mean with the element
+scale inferred from the session, for ``gauge-offset`` the gains with the offsets under their
+inferred prior, for ``mixed`` the hierarchical ``gauge-gain+element`` model with its scales
+inferred: the model is an oracle no user has, its scales are not). The
 traditional one-axis-at-a-time protocol (:mod:`~hydrolab.calibration.axes_protocol`, fitted
 without a prior) is run on the element-drifted sensors beside the sequential and fixed
 designs, from its own random stream. Also the accuracy against the number of loadings, the

@@ -13,9 +13,10 @@ import pytest
 from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
 from hydrolab.calibration.drift import (
     DRIFT_MODELS,
-    HIERARCHICAL,
+    SCALED,
     UnderdeterminedError,
     apply_params,
+    map_scales,
     n_params,
 )
 from hydrolab.calibration.fits import error_report
@@ -76,7 +77,7 @@ def test_noise_free_recovery_each_model(model):
     true = dataclasses.replace(base, matrix=apply_params(model, base.matrix, theta))
     ses = true.session(standard_fixtures(base.ranges)[12:24])      # 12 combined loads
     st = RecalibrationSettings(drift_prior_pct=1e6, load_std_pct_fs=0.5)   # prior ~ flat
-    if model in HIERARCHICAL:
+    if model in SCALED:
         # its prior scales are inferred (grid ≤ 10 %), never flat: state the (exact) loads as
         # known to 1e-6 % FS, so the data outweigh the prior by ~1e12 and the fit is exact
         st = RecalibrationSettings(load_std_pct_fs=1e-6, noise_std=0.0)
@@ -138,12 +139,20 @@ def test_ccd_reaches_least_squares_and_logs_steps():
     rng = np.random.default_rng(5)
     true = _drifted(base, "gauge", rng)
     ses = true.session(standard_loadings(4, base.ranges), seed=rng, load_error_pct_fs=0.5)
+    pr = drift_problem(base.matrix, ses, ranges=base.ranges, settings=ST)
     for model in ("gauge-gain", "element", "gauge-gain+offset"):
         ls = recalibrate(base.matrix, ses, "ls", model=model, ranges=base.ranges, settings=ST)
         cc = recalibrate(base.matrix, ses, "ccd", model=model, ranges=base.ranges, settings=ST)
         assert cc.success and len(cc.iterations) >= 2           # a move, then a confirmation
-        np.testing.assert_allclose(cc.matrix, ls.matrix, rtol=1e-6,
-                                   atol=1e-7 * np.abs(ls.matrix).max())
+        target = ls.matrix
+        if model in SCALED:
+            # scales inferred: the CCD runs at the most probable grid scales, so it must end at
+            # the posterior mode there (closed form), not at the scale-averaged mean
+            X, y, P = pr.design(model, map_scales(ls.fit))
+            mode = np.linalg.solve(X.T @ X + np.diag(P), X.T @ y)
+            target = apply_params(model, base.matrix, mode[:n_params(model)])
+        np.testing.assert_allclose(cc.matrix, target, rtol=1e-6,
+                                   atol=1e-7 * np.abs(target).max())
     assert "CCD loop steps" in cc.summary()
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from hydrolab.calibration.ccd_drift import ccd_drift_fit
 from hydrolab.calibration.designs import random_design, scale_into_envelope
@@ -93,7 +92,8 @@ def test_ccd_on_the_gains_reaches_the_posterior_mode():
                        ranges=base.ranges, settings=ST)
     fit, log, _, ok = ccd_drift_fit(pr, "gauge-gain+element")
     sc = fit_drift(pr, "gauge-gain+element").scales_pct
-    X, y, P = pr.design("gauge-gain+element", (sc["gain_map"], sc["element_map"]))
+    X, y, P = pr.design("gauge-gain+element",
+                        {"gain": sc["gain_map"], "element": sc["element_map"]})
     mode = np.linalg.solve(X.T @ X + np.diag(P), X.T @ y)
     assert ok and len(log) >= 2
     np.testing.assert_allclose(fit.theta[:6], mode[:6], atol=1e-7)
@@ -102,10 +102,6 @@ def test_ccd_on_the_gains_reaches_the_posterior_mode():
                                rtol=1e-6, atol=1e-9 * np.abs(base.matrix).max())
 
 
-@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
-                   reason="known bug (issue 11, open): on one of these mixed-drift sessions the "
-                          "model auto chooses returns a singular matrix and predicted_error "
-                          "fails; see the report")
 def test_predicted_error_covers_a_mixed_drift():
     """Gains ±3 % plus elements 0.3 % from 3 loadings (Mini40 FT17161, 10 copies, seed 7):
     whatever model auto picks, the predicted 95 % error is drawn under the hierarchical model

@@ -1,0 +1,151 @@
+"""Drift scales inferred from the session for ``element`` and ``gauge-gain+offset``: the offset
+model stays well-posed when 3 loadings cannot identify its offsets (the guard against the
+near-singular fit the free offsets gave), its inferred offset scale tells a moved gauge zero
+from none, and the element scale is learnt instead of taken from ``drift_prior_pct``."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from hydrolab.calibration.designs import random_design, scale_into_envelope
+from hydrolab.calibration.drift import apply_params, choose_model, fit_drift
+from hydrolab.calibration.fits import error_report
+from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
+from hydrolab.calibration.recalibrate import (
+    RecalibrationSettings,
+    drift_problem,
+    prior_problem,
+    recalibrate,
+)
+from hydrolab.calibration.scenarios import (
+    PLAN_POINTS,
+    drifted_copy,
+    scenario_session,
+    unsaturated,
+)
+from hydrolab.calibration.sensor import SensorModel
+from hydrolab.io.atical import read_cal
+
+ATI = Path(__file__).resolve().parents[1] / "data" / "ati"
+ST = RecalibrationSettings(load_std_pct_fs=0.5)
+
+
+def _nano25():
+    return SensorModel.from_calfile(read_cal(ATI / "FT4931.cal"),
+                                    bias=0.05 * np.random.default_rng(1).standard_normal(6))
+
+
+def _free_offset_fit(pr):
+    """The old fit: gains and load offsets by plain weighted least squares (no offset prior)."""
+    X, y, _ = pr.design("gauge-gain+offset")
+    th = np.linalg.lstsq(X, y, rcond=None)[0]
+    return apply_params("gauge-gain", pr.C0, th[:6])
+
+
+def test_offset_model_is_regularised_where_three_loadings_cannot_identify_it():
+    """Nano25 FT4931, the 3 loadings planned for gauge-gain, mixed drift (gains ±3 %, elements
+    0.3 %), 5 copies (seed 3). The free-offset least-squares fit — what ``auto`` returned when
+    the evidence chose this model (13.9 % FS in the benchmark) — is ill-conditioned here: worse
+    than 3 % FS on most copies (11 % median measured over 20). With the offset scale inferred,
+    the fit stays within 1 % FS (0.5–0.7 % measured) and within 0.3 % FS of the one-gain-per-gauge
+    fit, and the inferred offset scale stays below 0.3 % FS (no gauge zero moved)."""
+    base = _nano25()
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    plan = fx[plan_loadings(prior_problem(base.matrix, base.ranges, ST), fx, 3,
+                            model="gauge-gain", n_points=PLAN_POINTS)]
+    vl = unsaturated(base, scale_into_envelope(random_design(300, seed=2), base.ranges,
+                                               fill=0.95).physical, scale=False)
+    rng = np.random.default_rng(3)
+    free_bad = 0
+    for _ in range(5):
+        true = drifted_copy(base, "mixed", rng)
+        ses = scenario_session(true, plan, "mixed", seed=rng)
+        val = true.session(vl, seed=rng)
+        pr = drift_problem(base.matrix, ses, ranges=base.ranges, settings=ST)
+        free_bad += error_report(_free_offset_fit(pr), val, ranges=base.ranges).worst_pct_fs > 3
+        r = recalibrate(base.matrix, ses, "ls", model="gauge-gain+offset", ranges=base.ranges,
+                        settings=ST)
+        e = error_report(r.matrix, val, ranges=base.ranges).worst_pct_fs
+        g = recalibrate(base.matrix, ses, "ls", model="gauge-gain", ranges=base.ranges,
+                        settings=ST, predict=False)
+        eg = error_report(g.matrix, val, ranges=base.ranges).worst_pct_fs
+        assert e <= 1.0 and e <= eg + 0.3, (e, eg)
+        assert r.fit.scales_pct["offset"] < 0.3, r.fit.scales_pct
+        assert np.isfinite(r.predicted.worst_axis)
+    assert free_bad >= 3
+
+
+def test_inferred_offset_scale_sees_a_moved_gauge_zero():
+    """Mini40 FT17161, 3 loadings planned for gauge-gain+offset, gains ±3 % with the gauge zeros
+    moved N(0, 20 mV) after the tare (0.15–0.45 % FS per axis on this sensor) against the same
+    drift without the move: the inferred offset scale is larger with the move on 4 of 5 pairs
+    (seed 9; the offsets are 6 numbers seen through 18 noisy equations, so not always)."""
+    base = SensorModel.from_calfile(read_cal(ATI / "FT17161.cal"))
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    plan = fx[plan_loadings(prior_problem(base.matrix, base.ranges, ST), fx, 3,
+                            model="gauge-gain+offset")]
+    rng = np.random.default_rng(9)
+    larger = 0
+    for _ in range(5):
+        true = drifted_copy(base, "gauge-gain", rng)
+        sc = {}
+        for kind in ("gauge-gain", "gauge-offset"):
+            ses = scenario_session(true, plan, kind, seed=rng)
+            pr = drift_problem(base.matrix, ses, ranges=base.ranges, settings=ST)
+            sc[kind] = fit_drift(pr, "gauge-gain+offset").scales_pct["offset"]
+        larger += sc["gauge-offset"] > sc["gauge-gain"]
+    assert larger >= 4
+
+
+def test_element_scale_is_learnt_not_stated():
+    """Omega-free check on the Gamma FT11712: element drift 3 %, 10 loadings. The element model
+    gives nearly the same matrix whether the user states drift_prior_pct 0.5 % or 20 % (its scale
+    is inferred: elements within 0.05 % of each other), and the inferred scale is within a factor
+    2 of the true 3 % (grid step ×2.15)."""
+    base = SensorModel.from_calfile(read_cal(ATI / "FT11712.cal"))
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    plan = fx[plan_loadings(prior_problem(base.matrix, base.ranges, ST), fx, 10,
+                            model="element", exchange=False)]
+    rng = np.random.default_rng(12)
+    true = drifted_copy(base, "element", rng)
+    ses = true.session(plan, seed=rng, load_error_pct_fs=0.5)
+    mats = []
+    for sd in (0.5, 20.0):
+        st = dataclasses.replace(ST, drift_prior_pct=sd)
+        f = fit_drift(drift_problem(base.matrix, ses, ranges=base.ranges, settings=st),
+                      "element")
+        assert 1.5 < f.scales_pct["element"] < 6.0, f.scales_pct
+        mats.append(f.matrix)
+    np.testing.assert_allclose(mats[0], mats[1], rtol=5e-4, atol=1e-9)
+
+
+def test_models_of_equal_size_are_compared_without_the_occam_bar(monkeypatch):
+    """The choice rule with given evidences: axis-gain and gauge-gain have six unknowns each, so
+    the larger evidence wins although axis-gain is tried first (log Bayes factor +1); the
+    12-unknown gauge-gain+offset needs a log Bayes factor above 3 over it (+2.5 is not enough),
+    and element (36 unknowns) beats it with +4; gauge-gain+element, with more unknowns than the
+    session's equations, needs more than 5; element does not replace gauge-gain+element, earlier
+    in the order, with +0.5."""
+    from hydrolab.calibration import drift
+
+    base = SensorModel.from_calfile(read_cal(ATI / "FT24092.cal"))
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    ses = base.session(fx[12:18], seed=1, load_error_pct_fs=0.5)
+    pr = drift_problem(base.matrix, ses, ranges=base.ranges, settings=ST)
+    fake = {"axis-gain": 0.0, "gauge-gain": 1.0, "gauge-gain+offset": 3.5,
+            "gauge-gain+element": 2.0, "element": 5.0, "full": -50.0}
+    monkeypatch.setattr(drift, "log_evidence", lambda problem, model, **kw: fake[model])
+    cands = ("axis-gain", "gauge-gain", "gauge-gain+offset")
+    assert choose_model(pr, cands).model == "gauge-gain"
+    assert choose_model(pr, cands + ("element",)).model == "element"
+    # later in the order with fewer unknowns (element after gauge-gain+element) still needs > 3
+    # gauge-gain+element (42 unknowns > the 36 equations of 6 loadings) needs > 5: +3.5 is not
+    # enough, +5.5 is; element (+0.5 over it) then stays out
+    fake["gauge-gain+element"] = 4.5
+    assert choose_model(pr, cands + ("gauge-gain+element",)).model == "gauge-gain"
+    fake["gauge-gain+element"], fake["element"] = 6.5, 7.0
+    assert choose_model(pr, cands + ("gauge-gain+element", "element")).model == \
+        "gauge-gain+element"
