@@ -23,7 +23,10 @@ the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-tru
 squares in the scenario's true model; for ``element`` the posterior mean with the element
 scale inferred from the session, for ``gauge-offset`` the gains with the offsets under their
 inferred prior, for ``mixed`` the hierarchical ``gauge-gain+element`` model with its scales
-inferred: the model is an oracle no user has, its scales are not). The
+inferred: the model is an oracle no user has, its scales are not), and the two fits a user
+has without hydrolab: ``gauge-ls`` (one gain per gauge by least squares, whatever the drift) and
+``plain-ls`` (every element free, plain least squares; underdetermined below 6 loadings, shown
+as n/a). The
 traditional one-axis-at-a-time protocol (:mod:`~hydrolab.calibration.axes_protocol`, fitted
 without a prior) is run on the element-drifted sensors beside the sequential and fixed
 designs, from its own random stream. Also the accuracy against the number of loadings, the
@@ -42,7 +45,7 @@ import numpy as np
 from hydrolab._rng import as_generator
 from hydrolab.calibration.axes_protocol import SWEEP, axes_protocol, axes_protocol_loadings
 from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
-from hydrolab.calibration.drift import HIERARCHICAL
+from hydrolab.calibration.drift import HIERARCHICAL, UnderdeterminedError
 from hydrolab.calibration.fits import error_report, fit_traditional
 from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import (
@@ -64,7 +67,7 @@ SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
 #: Envelope loads of the planning criterion (the I-optimal plans of each scenario).
 PLAN_POINTS = 300
 #: Methods compared in every scenario.
-METHODS = ("auto", "ccd", "ridge", "ls-true")
+METHODS = ("auto", "ccd", "ridge", "ls-true", "gauge-ls", "plain-ls")
 
 
 def real_sensors(directory, *, omega160: bool = True):
@@ -204,13 +207,18 @@ class ScenarioResult:
                  f"  {'scenario':<13} {'n':>2} {'method':<8} {'median':>7} {'max':>7}  chosen"]
         for sc, (_, k) in SCENARIOS.items():
             for m in METHODS:
-                v = np.asarray(self.errors[sc][m])
+                v = np.asarray(self.errors[sc].get(m, [np.nan]))
+                if not np.isfinite(v).any():
+                    lines.append(f"  {sc:<13} {k:>2} {m:<8}     n/a (underdetermined)")
+                    continue
                 extra = ""
                 if m == "auto":
                     u, c = np.unique(self.chosen[sc], return_counts=True)
                     extra = ",".join(f"{a}:{b}" for a, b in zip(u, c, strict=True))
-                lines.append(f"  {sc:<13} {k:>2} {m:<8} {np.median(v):7.3f} {np.max(v):7.3f}  "
-                             f"{extra}")
+                if not np.isfinite(v).all():
+                    extra = f"underdetermined on {int(np.sum(~np.isfinite(v)))} of {v.size}"
+                lines.append(f"  {sc:<13} {k:>2} {m:<8} {np.nanmedian(v):7.3f} "
+                             f"{np.nanmax(v):7.3f}  {extra}")
             lines.append(f"  {sc:<13}    predicted 95 % worst-axis error: median "
                          f"{np.median(self.predicted[sc]):.3f}; covers validation on "
                          f"{100 * self.coverage(sc):.0f} %")
@@ -289,6 +297,12 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             errors[sc]["ridge"].append(_worst(fit(ses, "ridge").matrix, val, R))
             errors[sc]["ls-true"].append(_worst(fit(ses, "ls", model=mtrue,
                                                     predict=False).matrix, val, R))
+            for m, model in (("gauge-ls", "gauge-gain"), ("plain-ls", "full")):
+                try:
+                    C = fit(ses, "ls", model=model, predict=False).matrix
+                    errors[sc][m].append(_worst(C, val, R))
+                except UnderdeterminedError:
+                    errors[sc][m].append(np.nan)
         for key, ns in sweeps.items():
             true = drifted_copy(base, key, rng)
             val = true.session(vl, seed=rng)

@@ -32,6 +32,12 @@ def test_scenarios_on_a_real_nano17():
     assert np.max(r.ccd_ratio) <= 1.10
     assert np.median(r.errors["gauge-gain"]["auto"]) < np.median(r.errors["gauge-gain"]["ridge"])
     assert set(r.targets()) >= {"gauge-3<=1", "element-6<=1", "ccd<=1.1ls", "coverage>=90"}
+    # the user's own alternatives: plain least squares cannot be fitted from 3 loadings (36
+    # unknowns, 18 equations); one gain per gauge misses an element drift (2-4 % FS measured
+    # against 0.5-0.9 % for auto)
+    assert np.all(np.isnan(r.errors["gauge-gain"]["plain-ls"]))
+    assert np.median(r.errors["element"]["auto"]) < np.median(r.errors["element"]["gauge-ls"])
+    assert "plain-ls" in r.summary() and "n/a (underdetermined)" in r.summary()
     assert "Nano17 FT8884" in r.summary()
 
 
