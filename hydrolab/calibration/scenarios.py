@@ -189,6 +189,11 @@ class ScenarioResult:
         big = 13.0
         out = {"gauge-3<=1": bool(np.max(self.errors["gauge-gain"]["auto"]) <= self.tol_pct_fs),
                "element-6<=1": bool(np.max(self.errors["element"]["auto"]) <= self.tol_pct_fs),
+               # beyond the list: the same 1 % FS from 3 loadings when gauge zeros also
+               # moved after the tare, and under the gain + small element mixture
+               "offset-3<=1": bool(np.max(self.errors["gauge-offset"]["auto"])
+                                   <= self.tol_pct_fs),
+               "mixed-3<=1": bool(np.max(self.errors["mixed"]["auto"]) <= self.tol_pct_fs),
                "ccd<=1.1ls": bool(np.max(self.ccd_ratio) <= 1.10),
                "coverage>=90": self.coverage() >= 0.90}
         for key, (_, E) in self.sweep.items():
