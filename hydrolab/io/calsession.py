@@ -160,11 +160,27 @@ class CalibrationSession:
 
 
 def parse_session(text: str, *, path=None) -> CalibrationSession:
-    """Parse the text of a session CSV; see :func:`read_session`."""
+    """Parse the text of a session CSV; see :func:`read_session`.
+
+    Steps: :func:`_session_lines` (metadata, header, rows), :func:`_check_header`,
+    :func:`_session_values` (numbers, finite, gauge range), loads converted to SI.
+    """
+    metadata, header, header_line, rows, line_numbers = _session_lines(text, path)
+    _check_header(header, header_line, path)
+    if not rows:
+        raise DataError("no data rows", path=path)
+    fu, tu = _parse_units(metadata.get("units", "SI"), path=path)
+    data, run_ids = _session_values(rows, line_numbers, header, path)
+    loads = data[:, :6] * si_row_factors(fu, tu)
+    return CalibrationSession(loads, data[:, 6:], metadata, run_ids)
+
+
+def _session_lines(text: str, path):
+    """``(metadata, header cells, header line, data rows as cells, their line numbers)``:
+    ``# key: value`` lines before the header are metadata, other ``#`` lines comments."""
     metadata = {}
-    header = None
-    rows = []
-    line_numbers = []
+    header, header_line = None, None
+    rows, line_numbers = [], []
     for lineno, raw in enumerate(io.StringIO(text), start=1):
         line = raw.strip()
         if not line:
@@ -177,13 +193,17 @@ def parse_session(text: str, *, path=None) -> CalibrationSession:
             continue
         cells = [c.strip() for c in line.split(",")]
         if header is None:
-            header = cells
-            header_line = lineno
+            header, header_line = cells, lineno
             continue
         rows.append(cells)
         line_numbers.append(lineno)
     if header is None:
         raise DataError("no header row (expected Fx,Fy,Fz,Tx,Ty,Tz,g0..g5)", path=path)
+    return metadata, header, header_line, rows, line_numbers
+
+
+def _check_header(header, header_line: int, path) -> None:
+    """No column twice, every required column present, nothing unknown but ``run_id``."""
     seen = set()
     for j, name in enumerate(header, start=1):
         if name in seen:
@@ -198,10 +218,13 @@ def parse_session(text: str, *, path=None) -> CalibrationSession:
     unknown = [c for c in header if c not in required and c != "run_id"]
     if unknown:
         raise DataError(f"unknown column(s) {unknown}", path=path, line=header_line)
-    if not rows:
-        raise DataError("no data rows", path=path)
-    units = metadata.get("units", "SI")
-    fu, tu = _parse_units(units, path=path)
+
+
+def _session_values(rows, line_numbers, header, path):
+    """The ``(n, 12)`` loads and gauge voltages (file units) and the run ids (None without a
+    ``run_id`` column); a ragged row, a non-numeric or non-finite cell or a gauge voltage
+    beyond :data:`MAX_GAUGE_VOLTS` is named by line and column."""
+    required = AXES + GAUGES
     idx = {c: header.index(c) for c in header}
     data = np.empty((len(rows), 12))
     run_ids = [] if "run_id" in idx else None
@@ -225,8 +248,7 @@ def parse_session(text: str, *, path=None) -> CalibrationSession:
             data[r, j] = x
         if run_ids is not None:
             run_ids.append(cells[idx["run_id"]])
-    loads = data[:, :6] * si_row_factors(fu, tu)
-    return CalibrationSession(loads, data[:, 6:], metadata, run_ids)
+    return data, run_ids
 
 
 def read_session(path) -> CalibrationSession:

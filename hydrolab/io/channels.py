@@ -95,6 +95,24 @@ def read_channel_map(path) -> ChannelMap:
         a column given neither a ``column`` nor a ``value``.
     """
     path = str(path)
+    doc = _load_map(path)
+    delimiter, comment, skip = _file_options(doc.get("file", {}), path)
+    meta = {}
+    for k, v in doc.get("meta", {}).items():
+        if isinstance(v, (dict, list)):
+            raise DataError(f"[meta] {k}: expected a number or a string", path=path)
+        meta[k] = str(v) if not isinstance(v, float) else repr(v)
+    cols = doc.get("columns")
+    if not isinstance(cols, dict) or not cols:
+        raise DataError("[columns]: missing; map at least t, u, us, xp, p1, p2, ps, pt",
+                        path=path)
+    columns = {name: _column(name, spec, path) for name, spec in cols.items()}
+    return ChannelMap(delimiter=delimiter, comment=comment, skip_rows=skip, meta=meta,
+                      columns=columns, path=path)
+
+
+def _load_map(path: str) -> dict:
+    """The TOML document of a channel map, with its version and tables checked."""
     try:
         raw = Path(path).read_bytes()
     except FileNotFoundError:
@@ -110,7 +128,11 @@ def read_channel_map(path) -> ChannelMap:
     if unknown:
         raise DataError(f"unknown table(s) {sorted(unknown)}; expected [file], [meta], "
                         "[columns]", path=path)
-    f = doc.get("file", {})
+    return doc
+
+
+def _file_options(f: dict, path: str):
+    """``(delimiter, comment, skip_rows)`` of the ``[file]`` table, checked."""
     if set(f) - _FILE_KEYS:
         raise DataError(f"[file]: unknown key(s) {sorted(set(f) - _FILE_KEYS)}; expected "
                         f"{sorted(_FILE_KEYS)}", path=path)
@@ -125,44 +147,36 @@ def read_channel_map(path) -> ChannelMap:
                         path=path)
     if isinstance(skip, bool) or not isinstance(skip, int) or skip < 0:
         raise DataError(f"[file] skip_rows: expected an integer >= 0, got {skip!r}", path=path)
-    meta = {}
-    for k, v in doc.get("meta", {}).items():
-        if isinstance(v, (dict, list)):
-            raise DataError(f"[meta] {k}: expected a number or a string", path=path)
-        meta[k] = str(v) if not isinstance(v, float) else repr(v)
-    cols = doc.get("columns")
-    if not isinstance(cols, dict) or not cols:
-        raise DataError("[columns]: missing; map at least t, u, us, xp, p1, p2, ps, pt",
+    return delimiter, comment, skip
+
+
+def _column(name: str, spec, path: str) -> dict:
+    """One ``[columns]`` entry: ``{"value"}`` (a constant in SI) or ``{"column", "factor",
+    "offset"}`` (the unit's factor times ``scale``)."""
+    where = f"[columns] {name}"
+    if isinstance(spec, str):
+        spec = {"column": spec}
+    if not isinstance(spec, dict):
+        raise DataError(f"{where}: expected {{ column = ..., unit = ... }} or "
+                        "{ value = ... }", path=path)
+    if set(spec) - _COL_KEYS:
+        raise DataError(f"{where}: unknown key(s) {sorted(set(spec) - _COL_KEYS)}; "
+                        f"expected {sorted(_COL_KEYS)}", path=path)
+    if "value" in spec:
+        if "column" in spec:
+            raise DataError(f"{where}: give either column or value, not both", path=path)
+        return {"value": _num(spec["value"], f"{where} value", path)}
+    if not isinstance(spec.get("column"), str):
+        raise DataError(f"{where}: expected column = \"name in the file\" (or value = "
+                        "a constant in SI)", path=path)
+    unit = spec.get("unit")
+    if unit is not None and unit not in UNITS:
+        raise DataError(f"{where}: unknown unit {unit!r}; known: {', '.join(UNITS)}",
                         path=path)
-    columns = {}
-    for name, spec in cols.items():
-        where = f"[columns] {name}"
-        if isinstance(spec, str):
-            spec = {"column": spec}
-        if not isinstance(spec, dict):
-            raise DataError(f"{where}: expected {{ column = ..., unit = ... }} or "
-                            "{ value = ... }", path=path)
-        if set(spec) - _COL_KEYS:
-            raise DataError(f"{where}: unknown key(s) {sorted(set(spec) - _COL_KEYS)}; "
-                            f"expected {sorted(_COL_KEYS)}", path=path)
-        if "value" in spec:
-            if "column" in spec:
-                raise DataError(f"{where}: give either column or value, not both", path=path)
-            columns[name] = {"value": _num(spec["value"], f"{where} value", path)}
-            continue
-        if not isinstance(spec.get("column"), str):
-            raise DataError(f"{where}: expected column = \"name in the file\" (or value = "
-                            "a constant in SI)", path=path)
-        unit = spec.get("unit")
-        if unit is not None and unit not in UNITS:
-            raise DataError(f"{where}: unknown unit {unit!r}; known: {', '.join(UNITS)}",
-                            path=path)
-        factor = (UNITS[unit] if unit else 1.0) * _num(spec.get("scale", 1.0),
-                                                       f"{where} scale", path)
-        columns[name] = {"column": spec["column"], "factor": factor,
-                         "offset": _num(spec.get("offset", 0.0), f"{where} offset", path)}
-    return ChannelMap(delimiter=delimiter, comment=comment, skip_rows=skip, meta=meta,
-                      columns=columns, path=path)
+    factor = (UNITS[unit] if unit else 1.0) * _num(spec.get("scale", 1.0),
+                                                   f"{where} scale", path)
+    return {"column": spec["column"], "factor": factor,
+            "offset": _num(spec.get("offset", 0.0), f"{where} offset", path)}
 
 
 def read_mapped(path, mapping) -> ExperimentLog:

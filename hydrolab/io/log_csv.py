@@ -42,43 +42,73 @@ def _locate_bad_cell(rows, linenos, names, path, exc):
 
 
 def parse_csv(text: str, path):
-    """Parse CSV text into (columns, meta, where) without the content checks of validate."""
-    if "\n" not in text and "\r" in text:
-        lines = text.split("\r")
+    """Parse CSV text into (columns, meta, where) without the content checks of validate.
+
+    Steps: :func:`_split_lines`, :func:`_parse_meta` (the ``#`` lines before the header),
+    :func:`_parse_header`, :func:`_data_rows`, then the numbers (``np.loadtxt``; a cell that
+    is not a number is located and named).
+    """
+    lines = _split_lines(text)
+    meta, meta_lines, header_index = _parse_meta(lines, path)
+    header_line = header_index + 1
+    names = _parse_header(lines[header_index], path, header_line)
+    ncols = len(names)
+    rows, linenos = _data_rows(lines, header_index, ncols, path)
+    if rows:
+        try:
+            values = np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",", comments=None,
+                                dtype=np.float64, ndmin=2)
+        except ValueError as exc:
+            _locate_bad_cell(rows, linenos, names, path, exc)
     else:
-        lines = text.replace("\r\n", "\n").split("\n")
+        values = np.empty((0, ncols))
+    columns = {name: values[:, j] for j, name in enumerate(names)}
+    where = Where(path, kind="csv", row_lines=np.asarray(linenos), meta_lines=meta_lines,
+                   header_line=header_line)
+    return columns, meta, where
+
+
+def _split_lines(text: str) -> list:
+    """Lines of ``text`` with any of the three line endings (old-Mac ``\\r`` alone too)."""
+    if "\n" not in text and "\r" in text:
+        return text.split("\r")
+    return text.replace("\r\n", "\n").split("\n")
+
+
+def _parse_meta(lines, path):
+    """The ``# key: value`` lines before the header: ``(meta, line of each key, index of the
+    header line)``; an empty or repeated key is an error, other ``#`` lines are comments."""
     meta, meta_lines = {}, {}
-    header_index = None
     for index, line in enumerate(lines):
         stripped = line.strip()
         if not stripped:
             continue
-        if stripped[0] == "#":
-            pair = meta_line(line.lstrip())
-            if pair is None:
-                continue
-            key, value = pair
-            if not key:
-                raise DataError("metadata line with an empty key", path=path, line=index + 1)
-            if key in meta:
-                raise DataError(
-                    f"metadata key {key!r} repeated: first on line {meta_lines[key]}, again on "
-                    f"line {index + 1}",
-                    path=path, line=index + 1,
-                )
-            meta[key] = value
-            meta_lines[key] = index + 1
+        if stripped[0] != "#":
+            return meta, meta_lines, index
+        pair = meta_line(line.lstrip())
+        if pair is None:
             continue
-        header_index = index
-        break
-    if header_index is None:
-        raise DataError(
-            "no header row: expected a line of column names (t,u,us,xp,p1,p2,ps,pt) after the"
-            " '#' metadata lines",
-            path=path,
-        )
-    header_line = header_index + 1
-    names = [name.strip() for name in lines[header_index].split(",")]
+        key, value = pair
+        if not key:
+            raise DataError("metadata line with an empty key", path=path, line=index + 1)
+        if key in meta:
+            raise DataError(
+                f"metadata key {key!r} repeated: first on line {meta_lines[key]}, again on "
+                f"line {index + 1}",
+                path=path, line=index + 1,
+            )
+        meta[key] = value
+        meta_lines[key] = index + 1
+    raise DataError(
+        "no header row: expected a line of column names (t,u,us,xp,p1,p2,ps,pt) after the"
+        " '#' metadata lines",
+        path=path,
+    )
+
+
+def _parse_header(line: str, path, header_line: int) -> list:
+    """Column names of the header row: not numbers, none empty, none repeated."""
+    names = [name.strip() for name in line.split(",")]
     if all(NUMBER.fullmatch(name) for name in names):
         raise DataError(
             "the header row is missing: this line holds numbers, expected column names such as"
@@ -96,7 +126,13 @@ def parse_csv(text: str, path):
                 path=path, line=header_line, column=name,
             )
         positions[name] = position
-    ncols = len(names)
+    return names
+
+
+def _data_rows(lines, header_index: int, ncols: int, path):
+    """The data rows after the header (blank lines and ``#`` comments skipped) and their line
+    numbers; a metadata line there, or a row with another cell count, is an error."""
+    header_line = header_index + 1
     rows, linenos = [], []
     for index in range(header_index + 1, len(lines)):
         line = lines[index]
@@ -120,18 +156,7 @@ def parse_csv(text: str, path):
             )
         rows.append(line)
         linenos.append(index + 1)
-    if rows:
-        try:
-            values = np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",", comments=None,
-                                dtype=np.float64, ndmin=2)
-        except ValueError as exc:
-            _locate_bad_cell(rows, linenos, names, path, exc)
-    else:
-        values = np.empty((0, ncols))
-    columns = {name: values[:, j] for j, name in enumerate(names)}
-    where = Where(path, kind="csv", row_lines=np.asarray(linenos), meta_lines=meta_lines,
-                   header_line=header_line)
-    return columns, meta, where
+    return rows, linenos
 
 
 def read_csv_log(path) -> ExperimentLog:

@@ -104,6 +104,15 @@ class ChainState:
         """True when every row is filled."""
         return self.i >= self.n_total
 
+    def count_block(self, accepted, n_evals: int, n_outbound: int, rejected: int, n: int):
+        """Add one block's counts: acceptances per DR stage, model calls, proposals out of
+        bounds, rejections and iterations (``n``; also since the last adaptation point)."""
+        self.n_accept += np.asarray(accepted, dtype=np.int64)
+        self.n_evals += n_evals
+        self.n_outbound += n_outbound
+        self.rej_since += rejected
+        self.n_since += n
+
 
 def initial_state(post: Posterior, settings: DRAMSettings, R0, n_total, rng,
                   init_weight: int = 0) -> ChainState:
@@ -273,10 +282,8 @@ def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
     s2 = draws.steps[1] if ntry >= 2 else None
     qlog, logu, logu1, gam, n0s20 = draws.qlog, draws.logu, draws.logu1, draws.gam, draws.n0s20
     # ---- loop state in locals
-    evaluate = post.evaluate
-    bounded = post.space.is_bounded
-    lo = np.ascontiguousarray(post.space.u_lower)
-    hi = np.ascontiguousarray(post.space.u_upper)
+    evaluate, bounded = post.evaluate, post.space.is_bounded
+    lo, hi = np.ascontiguousarray(post.space.u_lower), np.ascontiguousarray(post.space.u_upper)
     x, lp, rest, ss = st.x, st.lp, st.rest, st.ss
     inv_s2 = 1.0 / st.sigma2 if is_ss else None
     chain, lpc, stg, evc = st.chain, st.lp_chain, st.stage, st.evals
@@ -346,8 +353,4 @@ def _run_block(st: ChainState, post: Posterior, settings: DRAMSettings, n: int):
     if gibbs:
         st.sigma2 = 1.0 / inv_s2
     st.i = i
-    st.n_accept += np.asarray(acc, dtype=np.int64)
-    st.n_evals += n_evals
-    st.n_outbound += n_out
-    st.rej_since += rej
-    st.n_since += n
+    st.count_block(acc, n_evals, n_out, rej, n)

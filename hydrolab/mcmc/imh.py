@@ -374,6 +374,24 @@ def _load(path, task: IMHTask, post: Posterior):
 
 
 # ------------------------------------------------------------------------------ run
+def _resume_or_start(task: IMHTask, post: Posterior, path) -> IMHState:
+    """The state in the checkpoint ``path`` when resuming (a damaged latest generation falls
+    back to the previous one, or the run restarts from its seed: the same draws, reported by
+    name, :func:`~hydrolab.mcmc.checkpoint.repair_generations`), else a fresh start (saved
+    at once when checkpointing)."""
+    if path is not None and task.resume:
+        note = ckpt.repair_generations(path, lambda p: _load(p, task, post), "imh run",
+                                       lambda st_: f"row {st_.i}")
+        if note:
+            warnings.warn(note, CheckpointWarning, stacklevel=3)
+        if path.exists():
+            return _load(path, task, post)
+    st = _start(task, post)
+    if path is not None:
+        _save(path, st, task.fingerprint)
+    return st
+
+
 def run_imh(task: IMHTask) -> dict:
     """Run (or resume) a batched independence sampler; module level for executors."""
     post = Posterior(task.model, task.space)
@@ -382,20 +400,7 @@ def run_imh(task: IMHTask) -> dict:
     m, tune_rows, cap, check, first = _layout(K, task.n_tune, task.n_draws, s)
     t0 = time.perf_counter()
     path = None if task.checkpoint_dir is None else ckpt.run_path(task.checkpoint_dir)
-    st = None
-    if path is not None and task.resume:
-        # a damaged latest generation falls back to the previous one, or the run restarts
-        # from its seed (the same draws), reported by name (checkpoint.repair_generations)
-        note = ckpt.repair_generations(path, lambda p: _load(p, task, post), "imh run",
-                                       lambda st_: f"row {st_.i}")
-        if note:
-            warnings.warn(note, CheckpointWarning, stacklevel=2)
-        if path.exists():
-            st = _load(path, task, post)
-    if st is None:
-        st = _start(task, post)
-        if path is not None:
-            _save(path, st, task.fingerprint)
+    st = _resume_or_start(task, post, path)
     prop = _proposal(st, task)
     bar = None
     if task.progress:

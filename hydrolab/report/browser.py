@@ -108,6 +108,26 @@ def _page_file(url: str) -> Path | None:
     return Path(unquote(parts.path)) if parts.scheme == "file" else None
 
 
+def _link_targets(links, errors: list):
+    """The local files the contents page links to, each with the anchors asked of it, and
+    the number of local links; a link to a missing file is added to ``errors``."""
+    targets: dict[Path, set] = {}
+    n_links = 0
+    for url in links:
+        f = _page_file(url)
+        if f is None:
+            continue   # an outside link is not a load; the pages contain none anyway
+        n_links += 1
+        frag = unquote(urlsplit(url).fragment)
+        if not f.exists():
+            errors.append(f"index.html: link to missing file {f.name}")
+            continue
+        targets.setdefault(f, set())
+        if frag:
+            targets[f].add(frag)
+    return targets, n_links
+
+
 def check_report(index, *, screenshot=None, follow: bool = True) -> dict:
     """Open ``index`` (the contents page) and every page it links to; check each.
 
@@ -139,7 +159,7 @@ def check_report(index, *, screenshot=None, follow: bool = True) -> dict:
         raise FileNotFoundError("chromium and chromedriver are not installed "
                                 "(apt-get install -y chromium chromium-driver)")
     screenshot = index.with_suffix(".png") if screenshot is None else Path(screenshot)
-    errors, n_img, n_links, pages = [], 0, 0, {}
+    errors, n_img, pages = [], 0, {}
     with tempfile.TemporaryDirectory(prefix="hydrolab-browser-") as profile:
         drv = _Driver(*found, profile)
         try:
@@ -159,19 +179,7 @@ def check_report(index, *, screenshot=None, follow: bool = True) -> dict:
             shot = base64.b64decode(drv.s("GET", "/screenshot"))
             write_bytes_atomic(screenshot, shot)
             pages[index] = True
-            targets: dict[Path, set] = {}
-            for url in links:
-                f = _page_file(url)
-                if f is None:
-                    continue   # an outside link is not a load; the pages contain none anyway
-                n_links += 1
-                frag = unquote(urlsplit(url).fragment)
-                if not f.exists():
-                    errors.append(f"index.html: link to missing file {f.name}")
-                    continue
-                targets.setdefault(f, set())
-                if frag:
-                    targets[f].add(frag)
+            targets, n_links = _link_targets(links, errors)
             for f, frags in targets.items():
                 if f.suffix != ".html":
                     continue
