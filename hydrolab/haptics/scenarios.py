@@ -134,7 +134,6 @@ def warm_up() -> None:
 
 def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | None = None,
                 sensor: SensorSetup | None = None, settings: TeleopSettings | None = None,
-                environment=None, operator: ScriptedOperator | None = None,
                 phantom: PhantomSpec | None = None, seed=0, realtime: bool = False,
                 device=None, supervisor=None, params=None, switch=None) -> TeleopResult:
     """Run a teleoperation scenario and measure it.
@@ -142,14 +141,17 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     Parameters
     ----------
     scenario : Scenario or str
-        A :class:`Scenario` or a name of :data:`SCENARIOS`.
+        A :class:`Scenario` or a name of :data:`SCENARIOS`. Another environment or operator:
+        ``dataclasses.replace(get_scenario(name), environment=..., operator=...)``.
     duration : float, optional
         Seconds (default the scenario's).
     sensor : SensorSetup, optional
         True sensor and the calibration applied (default a perfectly calibrated synthetic
         Omega160).
-    settings, environment, operator, phantom : optional
+    settings : TeleopSettings, optional
         Override the scenario's.
+    phantom : PhantomSpec, optional
+        The simulated PHANTOM's specification (default the Premium 1.5 6-DOF's).
     seed : int or Generator
         Sensor and encoder noise; the same seed gives the same bytes in lock-step mode.
     realtime : bool
@@ -177,8 +179,7 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
         ``supervisor`` attribute is the :class:`~hydrolab.haptics.supervised.SwitchSupervisor`
         (requests and proposals of every round; not saved), else None.
     """
-    sc, st, env, op, sensor, T, n = _resolve(scenario, settings, environment, operator, sensor,
-                                            duration)
+    sc, st, env, op, sensor, T, n = _resolve(scenario, settings, sensor, duration)
     switch = _switch_settings(switch, realtime=realtime, device=device, supervisor=supervisor)
     warm_up()
     rng = as_generator(seed)
@@ -223,7 +224,7 @@ def teleoperate(scenario: Scenario | str = "ball-contact", *, duration: float | 
     return TeleopResult(cols, metrics, meta, success=success, message=message, supervisor=sup)
 
 
-def _resolve(scenario, settings, environment, operator, sensor, duration):
+def _resolve(scenario, settings, sensor, duration):
     """The scenario with the caller's overrides, checked: ``(scenario, settings, environment,
     operator, sensor, duration, ticks)``."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -232,8 +233,7 @@ def _resolve(scenario, settings, environment, operator, sensor, duration):
     st = sc.settings if settings is None else settings
     if not isinstance(st, TeleopSettings):
         raise ParameterError("settings must be a TeleopSettings")
-    env = sc.environment if environment is None else environment
-    op = sc.operator if operator is None else operator
+    env, op = sc.environment, sc.operator
     sensor = SensorSetup() if sensor is None else sensor
     if not isinstance(sensor, SensorSetup):
         raise ParameterError("sensor must be a SensorSetup")
