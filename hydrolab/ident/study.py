@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._atomic import write_text_atomic
+from hydrolab._files import read_text
 from hydrolab._imports import arviz
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.ident.executors import RunOptions, dask_executor, process_executor
@@ -91,6 +93,10 @@ class StudyTask:
                      for p in self.logs]}))
 
 
+#: Version of the JSON document :meth:`StudyResult.save` writes.
+STUDY_FORMAT = 1
+
+
 @dataclass(frozen=True)
 class StudyResult:
     """Outcome of :func:`run_study`.
@@ -116,6 +122,56 @@ class StudyResult:
     def success(self) -> bool:
         """True when no task failed."""
         return not self.failed
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (paths as strings)."""
+        return {"format": STUDY_FORMAT, "out_dir": str(self.out_dir),
+                "paths": {n: str(p) for n, p in self.paths.items()}, "ran": list(self.ran),
+                "skipped": list(self.skipped), "failed": dict(self.failed)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StudyResult:
+        """Inverse of :meth:`to_dict`.
+
+        Raises
+        ------
+        DataError
+            If ``d`` is not a study-result document.
+        """
+        try:
+            if d["format"] != STUDY_FORMAT:
+                raise ValueError(f"format {d['format']!r}, expected {STUDY_FORMAT}")
+            return cls(out_dir=Path(d["out_dir"]),
+                       paths={str(n): Path(p) for n, p in d["paths"].items()},
+                       ran=tuple(str(n) for n in d["ran"]),
+                       skipped=tuple(str(n) for n in d["skipped"]),
+                       failed={str(n): str(m) for n, m in d["failed"].items()})
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise DataError(f"not a hydrolab study result ({exc})") from None
+
+    def save(self, path) -> None:
+        """Write the result as JSON to ``path`` (atomically)."""
+        write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path) -> StudyResult:
+        """Read a result written by :meth:`save`.
+
+        Raises
+        ------
+        DataError
+            Naming the file: missing, not JSON, or not a study result.
+        """
+        path = Path(path)
+        try:
+            d = json.loads(read_text(path, "study result JSON"))
+        except json.JSONDecodeError as exc:
+            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
+                            column=exc.colno) from None
+        try:
+            return cls.from_dict(d)
+        except DataError as exc:
+            raise DataError(exc.bare_message, path=path) from None
 
     def summary(self) -> str:
         """One line per task."""

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolab._atomic import write_text_atomic
 from hydrolab._files import read_text
 from hydrolab._json import jsonable
 from hydrolab.errors import DataError
@@ -254,7 +255,7 @@ class OptimizeResult:
     def save(self, path) -> Path:
         """Write the result as JSON to ``path`` and return the path."""
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), allow_nan=False))
+        write_text_atomic(path, json.dumps(self.to_dict(), allow_nan=False))
         return path
 
     @classmethod
