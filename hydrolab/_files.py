@@ -9,6 +9,7 @@ instead of a ``UnicodeDecodeError`` or ``IsADirectoryError`` traceback.
 from __future__ import annotations
 
 import gc
+import json
 import re
 import sys
 import tomllib
@@ -105,6 +106,22 @@ def decode_text(raw: bytes, path, what: str = "file") -> str:
 def read_text(path, what: str = "file") -> str:
     """The UTF-8 text of ``path``: :func:`read_bytes` then :func:`decode_text`."""
     return decode_text(read_bytes(path, what), path, what)
+
+
+def read_json(path, what: str = "JSON file"):
+    """The JSON document in ``path`` (:func:`read_text`, then :func:`json.loads`).
+
+    Raises
+    ------
+    DataError
+        Missing or unreadable file, not UTF-8, or not JSON (with the line and column).
+    """
+    text = read_text(path, what)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
+                        column=exc.colno) from None
 
 
 _TOML_WHERE = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolab._atomic import write_text_atomic
-from hydrolab._files import read_text
+from hydrolab._files import read_json
 from hydrolab._imports import arviz
 from hydrolab.errors import DataError, ParameterError
 from hydrolab.ident.executors import RunOptions, dask_executor, process_executor
@@ -163,11 +163,7 @@ class StudyResult:
             Naming the file: missing, not JSON, or not a study result.
         """
         path = Path(path)
-        try:
-            d = json.loads(read_text(path, "study result JSON"))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
-                            column=exc.colno) from None
+        d = read_json(path, "study result JSON")
         try:
             return cls.from_dict(d)
         except DataError as exc:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolab._atomic import write_text_atomic
-from hydrolab._files import read_text
+from hydrolab._files import read_json
 from hydrolab._json import jsonable
 from hydrolab.errors import DataError
 
@@ -268,11 +268,7 @@ class OptimizeResult:
             If the file is not valid JSON or not a result document.
         """
         path = Path(path)
-        try:
-            d = json.loads(read_text(path, "optimisation result JSON"))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
-                            column=exc.colno) from None
+        d = read_json(path, "optimisation result JSON")
         try:
             return cls.from_dict(d)
         except DataError as exc:
