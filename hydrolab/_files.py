@@ -108,20 +108,28 @@ def read_text(path, what: str = "file") -> str:
     return decode_text(read_bytes(path, what), path, what)
 
 
-def read_json(path, what: str = "JSON file"):
-    """The JSON document in ``path`` (:func:`read_text`, then :func:`json.loads`).
+def read_json(path, what: str = "JSON file", build=None):
+    """The JSON document in ``path`` (:func:`read_text`, then :func:`json.loads`), or
+    ``build(document)`` when given (e.g. a result class's ``from_dict``).
 
     Raises
     ------
     DataError
-        Missing or unreadable file, not UTF-8, or not JSON (with the line and column).
+        Missing or unreadable file, not UTF-8, or not JSON (with the line and column); a
+        DataError of ``build`` is raised again naming the file.
     """
     text = read_text(path, what)
     try:
-        return json.loads(text)
+        doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise DataError(f"invalid JSON: {exc.msg}", path=path, line=exc.lineno,
                         column=exc.colno) from None
+    if build is None:
+        return doc
+    try:
+        return build(doc)
+    except DataError as exc:
+        raise DataError(exc.bare_message, path=path) from None
 
 
 _TOML_WHERE = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")

@@ -162,12 +162,7 @@ class StudyResult:
         DataError
             Naming the file: missing, not JSON, or not a study result.
         """
-        path = Path(path)
-        d = read_json(path, "study result JSON")
-        try:
-            return cls.from_dict(d)
-        except DataError as exc:
-            raise DataError(exc.bare_message, path=path) from None
+        return read_json(Path(path), "study result JSON", cls.from_dict)
 
     def summary(self) -> str:
         """One line per task."""

@@ -267,9 +267,4 @@ class OptimizeResult:
         DataError
             If the file is not valid JSON or not a result document.
         """
-        path = Path(path)
-        d = read_json(path, "optimisation result JSON")
-        try:
-            return cls.from_dict(d)
-        except DataError as exc:
-            raise DataError(exc.bare_message, path=path) from None
+        return read_json(Path(path), "optimisation result JSON", cls.from_dict)
