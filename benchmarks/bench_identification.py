@@ -54,7 +54,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydrolab.ident import (  # noqa: E402
+from hydrolab.ident import (
     IdentConfig,
     RunOptions,
     identify,
@@ -63,9 +63,9 @@ from hydrolab.ident import (  # noqa: E402
     provenance,
     summary_rows,
 )
-from hydrolab.ident.summary import total_evals  # noqa: E402
-from hydrolab.plant.params import ServoParams  # noqa: E402
-from hydrolab.plant.testbed import get_experiment  # noqa: E402
+from hydrolab.ident.summary import total_evals
+from hydrolab.plant.params import ServoParams
+from hydrolab.plant.testbed import get_experiment
 
 FREE = ("cs", "k", "zeta", "wn", "Fc", "Fs", "kv", "sigma0", "sigma1", "vs", "Li", "l2")
 CASES = ("fig2-case1", "fig2-case2", "fig2-case3")

@@ -32,11 +32,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydrolab.io.logs import ExperimentLog  # noqa: E402
-from hydrolab.plant.options import DP_LAM_WIDE, ModelOptions  # noqa: E402
-from hydrolab.plant.params import ServoParams  # noqa: E402
-from hydrolab.plant.simulate import simulate  # noqa: E402
-from tests.plant import printed_equations as pe  # noqa: E402
+from hydrolab.io.logs import ExperimentLog
+from hydrolab.plant.options import DP_LAM_WIDE, ModelOptions
+from hydrolab.plant.params import ServoParams
+from hydrolab.plant.simulate import simulate
+from tests.plant import printed_equations as pe
 
 RIG = dict(m=238.0, ps=12.0e6)
 BANDS = (DP_LAM_WIDE, 1.0e4, ModelOptions().dp_lam)

@@ -34,7 +34,7 @@ class InlineExecutor(cf.Executor):
         fut = cf.Future()
         try:
             fut.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
+        except BaseException as exc:  # handed to the caller through the future
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
             fut.set_exception(exc)
@@ -84,7 +84,7 @@ class CountingExecutor(cf.Executor):
         for f in self.futures:
             try:
                 res = f.result()
-            except BaseException:  # noqa: BLE001 - a failed chain has no counters
+            except BaseException:  # a failed chain has no counters
                 out.append(None)
                 continue
             out.append(res.get("ident_stats") if isinstance(res, dict) else None)

@@ -295,7 +295,7 @@ def run_study(tasks, out_dir, *, executor=None, scheduler=None, workers=None,
                     try:
                         f.result()
                         ran.append(name)
-                    except Exception as exc:  # noqa: BLE001 - reported per task
+                    except Exception as exc:  # reported per task
                         failed[name] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
                     if bar is not None:
                         bar.update(1)

@@ -48,7 +48,7 @@ class Engine(Protocol):
         """
 
 
-class Stop(Exception):  # noqa: N818 - a control-flow signal, not an error
+class Stop(Exception):  # a control-flow signal, not an error
     """Raised inside an engine to end the run; ``reason`` is a key of :data:`REASONS`."""
 
     def __init__(self, reason: str):

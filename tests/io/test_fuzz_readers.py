@@ -299,7 +299,7 @@ def test_damaged_files_raise_the_projects_error_naming_the_file(tmp_path, valid,
                 failures.append(f"{label}: message does not name the file: {exc}")
             elif "\n" in str(exc):
                 failures.append(f"{label}: message is not one line: {exc!r}")
-        except Exception as exc:  # noqa: BLE001 - the point of the test
+        except Exception as exc:  # the point of the test
             failures.append(f"{label}: {type(exc).__name__}: {exc}")
         else:
             if must_raise:
@@ -359,7 +359,7 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, valid, kind, capsys):
             rc = main(argv)
         except SystemExit as exc:  # argparse --help/--version only
             rc = exc.code
-        except BaseException as exc:  # noqa: BLE001
+        except BaseException as exc:
             failures.append(f"{label}: {type(exc).__name__} escaped main(): {exc}")
             continue
         captured = capsys.readouterr()
