@@ -83,7 +83,7 @@ def run_window(th, th_from, n_blend, th_rec, kind, cs, x0, c0, ref, n, nrec, ps,
     g = np.empty(d)
     record = xrec.shape[0] > 0
     umax = cs[0]
-    pt = P[pk.PT]
+    pt = P[pk.SP.pt]
     ise = 0.0
     iae = 0.0
     itae = 0.0

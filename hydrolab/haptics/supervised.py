@@ -276,9 +276,7 @@ class SwitchSupervisor:
         self.options = ModelOptions()
         # the environment's contact (the ball, the wall) goes into the search's simulator too
         O = loop.O
-        self.contact = (None if O[pk.O_CONTACT] == 0.0 else
-                        (float(O[pk.O_XC]), float(O[pk.O_KC]), float(O[pk.O_NC]),
-                         float(O[pk.O_LC])))
+        self.contact = pk.unpack_contact(O)
         n = loop.n
         self.gains = np.zeros((n, spec.n_gains))
         self.books = np.zeros((n, spec.n_gains))

@@ -11,12 +11,20 @@ Integration scheme (one sample of length ``h`` with the valve command held, zero
   and the hydraulic natural frequency): ``n_sub = ceil(h·λ/c)`` with ``c = substep_factor``.
   In ordinary operation that is one RK4 step per 1 ms sample; a sample in which the spool
   signal crosses zero (Eq. 6 switches edges: a kink) gets at least :data:`N_CROSS`.
-* End stops (docs/model.md §2.2 item 10) are inelastic: a sub-step that crosses ``0`` or ``L`` lands
-on
-  the stop with ``vp = 0``; while the net force pushes outward the piston stays there.
+* End stops (docs/model.md §2.2 item 10) are inelastic: a sub-step that crosses ``0`` or
+  ``L`` lands on the stop with ``vp = 0``; while the net force pushes outward the piston stays
+  there.
 
-The parameter vector ``P`` is :meth:`ServoParams.to_vector` (canonical order); ``O`` is
-:meth:`ModelOptions.to_array` followed by the contact model (see :func:`pack_options`).
+The physics is written once: :func:`rhs` (Eqs. 2-11) and :func:`rk4_substep` (one RK4
+sub-step) serve the scalar kernels here and the vectorised batch of
+:mod:`hydrolab.plant.lanes`; they read parameter ``q`` at ``P[o + s·q]`` (``o``, ``s``
+compile-time constants of each caller) and take the options lanes do not cover as a
+compile-time flag. The numpy :mod:`hydrolab.plant.model` is the independent reference they
+are tested against.
+
+The parameter vector ``P`` is :meth:`ServoParams.to_vector`, read by name through the layout
+:data:`~hydrolab.plant.packs.SP` (``P[SP.cs]``); ``O`` is :func:`pack_options`, layout
+:data:`~hydrolab.plant.packs.OPT`; the valve cache has layout :data:`~hydrolab.plant.packs.VC`.
 """
 
 from __future__ import annotations
@@ -27,15 +35,9 @@ import numba as nb
 import numpy as np
 
 from hydrolab.plant import vmath as vm
-
-# indices into P (canonical order, hydrolab.plant.params.PARAM_NAMES)
-A1, A2, L_, M_, PS, PT, V01, V02, AA1, AA2, AA3, EMAX, PMAX, CS, FC, FS, KV_GAIN, KV = range(18)
-LL1, LL2, LL3, LL4, LI, US1, US2, US3, US4, VS, ZETA, SIG0, SIG1, WN = range(18, 32)
-# indices into O
-O_FOUR_EDGE, O_LEAKW, O_DPLAM, O_P2SIGN, O_CONTACT, O_XC, O_KC, O_NC, O_LC, O_SUBF, O_MAXSUB = (
-    range(11)
-)
-N_OPTIONS = 11
+from hydrolab.plant.packs import N_CACHE, OPT, SP, VC
+from hydrolab.plant.packs import pack_options as pack_options  # re-exported: pk.pack_options
+from hydrolab.plant.packs import unpack_contact as unpack_contact
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -48,23 +50,6 @@ US_CROSS = 0.01  #: ... by a swing of more than this (V); the kink is ∝ the sw
 
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-
-
-def pack_options(opts, contact=None, substep_factor=1.0, max_substeps=2000) -> np.ndarray:
-    """Pack model options and an optional contact model into the kernels' ``O`` array.
-
-    ``contact`` is ``None`` or a tuple ``(x_c, k, n, lam)`` of a Hunt–Crossley contact
-    ``F = −(k δⁿ + lam δⁿ dδ/dt)``, ``δ = xp − x_c > 0``, pushing the piston back (never
-    pulling).
-    """
-    o = np.zeros(N_OPTIONS)
-    o[:4] = opts.to_array()
-    if contact is not None:
-        o[O_CONTACT] = 1.0
-        o[O_XC], o[O_KC], o[O_NC], o[O_LC] = (float(c) for c in contact)
-    o[O_SUBF] = float(substep_factor)
-    o[O_MAXSUB] = float(max_substeps)
-    return o
 
 
 @_jit_inline
@@ -90,32 +75,50 @@ def valve_transition(zeta, wn, tau):
 @_jit_inline
 def contact_force(xp, vp, O):
     """Hunt–Crossley contact force on the piston (N, ≤ 0), zero without contact."""
-    if O[O_CONTACT] == 0.0:
+    if O[OPT.contact] == 0.0:
         return 0.0
-    delta = xp - O[O_XC]
+    delta = xp - O[OPT.contact_x_c]
     if delta <= 0.0:
         return 0.0
-    dn = delta ** O[O_NC]
-    f = O[O_KC] * dn + O[O_LC] * dn * vp
+    dn = delta ** O[OPT.contact_n]
+    f = O[OPT.contact_k] * dn + O[OPT.contact_lam] * dn * vp
     return -f if f > 0.0 else 0.0
 
 
 @_jit_inline
-def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
-    """Derivatives (dxp, dvp, dp1, dp2, dz) for a given spool signal ``us`` (Eqs. 2-11).
+def rhs(y, us, env, P, o, s, O, general):
+    """Derivatives ``(dxp, dvp, dp1, dp2, dz)`` of ``y = (xp, vp, p1, p2, z)`` for a given
+    spool signal ``us`` (Eqs. 2-11): the one statement of the physics in the compiled core.
 
-    ``inv_m`` is 1/m. Divisions are merged pairwise (one reciprocal serves two quotients).
-    ``exp``, ``log`` and ``sqrt`` are those of :mod:`hydrolab.plant.vmath` (about 1 ulp, and
-    vectorisable: :func:`hydrolab.plant.lanes.derivs_lanes` repeats this function operation
-    for operation, so that batch and single runs agree bit for bit).
+    ``env = (ps, pt, 1/m, f_ext, dp_lam², p2_sign)``. Parameter ``q`` (an offset of
+    :data:`~hydrolab.plant.packs.SP`) is read at ``P[o + s·q]``: the scalar kernels pass
+    ``P, 0, 1`` (``P[q]``), :mod:`hydrolab.plant.lanes` its block, the lane's first parameter
+    element and the lane count, so that after inlining each path loads what a copy of the
+    equations written for it would load.
+    ``general`` is a compile-time constant of each caller (``P``, ``O`` are
+    :func:`~hydrolab.plant.vmath.data_ptr` pointers). ``True`` in the scalar kernels: the
+    four-edge leakage option and the contact model of ``O`` are honoured, and the open edges
+    and the end-stop hold are predicted branches (written as selects, which put the
+    comparisons on the critical path, the single trajectory measured 5-7 % slower). ``False``
+    in :mod:`hydrolab.plant.lanes`: default leakage, no contact (those branches fold away),
+    the two choices as :func:`~hydrolab.plant.vmath.select`, so that the body vectorises.
+    ``exp``, ``log``, ``sqrt`` are those of :mod:`hydrolab.plant.vmath` (about 1 ulp and
+    vectorisable), so a set gives the same bits in a vectorised batch and alone.
+    Divisions are merged pairwise (one reciprocal serves two quotients).
     """
+    xp, vp, p1, p2, z = y
+    ps, pt, inv_m, fext, lam2, p2sign = env
     # LuGre friction, Eqs. 3-5
-    r = vp / P[VS]
-    gs = P[FC] + (P[FS] - P[FC]) * vm.exp(-r * r)
+    r = vp / P[o + s * SP.vs]
+    fc = P[o + s * SP.Fc]
+    gs = fc + (P[o + s * SP.Fs] - fc) * vm.exp(-r * r)
     # valve flows, Eq. 6: sign(d) sqrt|d| as d / (d^2 + dp_lam^2)^(1/4) (laminar band
     # dp_lam, default 1 kPa: the printed law outside it; model.orifice)
-    lam2 = O[O_DPLAM] * O[O_DPLAM]
-    if us >= 0.0:
+    if not general:  # lanes: selects
+        pos = us >= 0.0
+        d1 = vm.select(pos, ps - p1, p1 - pt)
+        d2 = vm.select(pos, p2 - pt, ps - p2)
+    elif us >= 0.0:
         d1 = ps - p1
         d2 = p2 - pt
     else:
@@ -124,41 +127,135 @@ def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
     r1 = vm.sqrt(vm.sqrt(d1 * d1 + lam2))
     r2 = vm.sqrt(vm.sqrt(d2 * d2 + lam2))
     # bulk modulus Eq. 10 (log10, p clamped at 0) and volumes Eq. 11
-    cb = P[AA1] * P[EMAX] * 0.4342944819032518
-    ap = P[AA2] / P[PMAX]
-    b1 = cb * vm.log(ap * max(p1, 0.0) + P[AA3])
-    b2 = cb * vm.log(ap * max(p2, 0.0) + P[AA3])
-    v1 = P[A1] * xp + P[V01]
-    v2 = P[A2] * (P[L_] - xp) + P[V02]
+    cb = P[o + s * SP.a1] * P[o + s * SP.Emax] * 0.4342944819032518
+    ap = P[o + s * SP.a2] / P[o + s * SP.pmax]
+    b1 = cb * vm.log(ap * vm.fmax(p1, 0.0) + P[o + s * SP.a3])
+    b2 = cb * vm.log(ap * vm.fmax(p2, 0.0) + P[o + s * SP.a3])
+    a1 = P[o + s * SP.A1]
+    a2 = P[o + s * SP.A2]
+    L = P[o + s * SP.L]
+    v1 = a1 * xp + P[o + s * SP.v01]
+    v2 = a2 * (L - xp) + P[o + s * SP.v02]
     inv = 1.0 / (gs * r1 * r2 * v1 * v2)
-    dz = vp - abs(vp) * z * P[SIG0] * (r1 * r2 * v1 * v2) * inv
-    force = p1 * P[A1] - p2 * P[A2] - (P[SIG0] * z + P[SIG1] * dz + P[KV] * vp) + fext
-    force += contact_force(xp, vp, O)
+    sig0 = P[o + s * SP.sigma0]
+    dz = vp - abs(vp) * z * sig0 * (r1 * r2 * v1 * v2) * inv
+    force = (p1 * a1 - p2 * a2 - (sig0 * z + P[o + s * SP.sigma1] * dz + P[o + s * SP.kv] * vp)
+             + fext)
+    force += contact_force(xp, vp, O) if general else 0.0
     acc = force * inv_m
-    if xp <= 0.0 and vp <= 0.0 and force < 0.0:
-        acc = 0.0
-    elif xp >= P[L_] and vp >= 0.0 and force > 0.0:
-        acc = 0.0
-    csu = P[CS] * us * (gs * v1 * v2) * inv
+    # end stops (docs/model.md §2.2 item 10): held while the net force pushes outward
+    if general:
+        if (xp <= 0.0 and vp <= 0.0 and force < 0.0) or (xp >= L and vp >= 0.0 and force > 0.0):
+            acc = 0.0
+    else:  # lanes: the same condition as a select
+        acc = vm.select(((xp <= 0.0) & (vp <= 0.0) & (force < 0.0))
+                        | ((xp >= L) & (vp >= 0.0) & (force > 0.0)), 0.0, acc)
+    csu = P[o + s * SP.cs] * us * (gs * v1 * v2) * inv
     q1 = csu * d1 * r2
     q2 = csu * d2 * r1
     # leakage, Eqs. 7-8 or the four-edge option (docs/model.md §2.3)
-    qli = P[LI] * (p2 - p1)
-    if O[O_FOUR_EDGE] == 0.0:
-        qin1 = qli - P[LL1] * (p1 - pt)
-        qin2 = -qli - P[LL2] * (p2 - pt)
+    qli = P[o + s * SP.Li] * (p2 - p1)
+    if general and O[OPT.leakage] != 0.0:
+        w = O[OPT.leak_width]
+        f1 = max(0.0, 1.0 - abs(us - P[o + s * SP.us1]) / w)
+        f2 = max(0.0, 1.0 - abs(us - P[o + s * SP.us2]) / w)
+        f3 = max(0.0, 1.0 - abs(us - P[o + s * SP.us3]) / w)
+        f4 = max(0.0, 1.0 - abs(us - P[o + s * SP.us4]) / w)
+        qin1 = qli + P[o + s * SP.l1] * f1 * (ps - p1) - P[o + s * SP.l2] * f2 * (p1 - pt)
+        qin2 = -qli + P[o + s * SP.l3] * f3 * (ps - p2) - P[o + s * SP.l4] * f4 * (p2 - pt)
     else:
-        w = O[O_LEAKW]
-        f1 = max(0.0, 1.0 - abs(us - P[US1]) / w)
-        f2 = max(0.0, 1.0 - abs(us - P[US2]) / w)
-        f3 = max(0.0, 1.0 - abs(us - P[US3]) / w)
-        f4 = max(0.0, 1.0 - abs(us - P[US4]) / w)
-        qin1 = qli + P[LL1] * f1 * (ps - p1) - P[LL2] * f2 * (p1 - pt)
-        qin2 = -qli + P[LL3] * f3 * (ps - p2) - P[LL4] * f4 * (p2 - pt)
+        qin1 = qli - P[o + s * SP.l1] * (p1 - pt)
+        qin2 = -qli - P[o + s * SP.l2] * (p2 - pt)
     gv = gs * r1 * r2 * inv
-    dp1 = b1 * v2 * gv * (q1 - P[A1] * vp + qin1)
-    dp2 = b2 * v1 * gv * (-q2 + O[O_P2SIGN] * P[A2] * vp + qin2)
+    dp1 = b1 * v2 * gv * (q1 - a1 * vp + qin1)
+    dp2 = b2 * v1 * gv * (-q2 + p2sign * a2 * vp + qin2)
     return vp, acc, dp1, dp2, dz
+
+
+@_jit_inline
+def derivs(xp, vp, p1, p2, us, z, ps, pt, inv_m, fext, P, O):
+    """:func:`rhs` of one parameter vector ``P`` and options ``O`` (``inv_m`` is 1/m)."""
+    env = (ps, pt, inv_m, fext, O[OPT.dp_lam] * O[OPT.dp_lam], O[OPT.p2_sign])
+    return rhs((xp, vp, p1, p2, z), us, env, vm.data_ptr(P), 0, 1, vm.data_ptr(O), True)
+
+
+@_jit_inline
+def rk4_substep(y, e, de, target, phi, hs, env, P, o, s, O, general):
+    """One RK4 sub-step of length ``hs`` of ``y = (xp, vp, p1, p2, z)`` (:func:`rhs`), the
+    valve exact (Eq. 1): ``e = us − target`` and ``de = dus/dt`` propagate by
+    ``phi = (a11, a12, b11, b12, b21, b22)``, the first row of Φ(hs/2) and Φ(hs). An end stop
+    crossed lands the piston on it with ``vp = 0``. Returns ``(y, e, de)`` at the step's end.
+
+    The one RK4 body of the compiled core: :func:`rk4_sample` loops over it and
+    :func:`hydrolab.plant.lanes.step_lanes` calls it per lane (``general`` as in :func:`rhs`).
+    """
+    xp, vp, p1, p2, z = y
+    a11, a12, b11, b12, b21, b22 = phi
+    us0 = target + e
+    usm = target + a11 * e + a12 * de
+    en = b11 * e + b12 * de
+    den = b21 * e + b22 * de
+    us1 = target + en
+    k1x, k1v, k1p, k1q, k1z = rhs(y, us0, env, P, o, s, O, general)
+    hh = 0.5 * hs
+    k2x, k2v, k2p, k2q, k2z = rhs((xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p, p2 + hh * k1q,
+                                   z + hh * k1z), usm, env, P, o, s, O, general)
+    k3x, k3v, k3p, k3q, k3z = rhs((xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p, p2 + hh * k2q,
+                                   z + hh * k2z), usm, env, P, o, s, O, general)
+    k4x, k4v, k4p, k4q, k4z = rhs((xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p, p2 + hs * k3q,
+                                   z + hs * k3z), us1, env, P, o, s, O, general)
+    s6 = hs / 6.0
+    xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+    vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
+    p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
+    p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
+    z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
+    L = P[o + s * SP.L]
+    low = (xp <= 0.0) & (vp < 0.0)
+    high = (xp >= L) & (vp > 0.0)
+    xp = vm.select(low, 0.0, vm.select(high, L, xp))
+    vp = vm.select(low | high, 0.0, vp)
+    return (xp, vp, p1, p2, z), en, den
+
+
+@_jit_inline
+def stiffness(xp, p1, p2, us_now, target, ps, pt, P, o, s, bmax, wh, lam, c, h):
+    """Whether one RK4 sub-step suffices for the coming sample (decided without square roots),
+    and the terms ``t`` of the bound for :func:`substep_count` (:func:`substeps_needed`).
+    ``bmax``, ``wh`` from the valve cache, ``lam`` the laminar band, ``c`` the sub-step factor.
+    Shared by :func:`substeps_needed` and :func:`hydrolab.plant.lanes.step_lanes`."""
+    usmax = vm.fmax(abs(us_now), abs(target)) * 1.25 + 1e-3
+    v01 = P[o + s * SP.v01]
+    v02 = P[o + s * SP.v02]
+    v1 = vm.fmax(P[o + s * SP.A1] * xp + v01, 0.1 * v01)
+    v2 = vm.fmax(P[o + s * SP.A2] * (P[o + s * SP.L] - xp) + v02, 0.1 * v02)
+    e1 = vm.fmin(abs(ps - p1), abs(p1 - pt))
+    e2 = vm.fmin(abs(ps - p2), abs(p2 - pt))
+    leak = (P[o + s * SP.Li] + P[o + s * SP.l1] + P[o + s * SP.l2] + P[o + s * SP.l3]
+            + P[o + s * SP.l4])
+    cu = P[o + s * SP.cs] * usmax
+    g = c / h - wh  # allowed orifice eigenvalue for one sub-step
+    r1 = g * v1 / bmax - leak
+    r2 = g * v2 / bmax - leak
+    one = (g > 0.0) & (r1 > 0.0) & (r2 > 0.0) & (cu * cu <= r1 * r1 * (4.0 * e1 + lam)) \
+        & (cu * cu <= r2 * r2 * (4.0 * e2 + lam))
+    return one, (v1, v2, e1, e2, leak, cu, bmax, wh, lam, c, h)
+
+
+@_jit_inline
+def substep_count(t):
+    """``h·λ/c`` of the sub-step rule before rounding up, from the terms ``t`` of
+    :func:`stiffness` (two square roots: off the one-step path of the scalar kernels)."""
+    v1, v2, e1, e2, leak, cu, bmax, wh, lam, c, h = t
+    g1 = bmax / v1 * (cu / vm.sqrt(4.0 * e1 + lam) + leak)
+    g2 = bmax / v2 * (cu / vm.sqrt(4.0 * e2 + lam) + leak)
+    return h * (vm.fmax(g1, g2) + wh) / c
+
+
+@_jit_inline
+def crosses(us_start, us_end):
+    """Whether the spool signal changes sign by a swing of more than :data:`US_CROSS`."""
+    return (us_start * us_end < 0.0) & (abs(us_end - us_start) > US_CROSS)
 
 
 @_jit_inline
@@ -177,31 +274,12 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     sub-step is decided without square roots. A spool zero crossing inside the sample adds
     to this count (:func:`crossing_substeps`).
     """
-    c = O[O_SUBF]
-    bmax = cache[8]
-    wh = cache[9]
-    xp = x[0]
-    p1 = x[2]
-    p2 = x[3]
-    usmax = max(abs(x[4]), abs(target)) * 1.25 + 1e-3
-    lam = O[O_DPLAM]
-    v1 = max(P[A1] * xp + P[V01], 0.1 * P[V01])
-    v2 = max(P[A2] * (P[L_] - xp) + P[V02], 0.1 * P[V02])
-    e1 = min(abs(ps - p1), abs(p1 - pt))
-    e2 = min(abs(ps - p2), abs(p2 - pt))
-    leak = P[LI] + P[LL1] + P[LL2] + P[LL3] + P[LL4]
-    cu = P[CS] * usmax
-    g = c / h - wh  # allowed orifice eigenvalue for one sub-step
-    if g > 0.0:
-        r1 = g * v1 / bmax - leak
-        r2 = g * v2 / bmax - leak
-        if r1 > 0.0 and r2 > 0.0 and cu * cu <= r1 * r1 * (4.0 * e1 + lam) \
-                and cu * cu <= r2 * r2 * (4.0 * e2 + lam):
-            return 1
-    g1 = bmax / v1 * (cu / math.sqrt(4.0 * e1 + lam) + leak)
-    g2 = bmax / v2 * (cu / math.sqrt(4.0 * e2 + lam) + leak)
-    n = int(math.ceil(h * (max(g1, g2) + wh) / c))
-    maxsub = int(O[O_MAXSUB])
+    one, t = stiffness(x[0], x[2], x[3], x[4], target, ps, pt, vm.data_ptr(P), 0, 1,
+                       cache[VC.bmax], cache[VC.wh], O[OPT.dp_lam], O[OPT.substep_factor], h)
+    if one:
+        return 1
+    n = int(math.ceil(substep_count(t)))
+    maxsub = int(O[OPT.max_substeps])
     return 1 if n < 1 else (maxsub if n > maxsub else n)
 
 
@@ -220,89 +298,58 @@ def crossing_substeps(us_start, us_end, needed, O):
     RK4 loop computes it, so the test costs nothing on the one-step path: :func:`step_fast`
     applies it after its step and the rare crossing sample is redone out of line.
     """
-    if us_start * us_end < 0.0 and abs(us_end - us_start) > US_CROSS and needed < N_CROSS:
-        maxsub = int(O[O_MAXSUB])
+    if crosses(us_start, us_end) and needed < N_CROSS:
+        maxsub = int(O[OPT.max_substeps])
         return N_CROSS if N_CROSS < maxsub else maxsub
     return needed
 
 
 @_jit
 def valve_cache(P, h):
-    """Per-set cache: Φ(h/2), Φ(h), the bulk-modulus bound and the ωh bound (10 values)."""
-    c = np.empty(10)
-    bmax = P[AA1] * P[EMAX] * 0.4342944819032518 * math.log(P[AA2] * P_FAIL_HIGH / P[PMAX]
-                                                            + P[AA3])
-    c[8] = bmax
+    """Per-set cache (layout :data:`~hydrolab.plant.packs.VC`): Φ(h/2), Φ(h), the
+    bulk-modulus bound and the ωh bound."""
+    c = np.empty(N_CACHE)
+    bmax = P[SP.a1] * P[SP.Emax] * 0.4342944819032518 * math.log(P[SP.a2] * P_FAIL_HIGH
+                                                                 / P[SP.pmax] + P[SP.a3])
+    c[VC.bmax] = bmax
     # hydraulic natural frequency bound: smallest volumes at the two ends of the stroke
-    k1 = P[A1] * P[A1] / P[V01] + P[A2] * P[A2] / (P[A2] * P[L_] + P[V02])
-    k2 = P[A1] * P[A1] / (P[A1] * P[L_] + P[V01]) + P[A2] * P[A2] / P[V02]
-    c[9] = math.sqrt(bmax * max(k1, k2) / (0.5 * P[M_]))
-    c[0], c[1], c[2], c[3] = valve_transition(P[ZETA], P[WN], 0.5 * h)
-    c[4], c[5], c[6], c[7] = valve_transition(P[ZETA], P[WN], h)
+    A1, A2, L = P[SP.A1], P[SP.A2], P[SP.L]
+    k1 = A1 * A1 / P[SP.v01] + A2 * A2 / (A2 * L + P[SP.v02])
+    k2 = A1 * A1 / (A1 * L + P[SP.v01]) + A2 * A2 / P[SP.v02]
+    c[VC.wh] = math.sqrt(bmax * max(k1, k2) / (0.5 * P[SP.m]))
+    c[VC.a11], c[VC.a12], c[VC.a21], c[VC.a22] = valve_transition(P[SP.zeta], P[SP.wn], 0.5 * h)
+    c[VC.b11], c[VC.b12], c[VC.b21], c[VC.b22] = valve_transition(P[SP.zeta], P[SP.wn], h)
     return c
 
 
 @_jit_inline
 def rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub):
-    """Advance ``x`` (7,) in place over one held sample of length ``h`` by ``nsub`` RK4
-    sub-steps (the valve exactly, Eq. 1; the rest by RK4, Eqs. 2-11 via :func:`derivs`), the
+    """Advance ``x`` (7,) in place over one held sample of length ``h`` by ``nsub``
+    :func:`rk4_substep` sub-steps (the valve exactly, Eq. 1; the rest by RK4, Eqs. 2-11), the
     spool target ``target = kv_gain·u``. Returns ``STATUS_OK`` or ``-STATUS_NONFINITE`` /
     ``-STATUS_PRESSURE``.
 
-    The one RK4 body of the scalar core: :func:`step_sample`, :func:`step_fast` (``nsub``
-    the literal 1, which the inlining turns into straight-line code: measured as fast as
-    the hand-written one-step copy it replaced, 0.934 against 0.939 ms per 5 s trajectory)
-    and :func:`step_multi` call it. :func:`hydrolab.plant.lanes.step_lanes` is its
-    vectorised copy (see the note there).
+    :func:`step_sample`, :func:`step_fast` (``nsub`` the literal 1, which the inlining turns
+    into straight-line code) and :func:`step_multi` call it.
     """
     if nsub == 1:
         hs = h
-        a11, a12, a21, a22 = cache[0], cache[1], cache[2], cache[3]
-        b11, b12, b21, b22 = cache[4], cache[5], cache[6], cache[7]
+        phi = (cache[VC.a11], cache[VC.a12], cache[VC.b11], cache[VC.b12], cache[VC.b21],
+               cache[VC.b22])
     else:
         hs = h / nsub
-        a11, a12, a21, a22 = valve_transition(P[ZETA], P[WN], 0.5 * hs)
-        b11, b12, b21, b22 = valve_transition(P[ZETA], P[WN], hs)
-    inv_m = 1.0 / m
-    xp = x[0]
-    vp = x[1]
-    p1 = x[2]
-    p2 = x[3]
+        a11, a12, _, _ = valve_transition(P[SP.zeta], P[SP.wn], 0.5 * hs)
+        b11, b12, b21, b22 = valve_transition(P[SP.zeta], P[SP.wn], hs)
+        phi = (a11, a12, b11, b12, b21, b22)
+    env = (ps, pt, 1.0 / m, fext, O[OPT.dp_lam] * O[OPT.dp_lam], O[OPT.p2_sign])
+    y = (x[0], x[1], x[2], x[3], x[6])
     e = x[4] - target
     de = x[5]
-    z = x[6]
-    L = P[L_]
+    p = vm.data_ptr(P)
+    o = vm.data_ptr(O)
     for _ in range(nsub):
-        us0 = target + e
-        usm = target + a11 * e + a12 * de
-        en = b11 * e + b12 * de
-        den = b21 * e + b22 * de
-        us1 = target + en
-        k1x, k1v, k1p, k1q, k1z = derivs(xp, vp, p1, p2, us0, z, ps, pt, inv_m, fext, P, O)
-        hh = 0.5 * hs
-        k2x, k2v, k2p, k2q, k2z = derivs(xp + hh * k1x, vp + hh * k1v, p1 + hh * k1p,
-                                         p2 + hh * k1q, usm, z + hh * k1z, ps, pt, inv_m, fext,
-                                         P, O)
-        k3x, k3v, k3p, k3q, k3z = derivs(xp + hh * k2x, vp + hh * k2v, p1 + hh * k2p,
-                                         p2 + hh * k2q, usm, z + hh * k2z, ps, pt, inv_m, fext,
-                                         P, O)
-        k4x, k4v, k4p, k4q, k4z = derivs(xp + hs * k3x, vp + hs * k3v, p1 + hs * k3p,
-                                         p2 + hs * k3q, us1, z + hs * k3z, ps, pt, inv_m, fext, P,
-                                         O)
-        s6 = hs / 6.0
-        xp += s6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-        vp += s6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-        p1 += s6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-        p2 += s6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-        z += s6 * (k1z + 2.0 * (k2z + k3z) + k4z)
-        e = en
-        de = den
-        if xp <= 0.0 and vp < 0.0:
-            xp = 0.0
-            vp = 0.0
-        elif xp >= L and vp > 0.0:
-            xp = L
-            vp = 0.0
+        y, e, de = rk4_substep(y, e, de, target, phi, hs, env, p, 0, 1, o, True)
+    xp, vp, p1, p2, z = y
     x[0] = xp
     x[1] = vp
     x[2] = p1
@@ -318,8 +365,6 @@ def rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub):
     return STATUS_OK
 
 
-
-
 @_jit_inline
 def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
     """Advance state ``x`` (7,) in place over one held sample of length ``h``.
@@ -331,11 +376,11 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
         u = U_MAX
     elif u < -U_MAX:
         u = -U_MAX
-    target = P[KV_GAIN] * u
+    target = P[SP.k] * u
     nsub = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
     # the spool at the sample's end, exactly as the one-step loop computes it
     e0 = x[4] - target
-    nsub = crossing_substeps(x[4], target + (cache[4] * e0 + cache[5] * x[5]), nsub, O)
+    nsub = crossing_substeps(x[4], target + (cache[VC.b11] * e0 + cache[VC.b12] * x[5]), nsub, O)
     r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub)
     return r if r < 0 else nsub
 
@@ -353,7 +398,7 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
         u = U_MAX
     elif u < -U_MAX:
         u = -U_MAX
-    target = P[KV_GAIN] * u
+    target = P[SP.k] * u
     needed = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
     us_start = x[4]
     r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, 1)
@@ -371,14 +416,14 @@ def step_multi(x, u, ps, pt, m, fext, P, O, h, cache, nsub):
         u = U_MAX
     elif u < -U_MAX:
         u = -U_MAX
-    r = rk4_sample(x, P[KV_GAIN] * u, ps, pt, m, fext, P, O, h, cache, nsub)
+    r = rk4_sample(x, P[SP.k] * u, ps, pt, m, fext, P, O, h, cache, nsub)
     return r if r < 0 else nsub
 
 
 @_jit_inline
 def at_stop(x, P):
     """True when the piston rests at an end stop."""
-    return (x[0] <= 0.0 or x[0] >= P[L_]) and x[1] == 0.0
+    return (x[0] <= 0.0 or x[0] >= P[SP.L]) and x[1] == 0.0
 
 
 @_jit
@@ -401,12 +446,12 @@ def run_open_loop(x0, u, dps, dpt, dm, fext, P, O, h, out, forces):
     for k in range(n - 1):
         for q in range(7):
             x_start[q] = x[q]
-        r = step_fast(x, u[k], P[PS] + dps[k], P[PT] + dpt[k], P[M_] + dm[k], fext[k],
+        r = step_fast(x, u[k], P[SP.ps] + dps[k], P[SP.pt] + dpt[k], P[SP.m] + dm[k], fext[k],
                       P, O, h, cache)
         if r > 1:  # a stiff sample: redo it with r sub-steps
             for q in range(7):
                 x[q] = x_start[q]
-            r = step_multi(x, u[k], P[PS] + dps[k], P[PT] + dpt[k], P[M_] + dm[k], fext[k],
+            r = step_multi(x, u[k], P[SP.ps] + dps[k], P[SP.pt] + dpt[k], P[SP.m] + dm[k], fext[k],
                            P, O, h, cache, r)
         if r < 0:
             out[k + 1:, :] = np.nan

@@ -58,8 +58,8 @@ def orifice(dp, dp_lam):
 
     Equal to the printed law to ``(dp_lam/Δp)²/4`` relative outside the laminar band
     ``|Δp| ≲ dp_lam`` (default 1 kPa, :class:`~hydrolab.plant.options.ModelOptions`), linear
-    and smooth inside it. The kernels (:func:`hydrolab.plant.kernels.derivs`) and the lanes
-    (:func:`hydrolab.plant.lanes.derivs_lanes`) evaluate the same expression.
+    and smooth inside it. The compiled right-hand side (:func:`hydrolab.plant.kernels.rhs`,
+    shared by the scalar kernels and the lanes) evaluates the same expression.
     """
     return dp / np.sqrt(np.sqrt(dp * dp + dp_lam * dp_lam))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +14,12 @@ from hydrolab._checks import check_positive
 from hydrolab._files import parse_toml, read_text
 from hydrolab.errors import DataError, ParameterError
 
-LEAKAGE_MODELS = ("printed", "four-edge")
-P2_SIGNS = ("physical", "printed")
+#: The kernels' code of each leakage model (``O[OPT.leakage]``, :mod:`hydrolab.plant.packs`).
+LEAKAGE_CODES = {"printed": 0.0, "four-edge": 1.0}
+#: The kernels' code of each Eq. 9 sign: the factor of the ``A2·vp`` term.
+P2_SIGN_CODES = {"physical": 1.0, "printed": -1.0}
+LEAKAGE_MODELS = tuple(LEAKAGE_CODES)
+P2_SIGNS = tuple(P2_SIGN_CODES)
 #: Default laminar band of the orifice law (Pa): Eq. 6 as printed outside ±1 kPa.
 DP_LAM_PRINTED = 1.0e3
 #: The wide laminar band of hydrolab before issue 10 (Pa), kept to reproduce old results.
@@ -58,10 +62,10 @@ class ModelOptions:
         (-A2·vp) only for regression against old results (docs/model.md §2.2 item 7, Q4).
     """
 
-    leakage: str = "printed"
+    leakage: str = field(default="printed", metadata={"codes": LEAKAGE_CODES})
     leak_width: float = 10.0
     dp_lam: float = DP_LAM_PRINTED
-    p2_sign: str = "physical"
+    p2_sign: str = field(default="physical", metadata={"codes": P2_SIGN_CODES})
 
     def __post_init__(self):
         if self.leakage not in LEAKAGE_MODELS:
@@ -72,15 +76,15 @@ class ModelOptions:
             check_positive(name, getattr(self, name))
 
     def to_array(self) -> np.ndarray:
-        """Pack for the numba kernels: [four_edge, leak_width, dp_lam, p2_sign]."""
-        return np.array(
-            [
-                1.0 if self.leakage == "four-edge" else 0.0,
-                float(self.leak_width),
-                float(self.dp_lam),
-                1.0 if self.p2_sign == "physical" else -1.0,
-            ]
-        )
+        """Pack for the numba kernels: one value per field in field order, a choice as its
+        code (the field's ``codes`` metadata, e.g. :data:`LEAKAGE_CODES`), a number as a
+        float; the first slots of :data:`hydrolab.plant.packs.OPT`."""
+        return np.array(self.codes())
+
+    def codes(self) -> list[float]:
+        """:meth:`to_array` as a list of floats."""
+        return [float(getattr(self, name)) if codes is None else codes[getattr(self, name)]
+                for name, codes in _FIELD_CODES]
 
     def to_dict(self) -> dict:
         """The options as a JSON-ready dict, in field order."""
@@ -137,6 +141,10 @@ class ModelOptions:
     def replace(self, **changes) -> ModelOptions:
         """A copy with fields changed (``None`` values are ignored)."""
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+#: (name, codes or None) of each field of :class:`ModelOptions`, in order (for ``codes()``).
+_FIELD_CODES = tuple((f.name, f.metadata.get("codes")) for f in fields(ModelOptions))
 
 
 def load_options(path) -> ModelOptions:

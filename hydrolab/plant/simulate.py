@@ -374,7 +374,7 @@ def _failure_message(status, kfail, dt, t0):
 
 
 def params_matrix(params) -> np.ndarray:
-    """Stack parameter sets into an (nsets, 32) matrix in canonical order.
+    """Stack parameter sets into an (nsets, len(PARAM_NAMES)) matrix in canonical order.
 
     ``params`` is a sequence of :class:`ServoParams` or an array of canonical vectors.
     """
@@ -404,7 +404,7 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
     ----------
     u : array_like, shape (n,)
         Valve command (V), shared by all sets.
-    params : sequence of ServoParams or array (nsets, 32)
+    params : sequence of ServoParams or array (nsets, len(PARAM_NAMES))
         The parameter sets (canonical order for a matrix, see ``ServoParams.to_vector``).
         A matrix is trusted as given (no per-field validation) for speed; build it from
         validated values.

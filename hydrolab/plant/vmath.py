@@ -7,6 +7,7 @@ no SVML), ``math.sqrt`` to a libm ``sqrt`` call, and ``a if c else b`` / ``max``
 branches; any of them keeps a loop scalar. This module provides replacements:
 
 * :func:`select` / :func:`select_int` — an LLVM ``select`` (both operands evaluated);
+* :func:`data_ptr` — an array's data pointer (indexable; no reference counting);
 * :func:`sqrt` — the ``llvm.sqrt.f64`` intrinsic (IEEE, correctly rounded: bitwise equal to
   libm's ``sqrt``);
 * :func:`log` and :func:`exp` — polynomial evaluations after an exact range reduction
@@ -88,6 +89,25 @@ def select_int(typingctx, c, a, b):
     def codegen(context, builder, signature, args):
         return builder.select(args[0], args[1], args[2])
     return types.int64(types.boolean, types.int64, types.int64), codegen
+
+
+@intrinsic
+def data_ptr(typingctx, a):
+    """The data pointer of a C-contiguous array as a ``CPointer`` (indexable like the array:
+    ``data_ptr(P)[q]`` is ``P[q]``).
+
+    The shared kernel functions take their parameter and option arrays this way: a pointer is
+    a plain value, so the inlined functions pass it on without the reference counting an
+    array argument costs (numba increfs an array at each inlined call and cannot prune the
+    pairs across their branches: measured 1.5x slower per trajectory). The caller keeps the
+    array alive.
+    """
+    if not (isinstance(a, types.Array) and a.layout == "C"):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+    return types.CPointer(a.dtype)(a), codegen
 
 
 @_jit_inline
