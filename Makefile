@@ -20,10 +20,10 @@ $(STAMP): environment.txt pyproject.toml
 install: $(STAMP)
 
 lint: $(STAMP)
-	$(BIN)/ruff check hydrolab tests benchmarks
+	$(BIN)/ruff check hydrolab tests benchmarks notebooks
 
 test: $(STAMP)
-	$(BIN)/ruff check hydrolab tests benchmarks
+	$(BIN)/ruff check hydrolab tests benchmarks notebooks
 	HYDROLAB_FAST=1 $(BIN)/python -m pytest -q -m "not slow"
 
 # Regenerate the synthetic data, identify the Fig. 2 logs, then run every notebook (two kernels
