@@ -336,8 +336,8 @@ class SwitchSupervisor:
 
     def _apply(self):
         sw = self.switch
-        return teleop.HandOver(gains=sw._to.copy(), blend_ticks=sw._n_blend,
-                               start=sw._from.copy())
+        return teleop.HandOver(gains=sw.target.copy(), blend_ticks=sw.blend_samples,
+                               start=sw.blend_from.copy())
 
     def _decide(self, k, rec):
         sw = self.switch
