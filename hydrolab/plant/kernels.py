@@ -366,17 +366,23 @@ def rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub):
 
 
 @_jit_inline
+def spool_target(u, P):
+    """Steady spool signal ``k·sat(u)`` of a held command (Eq. 1; ``u`` saturated at ±10 V)."""
+    if u > U_MAX:
+        u = U_MAX
+    elif u < -U_MAX:
+        u = -U_MAX
+    return P[SP.k] * u
+
+
+@_jit_inline
 def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
     """Advance state ``x`` (7,) in place over one held sample of length ``h``.
 
     Returns the number of RK4 sub-steps used, or a negative status on numerical failure
     (``-STATUS_NONFINITE`` or ``-STATUS_PRESSURE``).
     """
-    if u > U_MAX:
-        u = U_MAX
-    elif u < -U_MAX:
-        u = -U_MAX
-    target = P[SP.k] * u
+    target = spool_target(u, P)
     nsub = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
     # the spool at the sample's end, exactly as the one-step loop computes it
     e0 = x[4] - target
@@ -394,11 +400,7 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
     The integrators' loops use this pair instead of :func:`step_sample`: with the sub-step
     count the constant 1 the common path compiles to straight-line code, measured ~14 %
     faster per sample than the general function."""
-    if u > U_MAX:
-        u = U_MAX
-    elif u < -U_MAX:
-        u = -U_MAX
-    target = P[SP.k] * u
+    target = spool_target(u, P)
     needed = substeps_needed(x, target, ps, pt, m, P, O, h, cache)
     us_start = x[4]
     r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, 1)
@@ -412,11 +414,7 @@ def step_fast(x, u, ps, pt, m, fext, P, O, h, cache):
 def step_multi(x, u, ps, pt, m, fext, P, O, h, cache, nsub):
     """:func:`step_sample` with a given number ``nsub`` of sub-steps (out of line: the rare
     stiff samples of the integrators' loops, see :func:`step_fast`)."""
-    if u > U_MAX:
-        u = U_MAX
-    elif u < -U_MAX:
-        u = -U_MAX
-    r = rk4_sample(x, P[SP.k] * u, ps, pt, m, fext, P, O, h, cache, nsub)
+    r = rk4_sample(x, spool_target(u, P), ps, pt, m, fext, P, O, h, cache, nsub)
     return r if r < 0 else nsub
 
 
