@@ -54,7 +54,7 @@ from hydrolab.errors import ParameterError
 from hydrolab.io.logs import ExperimentLog, write_log
 from hydrolab.plant import kernels as pk
 from hydrolab.plant.options import ModelOptions
-from hydrolab.plant.params import PARAM_NAMES, ServoParams
+from hydrolab.plant.params import ServoParams
 from hydrolab.plant.testbed import Disturbance, SensorModel, VirtualTestBed
 
 
@@ -686,11 +686,10 @@ class _RealPlant(VirtualTestBed):
     def __init__(self, truth, *, friction_ramp=None, **kw):
         super().__init__(truth, **kw)
         self._ramp = friction_ramp
-        self._i_fc = PARAM_NAMES.index("Fc")
 
     def step(self, u):
         if self._ramp is not None:
-            self._P[self._i_fc] = self.truth.Fc * float(_ramp_factor(self._ramp, self.t))
+            self.set_true_value("Fc", self.truth.Fc * float(_ramp_factor(self._ramp, self.t)))
         return super().step(u)
 
 

@@ -40,6 +40,7 @@ from hydrolab.errors import ParameterError
 from hydrolab.optim import minimize
 from hydrolab.plant import kernels as pk
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import SP
 from hydrolab.plant.params import ServoParams
 
 ADVERSARY_KINDS = ("destabilising", "saturating", "random")
@@ -326,12 +327,13 @@ def adversarial_candidate(rng, spec: ControllerSpec, bounds, kind: str) -> np.nd
     raise ParameterError(f"unknown adversary kind {kind!r}")
 
 
-def _gate_checks(req, cand, theta, P, xh, ch, ref, ps, mass, W, R, contact, tag):
+def _gate_checks(req, cand, theta, P, xh, ch, ref, ps, mass, contact, tag):
     """The gate's checks of candidate ``cand`` against the baseline ``theta`` for one
     parameter draw and one environment: limits, growing error, baseline recovery and the
     excitation probe. Returns ``(reasons, J_candidate, J_baseline, max |e| of the candidate)``."""
     spec, gate = req.spec, req.gate
-    L_stroke = float(P[2])
+    W, R = req.n_window, req.n_recovery
+    L_stroke = float(P[SP.L])
     ev = SwarmEvaluator(spec, ref[:W + R], n=W, params=P, x0=xh, c0=ch, theta_from=theta,
                         n_blend=req.n_blend, theta_recovery=theta, n_recovery=R,
                         ps=ps[:W + R], mass=mass[:W + R], options=req.options, cost=req.cost,
@@ -464,20 +466,10 @@ def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass):
     return Jh_c, Jh_b, Jh_safe
 
 
-def search_round(req: SearchRequest) -> Proposal:
-    """Run one round: lead prediction, search (or adversary), gate. Deterministic in
-    ``req.seed``.
-
-    References
-    ----------
-    .. [1] L. Sha, "Using simplicity to control complexity", IEEE Software 18(4), 2001.
-    .. [2] W. M. Korani, H. T. Dorrah, H. M. Emara, Proc. GECCO 2008.
-    """
-    rng = np.random.default_rng(np.random.SeedSequence(list(req.seed)))
-    spec, L, W, R = req.spec, req.n_lead, req.n_window, req.n_recovery
-    nd = req.PP.shape[0]
-    theta = np.asarray(req.theta, dtype=float)
-    # 1. where will the plant be at the hand-over? (every draw)
+def _lead(req, theta):
+    """Step 1 of a round: the predicted plant and controller states at the hand-over under
+    every draw, the gains in use run over the lead from the snapshot: ``(XH, CH)``."""
+    nd, L = req.PP.shape[0], req.n_lead
     XH = np.empty((nd, 7))
     CH = np.empty((nd, law.N_STATE))
     for j in range(nd):
@@ -489,40 +481,48 @@ def search_round(req: SearchRequest) -> Proposal:
         else:
             XH[j] = req.x
             CH[j] = req.c
-    ref = req.ref[L:]
-    ps = req.ps[L:]
-    mass = req.mass[L:]
-    bounds = _round_box(req.search, spec, theta)
-    lin = None
+    return XH, CH
+
+
+def _stability(req, spec, theta, ref):
+    """The linearisations of the stability check and the largest robust spectral radius a
+    candidate may have (:class:`SearchSettings` ``stable``), or ``(None, None)``."""
     if req.search.stable and spec.kind in ("p", "pi", "pd", "pid") and req.contact is None:
         lin = _linearised(req, spec, ref)
-        rho_max = max(1.0 + MARGINAL, robust_radius(lin, spec, theta))
-    # 2. search on the simulator (nominal draw) — or the adversary
-    best_fun = np.zeros(0)
-    nfev = 0
+        return lin, max(1.0 + MARGINAL, robust_radius(lin, spec, theta))
+    return None, None
+
+
+def _propose(req, rng, theta, bounds, lin, rho_max, XH, CH, ref, ps, mass):
+    """Step 2: search the window on the nominal simulator (or ask the adversary).
+    Returns ``(candidate, source, claimed cost, nfev, best-cost history)``."""
+    spec, W = req.spec, req.n_window
     if req.adversary:
         kind = ADVERSARY_KINDS[req.round % len(ADVERSARY_KINDS)]
         cand = adversarial_candidate(rng, spec, bounds, kind)
-        source, claimed = f"adversary:{kind}", 0.0
-    else:
-        ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
-                            theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
-                            options=req.options, cost=req.cost, limits=req.gate.limits,
-                            contact=req.contact)
-        if lin is not None:
-            ev = _RobustPenalty(ev, lin, spec, rho_max)
-        x0 = None
-        if req.search.warm_start:
-            pts = [np.clip(theta, [b[0] for b in bounds], [b[1] for b in bounds])]
-            if req.theta_best is not None:
-                pts.append(np.clip(req.theta_best, [b[0] for b in bounds],
-                                   [b[1] for b in bounds]))
-            x0 = np.array(pts)
-        res = minimize(ev, bounds, req.search.method, max_evals=req.search.budget, seed=rng,
-                       x0=x0, **dict(req.search.options))
-        cand, source, claimed, nfev = res.x.copy(), req.search.method, float(res.fun), res.nfev
-        best_fun = np.asarray(res.history.best_fun, dtype=float)
-    # 3. the gate, under every draw, with the recovery check
+        return cand, f"adversary:{kind}", 0.0, 0, np.zeros(0)
+    ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
+                        theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
+                        options=req.options, cost=req.cost, limits=req.gate.limits,
+                        contact=req.contact)
+    if lin is not None:
+        ev = _RobustPenalty(ev, lin, spec, rho_max)
+    x0 = None
+    if req.search.warm_start:
+        lo, hi = [b[0] for b in bounds], [b[1] for b in bounds]
+        pts = [np.clip(theta, lo, hi)]
+        if req.theta_best is not None:
+            pts.append(np.clip(req.theta_best, lo, hi))
+        x0 = np.array(pts)
+    res = minimize(ev, bounds, req.search.method, max_evals=req.search.budget, seed=rng,
+                   x0=x0, **dict(req.search.options))
+    return (res.x.copy(), req.search.method, float(res.fun), res.nfev,
+            np.asarray(res.history.best_fun, dtype=float))
+
+
+def _static_reasons(req, spec, cand, lin, rho_max):
+    """The gate's checks that need no simulation: the admissible box and the robust
+    stability of the linearised simulator."""
     reasons = []
     gate = req.gate
     if gate.admissible is not None:
@@ -536,12 +536,19 @@ def search_round(req: SearchRequest) -> Proposal:
             reasons.append(f"less robustly stable than the gains in use on the linearised "
                            f"simulator (gain margin {GAIN_MARGIN:g}, mass x{MASS_MARGIN:g}): "
                            f"spectral radius {rho:.5f} > {rho_max:.5f}")
+    return reasons
+
+
+def _gate_draws(req, cand, theta, XH, CH, ref, ps, mass):
+    """Step 3: the gate's simulated checks under every draw and environment (the request's
+    contact and, when there is one, free space too: an operator may pull the slave off the
+    ball at any moment, so a gain set that is good only while the slider rests against the
+    ball must not pass). Returns ``(reasons, J_c, J_b, max |e| of the candidate)``."""
+    nd = req.PP.shape[0]
+    reasons = []
     J_c = np.full(nd, np.inf)
     J_b = np.full(nd, np.inf)
     max_e_c = 0.0
-    # environments the gate checks: the request's contact and, when there is one, free space
-    # too (an operator may pull the slave off the ball at any moment; a gain set that is good
-    # only while the slider rests against the ball must not pass)
     envs = [(req.contact, "")]
     if req.contact is not None:
         envs.append((None, "free space: "))
@@ -549,26 +556,59 @@ def search_round(req: SearchRequest) -> Proposal:
         for e, (contact, etag) in enumerate(envs):
             tag = ("" if nd == 1 else f"draw {j}: ") + etag
             r_, jc, jb, me = _gate_checks(req, cand, theta, req.PP[j], XH[j], CH[j], ref, ps,
-                                          mass, W, R, contact, tag)
+                                          mass, contact, tag)
             reasons += r_
             max_e_c = max(max_e_c, me)
             if e == 0:
                 J_c[j], J_b[j] = jc, jb
         if not np.isfinite(J_c[j]):
             J_c[j] = np.inf
+    return reasons, J_c, J_b, max_e_c
+
+
+def _nominal_traces(req, cand, theta, xh, ch, ref, ps, mass):
+    """Step 5: the nominal draw's predicted window for the monitor: cumulative ISE of the
+    candidate and of the baseline, and the candidate's position ``(cum_c, cum_b, xs_c)``."""
+    W, h = req.n_window, req.spec.dt
+    xc, _, _ = _record(req, cand, theta, req.n_blend, req.PP[0], xh, ch, ref[:W], ps[:W],
+                       mass[:W], W)
+    xb, _, _ = _record(req, theta, theta, 0, req.PP[0], xh, ch, ref[:W], ps[:W], mass[:W], W)
+    ec = np.nan_to_num(ref[:W] - xc[:W, 0], nan=1.0)
+    eb = np.nan_to_num(ref[:W] - xb[:W, 0], nan=1.0)
+    return h * np.cumsum(ec * ec), h * np.cumsum(eb * eb), xc[:W, 0].copy()
+
+
+def search_round(req: SearchRequest) -> Proposal:
+    """Run one round: lead prediction, search (or adversary), gate, decision horizon and the
+    monitor's nominal traces (the named steps ``_lead`` ... ``_nominal_traces``).
+    Deterministic in ``req.seed``.
+
+    References
+    ----------
+    .. [1] L. Sha, "Using simplicity to control complexity", IEEE Software 18(4), 2001.
+    .. [2] W. M. Korani, H. T. Dorrah, H. M. Emara, Proc. GECCO 2008.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(list(req.seed)))
+    spec, L = req.spec, req.n_lead
+    theta = np.asarray(req.theta, dtype=float)
+    XH, CH = _lead(req, theta)  # 1. where will the plant be at the hand-over? (every draw)
+    ref, ps, mass = req.ref[L:], req.ps[L:], req.mass[L:]
+    bounds = _round_box(req.search, spec, theta)
+    lin, rho_max = _stability(req, spec, theta, ref)
+    # 2. search on the simulator (nominal draw) — or the adversary
+    cand, source, claimed, nfev, best_fun = _propose(req, rng, theta, bounds, lin, rho_max,
+                                                     XH, CH, ref, ps, mass)
+    # 3. the gate, under every draw, with the recovery check
+    reasons = _static_reasons(req, spec, cand, lin, rho_max)
+    r_, J_c, J_b, max_e_c = _gate_draws(req, cand, theta, XH, CH, ref, ps, mass)
+    reasons += r_
     # 4. the decision horizon: candidate, baseline and the initial baseline, every draw
     Jh_c, Jh_b, Jh_safe = _horizon(req, cand, theta, not reasons, XH, CH, ref, ps, mass)
     # 5. nominal predicted trajectories for the monitor
-    xc, _, _ = _record(req, cand, theta, req.n_blend, req.PP[0], XH[0], CH[0], ref[:W],
-                       ps[:W], mass[:W], W)
-    xb, _, _ = _record(req, theta, theta, 0, req.PP[0], XH[0], CH[0], ref[:W], ps[:W],
-                       mass[:W], W)
-    h = spec.dt
-    ec = np.nan_to_num(ref[:W] - xc[:W, 0], nan=1.0)
-    eb = np.nan_to_num(ref[:W] - xb[:W, 0], nan=1.0)
+    cum_c, cum_b, xs_c = _nominal_traces(req, cand, theta, XH[0], CH[0], ref, ps, mass)
     return Proposal(round=req.round, k_snapshot=req.k_snapshot, k_handover=req.k_snapshot + L,
                     version=req.version, theta=cand, theta_base=theta.copy(), source=source,
                     claimed_cost=claimed, J_c=J_c, J_b=J_b, reasons=tuple(reasons),
-                    x_handover=XH[0].copy(), cum_c=h * np.cumsum(ec * ec),
-                    cum_b=h * np.cumsum(eb * eb), xs_c=xc[:W, 0].copy(), max_e_c=max_e_c,
-                    nfev=nfev, best_fun=best_fun, Jh_c=Jh_c, Jh_b=Jh_b, Jh_safe=Jh_safe)
+                    x_handover=XH[0].copy(), cum_c=cum_c, cum_b=cum_b, xs_c=xs_c,
+                    max_e_c=max_e_c, nfev=nfev, best_fun=best_fun, Jh_c=Jh_c, Jh_b=Jh_b,
+                    Jh_safe=Jh_safe)

@@ -609,74 +609,102 @@ class IntelligentSwitch:
                 ps: float | None = None) -> str | None:
         """Feed one real sample (before the command of sample ``k`` acts); may revert.
 
+        The named steps: learn the baseline's bias (:meth:`_learn_bias`), then, with no
+        hand-over on probation, the committed gains' fallback (:meth:`_fallback`); else the
+        probation's revert rules (:meth:`_probation_reason`), a revert (:meth:`_revert`) or,
+        at the end of the window, the commit (:meth:`_commit`).
+
         Returns the revert reason, or ``None``.
         """
-        s = self.s
         e2 = e * e
         self._e2.append(e2)
         self._sat.append(1.0 if saturated else 0.0)
         if ps is not None:
             self.ps = float(ps)
-        # learn the bias of the baseline's predictions on windows where it stayed in use
-        for tr in list(self._tracks):
-            j = k - tr.k0
-            if 0 <= j < tr.cum.size:
-                tr.e2 += e2
-            if j == tr.cum.size - 1:
-                pred = tr.cum[-1]
-                if pred > s.ise_floor:
-                    self.bias_log.append(max(self.dt * tr.e2, 1e-12) / pred)
-                self._tracks.remove(tr)
+        self._learn_bias(k, e2)
         pr = self.probation
         if pr is None:
             return self._fallback(k, e)
         j = k - pr.k0
         pr.e2 += e2
         pr.emax = max(pr.emax, abs(e))
-        prop = pr.prop
         realised = self.dt * pr.e2
-        jj = min(j, prop.cum_c.size - 1)
-        reason = None
-        if abs(e) > s.error_factor * prop.max_e_c + s.error_tol:
-            reason = (f"tracking error {abs(e) * 1e3:.1f} mm beyond the limit "
-                      f"{(s.error_factor * prop.max_e_c + s.error_tol) * 1e3:.1f} mm")
-        elif xp < s.monitor_stroke_margin or xp > self.L - s.monitor_stroke_margin:
-            reason = f"piston at {xp:.4g} m, within {s.monitor_stroke_margin:g} m of a stop"
-        elif min(p1, p2) < s.monitor_p_min or max(p1, p2) > s.gate.limits.p_max_factor * self.ps:
-            reason = f"chamber pressure out of range ({p1 / 1e6:.3g}, {p2 / 1e6:.3g} MPa)"
-        elif len(self._sat) == self._sat.maxlen and np.mean(self._sat) > \
-                s.gate.limits.sat_share_max and j >= self._sat.maxlen:
-            reason = f"valve saturated {100 * np.mean(self._sat):.0f} % of the last " \
-                     f"{s.sat_window:g} s"
-        elif j * self.dt >= s.evidence:
-            b = self.bias
-            lim_pred = s.ratio * b * prop.cum_c[jj] + s.ise_floor
-            lim_base = (1.0 + s.worse_margin) * b * prop.cum_b[jj] + s.ise_floor
-            if realised > lim_pred:
-                reason = (f"realised ISE {realised:.3g} > {s.ratio:g} x bias {b:.3g} x "
-                          f"predicted {prop.cum_c[jj]:.3g}")
-            elif realised > lim_base:
-                reason = (f"realised ISE {realised:.3g} worse than the baseline's estimate "
-                          f"{b * prop.cum_b[jj]:.3g}")
+        jj = min(j, pr.prop.cum_c.size - 1)
+        reason = self._probation_reason(j, jj, e, xp, p1, p2, realised)
         if reason is not None:
-            pred = max(float(prop.cum_c[jj]), s.ise_floor)
-            self.regions.append(Region(prop.theta.copy(), max(realised / pred, 2.0), "revert",
-                                       self.model_version, k * self.dt))
-            cur = self.gains_at(k)
-            self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt))
-            self.probation = None
-            self._log(k, "revert", cur, pr.trusted, float(np.mean(prop.J_c)),
-                      float(np.mean(prop.J_b)), realised, reason, prop.source)
+            self._revert(k, jj, realised, reason)
             return reason
         if j >= self.W - 1:
-            self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
-                float(prop.cum_c[-1]), s.ise_floor), "commit", self.model_version, k * self.dt))
-            self.trusted = prop.theta.copy()
-            self._commit_emax = max(float(prop.max_e_c), pr.emax)
-            self.probation = None
-            self.bias_log.clear()  # the bias belongs to the old baseline
-            self._log(k, "commit", pr.old, prop.theta, float(np.mean(prop.J_c)),
-                      float(np.mean(prop.J_b)), realised,
-                      f"probation passed (realised {realised:.3g}, predicted "
-                      f"{prop.cum_c[-1]:.3g})", prop.source)
+            self._commit(k, realised)
         return None
+
+    def _learn_bias(self, k, e2):
+        """Learn the bias of the baseline's predictions on windows where it stayed in use."""
+        for tr in list(self._tracks):
+            j = k - tr.k0
+            if 0 <= j < tr.cum.size:
+                tr.e2 += e2
+            if j == tr.cum.size - 1:
+                pred = tr.cum[-1]
+                if pred > self.s.ise_floor:
+                    self.bias_log.append(max(self.dt * tr.e2, 1e-12) / pred)
+                self._tracks.remove(tr)
+
+    def _probation_reason(self, j, jj, e, xp, p1, p2, realised) -> str | None:
+        """Why the candidate on probation (``j`` samples in; ``jj`` its predicted sample)
+        is reverted now: a limit approached on the real system, or, after ``evidence``
+        seconds, a realised ISE beyond the prediction or the baseline's estimate
+        (module docstring); ``None`` to keep it."""
+        s, prop = self.s, self.probation.prop
+        lim_e = s.error_factor * prop.max_e_c + s.error_tol
+        if abs(e) > lim_e:
+            return (f"tracking error {abs(e) * 1e3:.1f} mm beyond the limit "
+                    f"{lim_e * 1e3:.1f} mm")
+        if xp < s.monitor_stroke_margin or xp > self.L - s.monitor_stroke_margin:
+            return f"piston at {xp:.4g} m, within {s.monitor_stroke_margin:g} m of a stop"
+        if min(p1, p2) < s.monitor_p_min or max(p1, p2) > s.gate.limits.p_max_factor * self.ps:
+            return f"chamber pressure out of range ({p1 / 1e6:.3g}, {p2 / 1e6:.3g} MPa)"
+        if len(self._sat) == self._sat.maxlen and np.mean(self._sat) > \
+                s.gate.limits.sat_share_max and j >= self._sat.maxlen:
+            return (f"valve saturated {100 * np.mean(self._sat):.0f} % of the last "
+                    f"{s.sat_window:g} s")
+        if j * self.dt < s.evidence:
+            return None
+        b = self.bias
+        if realised > s.ratio * b * prop.cum_c[jj] + s.ise_floor:
+            return (f"realised ISE {realised:.3g} > {s.ratio:g} x bias {b:.3g} x "
+                    f"predicted {prop.cum_c[jj]:.3g}")
+        if realised > (1.0 + s.worse_margin) * b * prop.cum_b[jj] + s.ise_floor:
+            return (f"realised ISE {realised:.3g} worse than the baseline's estimate "
+                    f"{b * prop.cum_b[jj]:.3g}")
+        return None
+
+    def _revert(self, k, jj, realised, reason):
+        """Back to the probation's trusted baseline over ``revert_blend``; the region of the
+        reverted gains is penalised (:class:`Region`)."""
+        s, pr = self.s, self.probation
+        prop = pr.prop
+        pred = max(float(prop.cum_c[jj]), s.ise_floor)
+        self.regions.append(Region(prop.theta.copy(), max(realised / pred, 2.0), "revert",
+                                   self.model_version, k * self.dt))
+        cur = self.gains_at(k)
+        self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt))
+        self.probation = None
+        self._log(k, "revert", cur, pr.trusted, float(np.mean(prop.J_c)),
+                  float(np.mean(prop.J_b)), realised, reason, prop.source)
+
+    def _commit(self, k, realised):
+        """The candidate passed its probation window: it becomes the baseline."""
+        pr = self.probation
+        prop = pr.prop
+        self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
+            float(prop.cum_c[-1]), self.s.ise_floor), "commit", self.model_version,
+            k * self.dt))
+        self.trusted = prop.theta.copy()
+        self._commit_emax = max(float(prop.max_e_c), pr.emax)
+        self.probation = None
+        self.bias_log.clear()  # the bias belongs to the old baseline
+        self._log(k, "commit", pr.old, prop.theta, float(np.mean(prop.J_c)),
+                  float(np.mean(prop.J_b)), realised,
+                  f"probation passed (realised {realised:.3g}, predicted "
+                  f"{prop.cum_c[-1]:.3g})", prop.source)

@@ -25,7 +25,7 @@ from hydrolab.io.logs import ExperimentLog
 from hydrolab.plant import kernels
 from hydrolab.plant.model import STATE_NAMES, equilibrium_state
 from hydrolab.plant.options import ModelOptions
-from hydrolab.plant.params import ServoParams
+from hydrolab.plant.params import PARAM_NAMES, ServoParams
 
 SYNTHETIC_SOURCE = "synthetic (hydrolab VirtualTestBed)"
 
@@ -224,6 +224,25 @@ class VirtualTestBed:
     def true_state(self) -> np.ndarray:
         """A copy of the hidden true state ``[xp, vp, p1, p2, us, dus, z]``."""
         return self._x.copy()
+
+    def set_true_value(self, name: str, value: float) -> None:
+        """Change one hidden true parameter of the running plant from the next sample on (a
+        drift such as a seal warming up; the caller sets it before each sample).
+
+        ``truth`` keeps the values the run started from; the valve cache is rebuilt.
+
+        Raises
+        ------
+        ParameterError
+            If ``name`` is not a parameter name or ``value`` is not finite.
+        """
+        if name not in PARAM_NAMES:
+            raise ParameterError(f"unknown parameter {name!r}; expected one of "
+                                 f"{', '.join(PARAM_NAMES)}")
+        if not np.isfinite(value):
+            raise ParameterError(f"value of {name} must be finite, got {value!r}")
+        self._P[PARAM_NAMES.index(name)] = float(value)
+        self._cache = kernels.valve_cache(self._P, self.dt)
 
     def measure(self) -> Measurement:
         """Measure the current state through the sensors."""

@@ -290,3 +290,32 @@ def test_committed_gains_go_back_to_the_offline_baseline_when_it_is_predicted_be
                                 Jh_b=np.array([3e-6]), Jh_safe=np.array([jh_safe]))
         sw2.consider(8000, p, 0.5)
         assert sw2.events[-1].kind != "restore" and not np.array_equal(sw2.trusted, safe)
+
+
+def test_the_test_bed_drifts_a_true_parameter_through_its_public_setter():
+    """The friction ramp of the co-simulation sets the test bed's true Fc sample by sample
+    (``VirtualTestBed.set_true_value``): a bed whose Fc is set to 2 Fc before the run must
+    follow, bit for bit, a bed built with 2 Fc as its truth (same noise seed, same inputs)."""
+    from hydrolab.errors import ParameterError
+    from hydrolab.plant.params import ServoParams
+    from hydrolab.plant.testbed import VirtualTestBed
+
+    p = ServoParams()
+    a = VirtualTestBed(p, seed=3)
+    a.set_true_value("Fc", 2.0 * p.Fc)
+    b = VirtualTestBed(p.replace(Fc=2.0 * p.Fc), seed=3)
+    c = VirtualTestBed(p, seed=3)
+    u = 0.8 * np.sin(np.linspace(0.0, 6.0, 400))
+    xa, xb, xc = [], [], []
+    for v in u:
+        for bed, out in ((a, xa), (b, xb), (c, xc)):
+            bed.step(v)
+            out.append(bed.true_state)
+    assert np.array_equal(xa, xb)
+    assert a.truth.Fc == p.Fc  # truth keeps the starting value
+    # the friction matters: chamber pressures differ by ~150 Pa from the bed left at Fc
+    assert np.max(np.abs(np.array(xa)[:, 2] - np.array(xc)[:, 2])) > 50.0
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        a.set_true_value("Fcc", 1.0)
+    with pytest.raises(ParameterError, match="finite"):
+        a.set_true_value("Fc", float("nan"))
