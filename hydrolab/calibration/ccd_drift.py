@@ -1,49 +1,63 @@
 """The thesis's CCD response-surface loop (Fig. 21) over the unknowns of a drift model.
 
 The factors are the drift model's unknowns θ (gauge gains, axis gains or matrix elements),
-coded ±1 = ±``step_pct`` %. Every CCD run is a computation on the recorded voltages (no extra
-loadings): the response is the weighted residual sum of squares of the session plus the
-model's prior term, with the load offsets (where the model has them) profiled out — so the
-response is exactly quadratic in θ. A second-order surface is fitted by statsmodels formula OLS
+coded ±1 = ±``step_pct`` %. Every CCD run is a computation on the recorded session (no extra
+loadings), and the response is a quadratic function of θ whose minimum is the estimate that
+``method="ls"``/``"auto"`` returns in the same model, so the converged loop and least squares
+target the same estimator:
+
+* a model with a stated prior (``axis-gain``, ``gauge-gain``, ``full``, ``gauge-gain+offset``
+  without a tare): the weighted residual sum of squares of the session plus the prior term,
+  with the free load offsets (where the model has them) profiled out; its minimum is the
+  weighted least-squares (posterior-mode) point;
+* a model whose drift scales are inferred from the session (``element``,
+  ``gauge-gain+element``, ``gauge-gain+offset`` after a tare;
+  :data:`~hydrolab.calibration.drift.SCALED`): the scales are integrated out on their grids,
+  so the posterior of θ is a mixture over the grid and the fit is its mean. The response is
+  the posterior expected squared error of the correction in the posterior's own metric,
+  ``E[(θ − θ_true)ᵀ Σ⁻¹ (θ − θ_true)] = (θ − θ̄)ᵀ Σ⁻¹ (θ − θ̄) + q`` (θ̄ and Σ the mixture
+  mean and covariance of the fit): at a single grid scale this is the weighted residual sum
+  of squares plus the prior term, up to a constant, and its minimiser is the posterior mean
+  (the Bayes estimate under squared loss). [Earlier versions ran these models at the most
+  probable grid scale, a different estimator than ``auto``'s: up to 15 % worse on the
+  validation loads.]
+
+A second-order surface is fitted by statsmodels formula OLS
 (:func:`~hydrolab.calibration.fits.fit_response_surface`); its stationary point is taken when it
 is a minimum inside the design region, otherwise a ridge-analysis step moves the centre to the
-region's boundary (:func:`~hydrolab.calibration.recalibrate.trust_region_step`) and the loop
-repeats; it runs until the stationary point moves the centre by less than ``tol_step`` (coded),
-i.e. to convergence. Because the response is quadratic, the converged point is the weighted
-least-squares (posterior-mean) solution in the model's subspace; the benchmark checks that it is
-never more than 10 % worse on validation loads.
+region's boundary (:func:`trust_region_step`) and the loop repeats; it runs until the
+stationary point moves the centre by less than ``tol_step`` (coded), i.e. to convergence.
 
-Models whose unknowns separate by axis (``element``, ``full``: an element of row i changes only
-axis i) run one CCD per row (6 factors); the gain models run one 6-factor CCD. The hierarchical
-``gauge-gain+element`` model runs one 6-factor CCD on the gauge gains, at the drift scales
-inferred from the session (their most probable grid values), with its 36 element residuals
-profiled out (closed form, like the offsets): the response is still exactly quadratic in the
-gains and the converged point is the joint posterior mode at those scales. Likewise
-``element`` runs at its inferred element scale, and ``gauge-gain+offset`` after a tare (whose
-load offsets carry a prior with an inferred scale) profiles its offsets with that prior.
-[INFERRED]
+Blocks of factors: a model whose session equations separate by axis (``full``: an element of row
+i changes only axis i) runs one CCD per row (6 factors) on that axis's equations; ``element``
+runs one CCD per row too, with the other rows' elements profiled out (closed form), since its
+inferred scale couples the rows; the gain models run one 6-factor CCD on the gains, with the
+element residuals of ``gauge-gain+element`` and the load offsets of ``gauge-gain+offset`` after
+a tare (which carry a prior) profiled out. Profiling is exact for a quadratic, so every block
+ends at its component of the joint minimum. [INFERRED]
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from hydrolab.calibration.designs import CCDSettings, ccd
 from hydrolab.calibration.drift import (
-    HIERARCHICAL,
     DriftFit,
     DriftProblem,
     apply_params,
     fit_drift,
-    map_scales,
+    has_offset,
     n_params,
 )
 from hydrolab.calibration.fits import fit_response_surface
+from hydrolab.errors import ParameterError
 from hydrolab.io.atical import AXES
 
-__all__ = ["ccd_drift_fit", "trust_region_step"]
+__all__ = ["CCDLoop", "ccd_drift_fit", "trust_region_step"]
 
 
 def trust_region_step(b, B, radius: float):
@@ -92,15 +106,98 @@ def trust_region_step(b, B, radius: float):
     return -Q @ (g / (lam + hi)), False
 
 
+@dataclasses.dataclass(frozen=True)
+class CCDLoop:
+    """Settings of the Fig. 21 loop (docs/model.md §9.5).
+
+    Attributes
+    ----------
+    step_pct : float
+        Correction (%) of coded level 1 (docs/model.md §9.5 suggests ±2 %).
+    alpha : {"rotatable", "face", "orthogonal"}
+        CCD axial distance.
+    max_iterations : int
+        Loop iterations per block of factors.
+    tol_step : float
+        The loop stops when the move of the centre is below this (coded units).
+    """
+
+    step_pct: float = 2.0
+    alpha: str = "rotatable"
+    max_iterations: int = 20
+    tol_step: float = 1e-8
+
+    def __post_init__(self):
+        if not (math.isfinite(self.step_pct) and self.step_pct > 0):
+            raise ParameterError(f"step_pct must be > 0, got {self.step_pct}")
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ParameterError(f"max_iterations must be a positive int, got "
+                                 f"{self.max_iterations!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Objective:
+    """The CCD response ``‖y − X·θ − D·d‖² + θᵀ·diag(P)·θ`` with the free offsets d projected
+    out; ``rows`` = equations cycle through the six axes (session form), so a block of one
+    row's unknowns sees only that axis's equations."""
+
+    X: np.ndarray
+    D: np.ndarray
+    y: np.ndarray
+    P: np.ndarray
+    profile: bool
+    rows: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class _Block:
+    name: str
+    idx: list
+    row: int | None
+
+
+def _session_objective(problem: DriftProblem, model: str) -> _Objective:
+    """Weighted residual sum of squares plus the stated prior (models without inferred
+    scales)."""
+    X, y, P = problem.design(model)
+    k = n_params(model)
+    return _Objective(X=X[:, :k], D=X[:, k:], y=y, P=P[:k], profile=False, rows=True)
+
+
+def _posterior_objective(problem: DriftProblem, model: str, fit: DriftFit) -> _Objective:
+    """``(θ − θ̄)ᵀΣ⁻¹(θ − θ̄)`` over the unknowns (load offsets included) of a fit whose scales
+    were integrated out, as a least-squares form ``‖Σ^{-1/2}(θ̄ − θ)‖²``."""
+    k = n_params(model)
+    mean = fit.theta
+    q = k
+    if has_offset(model, problem.tare):
+        mean = np.concatenate([fit.theta, fit.offset / problem.full_scale])
+        q = k + 6
+    cov = fit.cov[:q, :q]
+    w, Q = np.linalg.eigh(0.5 * (cov + cov.T))
+    H = (Q / np.sqrt(np.maximum(w, 1e-300 * w.max()))[None, :]) @ Q.T
+    return _Objective(X=H, D=np.zeros((q, 0)), y=H @ mean, P=np.zeros(q), profile=True,
+                      rows=False)
+
+
 def _blocks(model):
     if model in ("element", "full"):
-        return [(f"row {AXES[i]}", list(range(6 * i, 6 * i + 6)), i) for i in range(6)]
-    return [("gains", list(range(6)), None)]
+        return [_Block(f"row {AXES[i]}", list(range(6 * i, 6 * i + 6)), i) for i in range(6)]
+    return [_Block("gains", list(range(6)), None)]
 
 
 def ccd_drift_fit(problem: DriftProblem, model: str, *, step_pct: float = 2.0,
-                  alpha: str = "rotatable", max_iterations: int = 20, tol_step: float = 1e-8):
+                  alpha: str = "rotatable", max_iterations: int = 20, tol_step: float = 1e-8,
+                  loop: CCDLoop | None = None):
     """Run the Fig. 21 CCD loop on a drift model to convergence.
+
+    Parameters
+    ----------
+    problem : DriftProblem
+    model : str
+    step_pct, alpha, max_iterations, tol_step
+        The loop's settings (:class:`CCDLoop`), unless ``loop`` is given.
+    loop : CCDLoop, optional
 
     Returns
     -------
@@ -119,67 +216,59 @@ def ccd_drift_fit(problem: DriftProblem, model: str, *, step_pct: float = 2.0,
     UnderdeterminedError
         As :func:`~hydrolab.calibration.drift.fit_drift`.
     """
-    ls = fit_drift(problem, model)          # identifiability check and covariance
-    scales = map_scales(ls)                 # the CCD runs at the inferred (MAP) drift scales
-    X, y, P = problem.design(model, scales)
-    k = n_params(model)
-    off_pen = X.shape[1] > k and bool(np.all(P[k:] > 0))
-    if off_pen:             # offsets with a prior are profiled like the hierarchical residuals
-        Xt, Xd = X, X[:, :0]
-    else:
-        Xt, Xd = X[:, :k], X[:, k:]
-    profile = model in HIERARCHICAL or off_pen
-    step = step_pct / 100.0
-    theta = np.zeros(Xt.shape[1])
+    loop = loop or CCDLoop(step_pct=step_pct, alpha=alpha, max_iterations=max_iterations,
+                           tol_step=tol_step)
+    ls = fit_drift(problem, model)          # identifiability check, covariance, estimator
+    obj = (_session_objective(problem, model) if ls.scales_pct is None
+           else _posterior_objective(problem, model, ls))
+    theta = np.zeros(obj.X.shape[1])
     log, surfaces = [], []
     converged = True
-    n = problem.n
-    in_block = np.zeros(Xt.shape[1], bool)
-    for name, idx, row in _blocks(model):
-        done, rs = _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha,
-                              max_iterations, tol_step, log, profile=profile)
+    in_block = np.zeros(obj.X.shape[1], bool)
+    for block in _blocks(model):
+        done, rs = _ccd_block(obj, theta, block, loop, log)
         converged = converged and done
         surfaces.append(rs)
-        in_block[idx] = True
+        in_block[block.idx] = True
     rest = np.flatnonzero(~in_block)
     if rest.size:                           # the profiled unknowns at the CCD factors
-        Z = Xt[:, rest]
-        r = y - Xt[:, in_block] @ theta[in_block]
-        if Xd.shape[1]:
-            Qd, _ = np.linalg.qr(Xd)
-            Z = Z - Qd @ (Qd.T @ Z)
-            r = r - Qd @ (Qd.T @ r)
-        theta[rest] = np.linalg.solve(Z.T @ Z + np.diag(P[rest]), Z.T @ r)
-    return _finish(problem, model, ls, X, y, Xt, Xd, theta, log, surfaces, converged)
+        theta[rest] = _profiled(obj, rest, obj.y - obj.X[:, in_block] @ theta[in_block])
+    return _finish(problem, model, ls, obj, theta, log, surfaces, converged)
 
 
-def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iterations, tol_step,
-               log, profile=False):
-    """The Fig. 21 loop on one block of factors; updates ``theta[idx]``.
+def _profiled(obj: _Objective, rest, r):
+    Z = obj.X[:, rest]
+    if obj.D.shape[1]:
+        Qd, _ = np.linalg.qr(obj.D)
+        Z = Z - Qd @ (Qd.T @ Z)
+        r = r - Qd @ (Qd.T @ r)
+    return np.linalg.solve(Z.T @ Z + np.diag(obj.P[rest]), Z.T @ r)
 
-    Offsets (unpenalised) are profiled out by projection; with ``profile`` the unknowns outside
-    the block (the hierarchical model's element residuals, with their prior) are profiled out
-    too, so the response stays exactly quadratic in the block's factors.
-    """
-    eq = np.arange(6 * n) if row is None else np.arange(row, 6 * n, 6)
-    A = Xt[np.ix_(eq, idx)]
-    yb = y[eq]
-    D = Xd[eq] if Xd.shape[1] else np.zeros((eq.size, 0))
+
+def _block_response(obj: _Objective, block: _Block):
+    """The response of one block's factors (exactly quadratic): offsets (unpenalised) are
+    projected out; with ``obj.profile`` the unknowns outside the block are profiled out too."""
+    n_eq = obj.y.size
+    eq = (np.arange(block.row, n_eq, 6) if obj.rows and block.row is not None
+          else np.arange(n_eq))
+    A = obj.X[np.ix_(eq, block.idx)]
+    yb = obj.y[eq]
+    D = obj.D[eq]
     if D.shape[1]:
         D = D[:, np.any(D != 0, axis=0)]
         Qd, _ = np.linalg.qr(D)
         A = A - Qd @ (Qd.T @ A)
         yb = yb - Qd @ (Qd.T @ yb)
-    Pb = P[idx]
+    Pb = obj.P[block.idx]
     Z = Hinv = None
-    if profile:
-        rest = np.setdiff1d(np.arange(Xt.shape[1]), idx)
-        Z = Xt[np.ix_(eq, rest)]
+    if obj.profile:
+        rest = np.setdiff1d(np.arange(obj.X.shape[1]), block.idx)
+        Z = obj.X[np.ix_(eq, rest)]
         if D.shape[1]:
             Z = Z - Qd @ (Qd.T @ Z)
-        Hinv = np.linalg.inv(Z.T @ Z + np.diag(P[rest]))
+        Hinv = np.linalg.inv(Z.T @ Z + np.diag(obj.P[rest]))
 
-    def resp(T, A=A, yb=yb, Pb=Pb, Z=Z, Hinv=Hinv):
+    def resp(T):
         R = yb[None, :] - np.atleast_2d(T) @ A.T
         out = np.sum(R ** 2, axis=1) + np.atleast_2d(T) ** 2 @ Pb
         if Z is not None:
@@ -187,14 +276,21 @@ def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iteratio
             out = out - np.sum((RZ @ Hinv) * RZ, axis=1)
         return out
 
-    m = len(idx)
-    d = ccd(CCDSettings(m, alpha=alpha, center=(1, 1)))
+    return resp
+
+
+def _ccd_block(obj: _Objective, theta, block: _Block, loop: CCDLoop, log):
+    """The Fig. 21 loop on one block of factors; updates ``theta[block.idx]``."""
+    resp = _block_response(obj, block)
+    step = loop.step_pct / 100.0
+    m = len(block.idx)
+    d = ccd(CCDSettings(m, alpha=loop.alpha, center=(1, 1)))
     Xc, a = d.coded, d.alpha
     centre = np.zeros(m)
     width = 1.0
     done = False
     rs = None
-    for it in range(max_iterations):
+    for it in range(loop.max_iterations):
         yr = resp(step * (centre + width * Xc))
         rs = fit_response_surface(Xc, yr)
         if rs.nature == "minimum" and np.linalg.norm(rs.stationary_point) <= a:
@@ -203,16 +299,21 @@ def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iteratio
             move, interior = trust_region_step(rs.b, rs.B, a)
         predicted = float(rs.predict(move)[0] - rs.predict(np.zeros(m))[0])
         new = centre + width * move
-        actual = float(resp(step * new)[0] - resp(step * centre)[0])
+        here = float(resp(step * centre)[0])
+        actual = float(resp(step * new)[0]) - here
         accepted = actual <= 0
         moved = float(width * np.linalg.norm(move))
         if accepted:
             centre = new
-        log.append({"block": name, "row": name, "iteration": it + 1, "nature": rs.nature,
-                    "interior": bool(interior), "accepted": bool(accepted),
+        log.append({"block": block.name, "row": block.name, "iteration": it + 1,
+                    "nature": rs.nature, "interior": bool(interior), "accepted": bool(accepted),
                     "moved": moved if accepted else 0.0, "width": width,
                     "response": float(resp(step * centre)[0])})
-        if accepted and interior and moved < max(tol_step, 1e-12):
+        # converged: the surface's minimum is at the centre (a move below tol_step), or the
+        # response cannot be lowered beyond its round-off (an interior move that changes it
+        # by less than 1e-12 of itself)
+        if interior and (moved < max(loop.tol_step, 1e-12) if accepted
+                         else actual <= 1e-12 * max(abs(here), 1e-300)):
             done = True
             break
         if interior and accepted:
@@ -221,24 +322,28 @@ def _ccd_block(Xt, Xd, y, P, theta, name, idx, row, n, step, alpha, max_iteratio
         width = width * 2.0 if ratio > 0.75 else width * 0.5 if ratio < 0.25 else width
         if width * a < 1e-14:
             break
-    theta[idx] = step * centre
+    theta[block.idx] = step * centre
     return done, rs
 
 
-def _finish(problem, model, ls, X, y, Xt, Xd, theta_all, log, surfaces, converged):
+def _finish(problem, model, ls, obj, theta_all, log, surfaces, converged):
     k = n_params(model)
     theta = theta_all[:k]
-    res = y - Xt @ theta_all
+    res = obj.y - obj.X @ theta_all
     offset = np.zeros(6)
     if theta_all.size > k:                  # offsets profiled with their prior
         offset = theta_all[k:] * problem.full_scale
-    elif Xd.shape[1]:                       # free offsets at the CCD point (closed form)
-        dd = np.linalg.lstsq(Xd, res, rcond=None)[0]
+    elif obj.D.shape[1]:                    # free offsets at the CCD point (closed form)
+        dd = np.linalg.lstsq(obj.D, res, rcond=None)[0]
         offset = dd * problem.full_scale
-        res = res - Xd @ dd
+        res = res - obj.D @ dd
+    if not obj.rows:                        # the session's residuals, not the response's
+        X, y, _ = problem.design(model)
+        res = y - X @ (theta_all if theta_all.size == X.shape[1] else theta)
     fit = DriftFit(model=model, theta=theta, offset=offset, cov=ls.cov,
                    matrix=apply_params(model, problem.C0, theta), sigma2=ls.sigma2, dof=ls.dof,
-                   rss=float(res @ res), n_loadings=ls.n_loadings, matrix_prior=ls.matrix_prior)
+                   rss=float(res @ res), n_loadings=ls.n_loadings, matrix_prior=ls.matrix_prior,
+                   scales_pct=ls.scales_pct)
     if not math.isfinite(fit.rss):  # pragma: no cover - defensive
         converged = False
     return fit, tuple(log), tuple(surfaces), converged

@@ -552,6 +552,10 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
     a model with more unknowns having to beat a simpler one by ``parsimony``. The
     cross-validation scores are computed either way (they are reported and floor σ̂²).
 
+    The steps: :func:`_cross_validate` (scores of every candidate), then
+    :func:`_choose_by_evidence` or :func:`_choose_by_cv`; a session too short to
+    cross-validate falls back to the prior-held model (:func:`_prior_held_choice`).
+
     Raises
     ------
     UnderdeterminedError
@@ -563,17 +567,61 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
     if selection not in ("evidence", "cv"):
         raise ParameterError(f"selection must be 'evidence' or 'cv', got {selection!r}")
     n = problem.n
-    scores = {}
-    zscale = {}
     if n < 2 and selection == "cv":
-        usable = [m for m in cands if n >= min_loadings(m, problem.tare)]
-        if not usable:
-            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
-        m = "element" if "element" in usable else usable[0]
-        return ModelChoice(m, {c: "needs 2 loadings to cross-validate" for c in cands},
-                           f"{m}: a single loading cannot be cross-validated; the model held by "
-                           "its drift prior is used")
-    fs = problem.full_scale
+        return _prior_held_choice(
+            problem, cands, {c: "needs 2 loadings to cross-validate" for c in cands},
+            "a single loading cannot be cross-validated; the model held by its drift prior is "
+            "used")
+    scores, zscale = _cross_validate(problem, cands)
+    if selection == "evidence":
+        return _choose_by_evidence(problem, cands, scores, zscale, strong=strong,
+                                   very_strong=very_strong)
+    num = {m: s for m, s in scores.items() if isinstance(s, float)}
+    if not num:
+        return _prior_held_choice(
+            problem, cands, scores,
+            f"no model could be cross-validated from {n} loadings; the prior-held model is used")
+    return _choose_by_cv(cands, num, scores, zscale, n, parsimony)
+
+
+def _prior_held_choice(problem: DriftProblem, cands, scores, why: str) -> ModelChoice:
+    """``element`` (held by its prior) when a session is too short to cross-validate."""
+    n = problem.n
+    usable = [m for m in cands if n >= min_loadings(m, problem.tare)]
+    if not usable:
+        raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
+    m = "element" if "element" in usable else usable[0]
+    return ModelChoice(m, scores, f"{m}: {why}")
+
+
+def _held_out(problem: DriftProblem, model: str):
+    """Leave-one-loading-out errors (% FS, (n, 6)) and standardised squared residuals of a
+    model; the folds of a :data:`SCALED` model reuse the session's most probable scales."""
+    n, fs, s_eq = problem.n, problem.full_scale, problem.eq_std
+    err, z2 = [], []
+    full_scales = None
+    if prior_groups(problem, model) is not None:
+        full_scales = map_scales(fit_drift(problem, model))
+    for k in range(n):
+        train = problem.subset([j for j in range(n) if j != k])
+        f = (fit_drift(train, model) if full_scales is None
+             else _fit_hierarchical(train, model, scales_pct=full_scales))
+        held = problem.subset([k])
+        pred = predict_loads(f, held)[0]
+        err.append(100 * (pred - problem.U[k]) / fs)
+        J = model_jacobian(model, problem.C0, held.dV)[0] / s_eq[:, None]
+        p = J.shape[1]
+        h = np.einsum("ip,pq,iq->i", J, f.cov[:p, :p] / f.sigma2, J)
+        z2.append(((pred - problem.U[k]) / s_eq) ** 2 / (1 + h))
+    return err, z2
+
+
+def _cross_validate(problem: DriftProblem, cands):
+    """Leave-one-loading-out RMS error (% FS) of every candidate, or the reason it has none,
+    and the mean standardised squared held-out residual (the noise scale of
+    :class:`ModelChoice`)."""
+    n = problem.n
+    scores, zscale = {}, {}
     for m in cands:
         if n < 2:
             scores[m] = "needs 2 loadings to cross-validate"
@@ -581,72 +629,63 @@ def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
         if n - 1 < min_loadings(m, problem.tare):
             scores[m] = f"needs {min_loadings(m, problem.tare) + 1} loadings to cross-validate"
             continue
-        err, z2 = [], []
-        s_eq = problem.eq_std
         try:
-            full_scales = None
-            if prior_groups(problem, m) is not None:   # folds reuse the most probable scales
-                full_scales = map_scales(fit_drift(problem, m))
-            for k in range(n):
-                train = problem.subset([j for j in range(n) if j != k])
-                f = (fit_drift(train, m) if full_scales is None
-                     else _fit_hierarchical(train, m, scales_pct=full_scales))
-                held = problem.subset([k])
-                pred = predict_loads(f, held)[0]
-                err.append(100 * (pred - problem.U[k]) / fs)
-                J = model_jacobian(m, problem.C0, held.dV)[0] / s_eq[:, None]
-                p = J.shape[1]
-                h = np.einsum("ip,pq,iq->i", J, f.cov[:p, :p] / f.sigma2, J)
-                z2.append(((pred - problem.U[k]) / s_eq) ** 2 / (1 + h))
+            err, z2 = _held_out(problem, m)
         except (UnderdeterminedError, np.linalg.LinAlgError) as e:
             scores[m] = str(e)
             continue
         scores[m] = float(np.sqrt(np.mean(np.square(err))))
         zscale[m] = float(np.mean(z2))
-    num = {m: s for m, s in scores.items() if isinstance(s, float)}
-    if not num and selection == "cv":
-        usable = [m for m in cands if n >= min_loadings(m, problem.tare)]
-        if not usable:
-            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
-        m = "element" if "element" in usable else usable[0]
-        return ModelChoice(m, scores, f"{m}: no model could be cross-validated from {n} "
-                                      "loadings; the prior-held model is used")
+    return scores, zscale
+
+
+def _identified_evidence(problem: DriftProblem, cands) -> dict:
+    """Log evidence of every candidate the session's loadings identify."""
     evid = {}
-    if selection == "evidence":
-        for m in cands:
-            if n < min_loadings(m, problem.tare):
-                continue
-            try:
-                fit_drift(problem, m)               # identified by these loadings?
-            except (UnderdeterminedError, np.linalg.LinAlgError):
-                continue
-            evid[m] = log_evidence(problem, m)
-        if not evid:
-            raise UnderdeterminedError(f"{n} loading(s) identify none of {cands}")
-        best = None
-        for m in cands:                 # simplest first: a larger model needs strong evidence
-            if m not in evid:
-                continue
-            if best is None:
-                best = m
-                continue
-            k_m = _n_unknowns(m, problem.tare)
-            bar = (0.0 if k_m == _n_unknowns(best, problem.tare)
-                   else very_strong if k_m > 6 * n else strong)
-            if evid[m] > evid[best] + bar:
-                best = m
-        order = sorted(evid, key=evid.get, reverse=True)
-        runner = next((m for m in order if m != best), None)
-        why = f"{best}: Bayesian evidence over {n} loadings"
-        if runner is not None:
-            why += (f" (log Bayes factor {evid[best] - evid[runner]:+.3g} against {runner}; a "
-                    f"model later in the order needs > {strong:g}, > {very_strong:g} with more "
-                    f"unknowns than the {6 * n} equations)")
-        return ModelChoice(best, scores, why, zscale, evid)
-    best = None
-    for m in cands:                     # simplest first: a later model must win by `parsimony`
-        if m not in num:
+    for m in cands:
+        if problem.n < min_loadings(m, problem.tare):
             continue
+        try:
+            fit_drift(problem, m)               # identified by these loadings?
+        except (UnderdeterminedError, np.linalg.LinAlgError):
+            continue
+        evid[m] = log_evidence(problem, m)
+    if not evid:
+        raise UnderdeterminedError(f"{problem.n} loading(s) identify none of {cands}")
+    return evid
+
+
+def _choose_by_evidence(problem: DriftProblem, cands, scores, zscale, *, strong: float,
+                        very_strong: float) -> ModelChoice:
+    """Simplest first, a model later in the order replaces the current choice only with a log
+    Bayes factor above its bar (module docstring)."""
+    n = problem.n
+    evid = _identified_evidence(problem, cands)
+    best = None
+    for m in (c for c in cands if c in evid):
+        if best is None:
+            best = m
+            continue
+        k_m = _n_unknowns(m, problem.tare)
+        bar = (0.0 if k_m == _n_unknowns(best, problem.tare)
+               else very_strong if k_m > 6 * n else strong)
+        if evid[m] > evid[best] + bar:
+            best = m
+    order = sorted(evid, key=evid.get, reverse=True)
+    runner = next((m for m in order if m != best), None)
+    why = f"{best}: Bayesian evidence over {n} loadings"
+    if runner is not None:
+        why += (f" (log Bayes factor {evid[best] - evid[runner]:+.3g} against {runner}; a "
+                f"model later in the order needs > {strong:g}, > {very_strong:g} with more "
+                f"unknowns than the {6 * n} equations)")
+    return ModelChoice(best, scores, why, zscale, evid)
+
+
+def _choose_by_cv(cands, num, scores, zscale, n: int, parsimony: float) -> ModelChoice:
+    """Simplest first, a later model must beat the current choice's held-out error by
+    ``parsimony``."""
+    best = None
+    for m in (c for c in cands if c in num):
         if best is None or num[m] < (1 - parsimony) * num[best]:
             best = m
     order = sorted(num, key=num.get)

@@ -144,13 +144,15 @@ def test_ccd_reaches_least_squares_and_logs_steps():
         ls = recalibrate(base.matrix, ses, "ls", model=model, ranges=base.ranges, settings=ST)
         cc = recalibrate(base.matrix, ses, "ccd", model=model, ranges=base.ranges, settings=ST)
         assert cc.success and len(cc.iterations) >= 2           # a move, then a confirmation
+        # scales inferred (SCALED): the CCD's response is the posterior expected loss, so it
+        # ends at the scale-averaged posterior mean that "ls" returns, not at the mode of the
+        # most probable grid scale (which it did before, up to 15 % worse on validation)
         target = ls.matrix
         if model in SCALED:
-            # scales inferred: the CCD runs at the most probable grid scales, so it must end at
-            # the posterior mode there (closed form), not at the scale-averaged mean
             X, y, P = pr.design(model, map_scales(ls.fit))
             mode = np.linalg.solve(X.T @ X + np.diag(P), X.T @ y)
-            target = apply_params(model, base.matrix, mode[:n_params(model)])
+            at_map = apply_params(model, base.matrix, mode[:n_params(model)])
+            assert np.abs(at_map - target).max() > 1e-4 * np.abs(target).max()
         np.testing.assert_allclose(cc.matrix, target, rtol=1e-6,
                                    atol=1e-7 * np.abs(target).max())
     assert "CCD loop steps" in cc.summary()

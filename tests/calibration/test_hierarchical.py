@@ -10,7 +10,7 @@ import numpy as np
 
 from hydrolab.calibration.ccd_drift import ccd_drift_fit
 from hydrolab.calibration.designs import random_design, scale_into_envelope
-from hydrolab.calibration.drift import apply_params, fit_drift, log_evidence
+from hydrolab.calibration.drift import fit_drift, log_evidence
 from hydrolab.calibration.fits import error_report
 from hydrolab.calibration.hierarchical import marginalise_scales
 from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
@@ -81,9 +81,10 @@ def test_drift_scales_are_inferred_from_the_session():
     assert np.isfinite(log_evidence(pr, "gauge-gain+element"))
 
 
-def test_ccd_on_the_gains_reaches_the_posterior_mode():
-    """The CCD over the six gains with the element residuals profiled ends at the joint
-    posterior mode at the inferred (most probable) scales, computed here in closed form."""
+def test_ccd_on_the_gains_reaches_the_posterior_mean():
+    """The CCD over the six gains with the element residuals profiled ends at the posterior
+    mean with both scales integrated out (the estimator of ``ls``), not at the joint mode of
+    the most probable grid scales (computed here in closed form; they differ)."""
     base = SensorModel.from_calfile(read_cal(ATI / "FT17161.cal"))
     rng = np.random.default_rng(2)
     fx = unsaturated(base, standard_fixtures(base.ranges))
@@ -91,15 +92,16 @@ def test_ccd_on_the_gains_reaches_the_posterior_mode():
     pr = drift_problem(base.matrix, true.session(fx[12:18], seed=rng, load_error_pct_fs=0.5),
                        ranges=base.ranges, settings=ST)
     fit, log, _, ok = ccd_drift_fit(pr, "gauge-gain+element")
-    sc = fit_drift(pr, "gauge-gain+element").scales_pct
+    ls = fit_drift(pr, "gauge-gain+element")
+    sc = ls.scales_pct
     X, y, P = pr.design("gauge-gain+element",
                         {"gain": sc["gain_map"], "element": sc["element_map"]})
     mode = np.linalg.solve(X.T @ X + np.diag(P), X.T @ y)
     assert ok and len(log) >= 2
-    np.testing.assert_allclose(fit.theta[:6], mode[:6], atol=1e-7)
-    np.testing.assert_allclose(fit.matrix, apply_params("gauge-gain+element", base.matrix,
-                                                        mode[:42]),
-                               rtol=1e-6, atol=1e-9 * np.abs(base.matrix).max())
+    np.testing.assert_allclose(fit.theta, ls.theta, atol=1e-7)
+    np.testing.assert_allclose(fit.matrix, ls.matrix, rtol=1e-6,
+                               atol=1e-9 * np.abs(base.matrix).max())
+    assert np.abs(mode[:42] - ls.theta).max() > 1e-5       # the two estimators differ here
 
 
 def test_predicted_error_covers_a_mixed_drift():
