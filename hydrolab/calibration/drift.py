@@ -51,8 +51,13 @@ under the same drift prior σ_d (and load offsets under 1 % FS); taken simplest 
 later in the order wins only with a log Bayes factor above 3 over the current choice ("strong"
 on the scale of Kass & Raftery 1995), above 5 ("very strong") when it has more unknowns than the
 session has equations — except against a model with as many unknowns (offsets counted), which
-it replaces on any larger evidence (``axis-gain`` and ``gauge-gain``; ``element`` and ``full``)
-— and the reason quotes the Bayes factor. The "very strong" bar is the evidence guard of a
+it replaces on any larger evidence (``element`` and ``full``) — and the reason quotes the Bayes
+factor. ``gauge-gain`` is taken first (:data:`EVIDENCE_ORDER`) and ``axis-gain``, which has as
+many unknowns, must beat it by the factor 3 too: a gauge's gain or its amplifier is the
+commonest drift of a strain-gauge body (a model prior, not a count of unknowns), and 3 loadings
+planned for the gauge gains were seen to favour ``axis-gain`` by chance (log Bayes factors up
+to +2.8 on the Nano17 under a gauge-offset drift) where it cost 2.6–3.2 % FS against 0.4–0.5 %
+for ``gauge-gain``. The "very strong" bar is the evidence guard of a
 session too short for the model: from 3 loadings (18 equations) the 42 unknowns of
 ``gauge-gain+element`` are mostly held by their prior, and a chance misfit of a pure gain drift
 reached a log Bayes factor of 3.5 for it on the Nano43, where it cost 1.25 % FS against 0.51 %
@@ -99,8 +104,8 @@ from hydrolab.calibration.hierarchical import (
 )
 from hydrolab.errors import ParameterError
 
-__all__ = ["DRIFT_MODELS", "HIERARCHICAL", "SCALED", "UnderdeterminedError", "DriftProblem",
-           "DriftFit", "prior_groups", "map_scales",
+__all__ = ["DRIFT_MODELS", "EVIDENCE_ORDER", "HIERARCHICAL", "SCALED", "UnderdeterminedError",
+           "DriftProblem", "DriftFit", "prior_groups", "map_scales",
            "fit_drift",
            "has_offset", "choose_model", "log_evidence", "fit_with_choice", "ModelChoice",
            "min_loadings", "model_jacobian", "n_params", "apply_params", "predict_loads"]
@@ -108,6 +113,10 @@ __all__ = ["DRIFT_MODELS", "HIERARCHICAL", "SCALED", "UnderdeterminedError", "Dr
 #: The drift models, simplest first (the order breaks cross-validation ties).
 DRIFT_MODELS = ("axis-gain", "gauge-gain", "gauge-gain+offset", "gauge-gain+element", "element",
                 "full")
+#: The order of the evidence choice (:func:`choose_model`): ``gauge-gain``, the commonest drift,
+#: first; every later model must beat the current choice by a Bayes factor (module docstring).
+EVIDENCE_ORDER = ("gauge-gain", "axis-gain", "gauge-gain+offset", "gauge-gain+element",
+                  "element", "full")
 #: The hierarchical reference model (gains and element residuals, both scales inferred): the
 #: predicted error of the narrower models is drawn under it.
 HIERARCHICAL = ("gauge-gain+element",)
@@ -662,13 +671,13 @@ def _choose_by_evidence(problem: DriftProblem, cands, scores, zscale, *, strong:
     n = problem.n
     evid = _identified_evidence(problem, cands)
     best = None
-    for m in (c for c in cands if c in evid):
+    for m in (c for c in EVIDENCE_ORDER if c in evid):
         if best is None:
             best = m
             continue
         k_m = _n_unknowns(m, problem.tare)
-        bar = (0.0 if k_m == _n_unknowns(best, problem.tare)
-               else very_strong if k_m > 6 * n else strong)
+        same = k_m == _n_unknowns(best, problem.tare) and m != "axis-gain"
+        bar = 0.0 if same else very_strong if k_m > 6 * n else strong
         if evid[m] > evid[best] + bar:
             best = m
     order = sorted(evid, key=evid.get, reverse=True)

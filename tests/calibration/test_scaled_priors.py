@@ -122,13 +122,13 @@ def test_element_scale_is_learnt_not_stated():
     np.testing.assert_allclose(mats[0], mats[1], rtol=5e-4, atol=1e-9)
 
 
-def test_models_of_equal_size_are_compared_without_the_occam_bar(monkeypatch):
-    """The choice rule with given evidences: axis-gain and gauge-gain have six unknowns each, so
-    the larger evidence wins although axis-gain is tried first (log Bayes factor +1); the
-    12-unknown gauge-gain+offset needs a log Bayes factor above 3 over it (+2.5 is not enough),
-    and element (36 unknowns) beats it with +4; gauge-gain+element, with more unknowns than the
-    session's equations, needs more than 5; element does not replace gauge-gain+element, earlier
-    in the order, with +0.5."""
+def test_the_evidence_bars_of_the_choice_rule(monkeypatch):
+    """The choice rule with given evidences: gauge-gain is tried first (the commonest drift);
+    axis-gain, with as many unknowns, must still beat it by a log Bayes factor above 3 (+2.5 is
+    not enough, +3.5 is); the 12-unknown gauge-gain+offset needs a log Bayes factor above 3
+    over the choice (+2.5 is not enough), and element (36 unknowns) beats it with +4;
+    gauge-gain+element, with more unknowns than the session's equations, needs more than 5;
+    element does not replace gauge-gain+element, earlier in the order, with +0.5."""
     from hydrolab.calibration import drift
 
     base = SensorModel.from_calfile(read_cal(ATI / "FT24092.cal"))
@@ -140,6 +140,11 @@ def test_models_of_equal_size_are_compared_without_the_occam_bar(monkeypatch):
     monkeypatch.setattr(drift, "log_evidence", lambda problem, model, **kw: fake[model])
     cands = ("axis-gain", "gauge-gain", "gauge-gain+offset")
     assert choose_model(pr, cands).model == "gauge-gain"
+    fake["axis-gain"] = 3.5
+    assert choose_model(pr, cands[:2]).model == "gauge-gain"
+    fake["axis-gain"] = 4.5
+    assert choose_model(pr, cands[:2]).model == "axis-gain"
+    fake["axis-gain"] = 0.0
     assert choose_model(pr, cands + ("element",)).model == "element"
     # later in the order with fewer unknowns (element after gauge-gain+element) still needs > 3
     # gauge-gain+element (42 unknowns > the 36 equations of 6 loadings) needs > 5: +3.5 is not
