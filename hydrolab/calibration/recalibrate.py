@@ -21,8 +21,9 @@ calibration matrix ``C0`` with a few known loadings recorded in place.
 ``method="ccd"`` — the thesis's CCD-based experimental optimisation (Fig. 21, Reading B of
     docs/model.md §9.5, INFERRED), now over the drift model's unknowns and iterated to
     convergence (:mod:`~hydrolab.calibration.ccd_drift`): the response (weighted residual sum of
-    squares) is exactly quadratic in the factors, so the converged loop reaches the
-    least-squares point of the model; the number of loop steps is logged. The sensitivity of
+    squares plus the prior term; for a model whose drift scales are inferred, the posterior
+    expected loss) is exactly quadratic in the factors, so the converged loop reaches the
+    estimate of ``"ls"`` in the same model; the number of loop steps is logged. The sensitivity of
     each element (Fig. 29) is still reported: the RMS change, in % FS, of its axis's output on
     the recorded loadings per 1 % change of the element.
 

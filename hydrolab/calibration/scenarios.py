@@ -153,6 +153,9 @@ class ScenarioResult:
         ccd error / least-squares error in the same model, every case.
     ccd_steps : numpy.ndarray
         CCD loop steps, every case.
+    ccd_converged : numpy.ndarray of bool
+        Whether the CCD loop converged (every block's last move below its tolerance), every
+        case (empty: not recorded).
     sweep : dict
         drift -> (loadings, array (n_sensors, len(loadings)) of errors, auto).
     need_fixed, need_sequential : numpy.ndarray
@@ -176,6 +179,7 @@ class ScenarioResult:
     need_sequential: np.ndarray
     tol_pct_fs: float = 1.0
     need_axes: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    ccd_converged: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
 
     def coverage(self, scenario=None) -> float:
         """Fraction of cases whose validation error is within the predicted 95 % error."""
@@ -195,6 +199,7 @@ class ScenarioResult:
                                    <= self.tol_pct_fs),
                "mixed-3<=1": bool(np.max(self.errors["mixed"]["auto"]) <= self.tol_pct_fs),
                "ccd<=1.1ls": bool(np.max(self.ccd_ratio) <= 1.10),
+               "ccd-converged": bool(np.all(self.ccd_converged)),
                "coverage>=90": self.coverage() >= 0.90}
         for key, (_, E) in self.sweep.items():
             w = E.mean(axis=0)
@@ -247,7 +252,9 @@ class ScenarioResult:
                 f"{int(np.sum(~np.isfinite(self.need_axes)))})")
         lines.append(f"  ccd / least squares in the chosen model: max ratio "
                      f"{np.max(self.ccd_ratio):.4f}; loop steps median "
-                     f"{np.median(self.ccd_steps):g}, max {int(np.max(self.ccd_steps))}")
+                     f"{np.median(self.ccd_steps):g}, max {int(np.max(self.ccd_steps))}"
+                     + (f"; converged in {int(np.sum(self.ccd_converged))} of "
+                        f"{self.ccd_converged.size} cases" if self.ccd_converged.size else ""))
         lines.append(f"  coverage over all scenarios {100 * self.coverage():.0f} %; targets: "
                      + ", ".join(f"{k} {'PASS' if v else 'FAIL'}"
                                  for k, v in self.targets().items()))
@@ -275,7 +282,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     errors = {s: {m: [] for m in METHODS} for s in SCENARIOS}
     pred = {s: [] for s in SCENARIOS}
     chosen = {s: [] for s in SCENARIOS}
-    steps, ratio = [], []
+    steps, ratio, conv = [], [], []
     sweeps = {"element": list(range(3, 11)), "gauge-gain": [2, 3, 4, 6, 8]} if sweep else {}
     sweep_err = {k: [] for k in sweeps}
     need_f, need_s, need_a = [], [], []
@@ -298,6 +305,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             rc = fit(ses, "ccd", model=r.model, predict=False)
             errors[sc]["ccd"].append(_worst(rc.matrix, val, R))
             steps.append(len(rc.iterations))
+            conv.append(bool(rc.success))
             ratio.append(errors[sc]["ccd"][-1] / errors[sc]["auto"][-1])
             errors[sc]["ridge"].append(_worst(fit(ses, "ridge").matrix, val, R))
             errors[sc]["ls-true"].append(_worst(fit(ses, "ls", model=mtrue,
@@ -355,7 +363,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
         label=label, errors={s: {m: np.array(v) for m, v in d.items()}
                              for s, d in errors.items()},
         predicted={s: np.array(v) for s, v in pred.items()}, chosen=chosen,
-        ccd_ratio=np.array(ratio), ccd_steps=np.array(steps),
+        ccd_ratio=np.array(ratio), ccd_steps=np.array(steps), ccd_converged=np.array(conv, bool),
         sweep={k: (sweeps[k], np.array(v)) for k, v in sweep_err.items()},
         need_fixed=np.array(need_f, float), need_sequential=np.array(need_s, float),
         tol_pct_fs=tol_pct_fs, need_axes=np.array(need_a, float))

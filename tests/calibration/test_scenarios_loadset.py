@@ -23,13 +23,15 @@ def test_real_sensors_lists_corpus_and_omega160():
 
 
 def test_scenarios_on_a_real_nano17():
-    """Two drifted copies of the Nano17: the CCD ends at the least-squares point (ratio ≤ 1.10,
-    measured 1.0000), and under gauge-gain drift the chosen model beats the relative ridge
+    """Two drifted copies of the Nano17: the CCD converges, at the estimate of auto (the same
+    estimator, so the validation ratio is 1 to round-off; the target is ≤ 1.10), and under
+    gauge-gain drift the chosen model beats the relative ridge
     (measured 0.3–0.6 vs 0.8–1.3 % FS over the benchmark)."""
     label, base = [x for x in real_sensors(ATI, omega160=False) if "FT8884" in x[0]][0]
     r = evaluate_sensor(label, base, 2, seed=3, n_validation=100, sequential=False,
                         sweep=False)
-    assert np.max(r.ccd_ratio) <= 1.10
+    assert np.max(np.abs(r.ccd_ratio - 1)) < 1e-6 and r.ccd_converged.all()
+    assert r.ccd_converged.size == r.ccd_ratio.size == 8 and "converged in 8 of 8" in r.summary()
     assert np.median(r.errors["gauge-gain"]["auto"]) < np.median(r.errors["gauge-gain"]["ridge"])
     assert set(r.targets()) >= {"gauge-3<=1", "element-6<=1", "ccd<=1.1ls", "coverage>=90"}
     # the user's own alternatives: plain least squares cannot be fitted from 3 loadings (36
