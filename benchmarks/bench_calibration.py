@@ -16,6 +16,7 @@ Usage::
     python benchmarks/bench_calibration.py            # 20 sensors per file
     python benchmarks/bench_calibration.py --quick    # 3 sensors per file
     python benchmarks/bench_calibration.py --table9   # the older Table 9 scenarios (issue 5)
+    python benchmarks/bench_calibration.py --seed 3015 --scenarios-only   # another 20 copies
 
 Wall-clock times are printed as measured (2 shared cores while developing: noisy).
 """
@@ -48,6 +49,10 @@ def main(argv=None) -> int:
     ap.add_argument("--sensors", type=int, default=None, help="drifted sensors per file (20)")
     ap.add_argument("--seed", type=int, default=2015)
     ap.add_argument("--table9", action="store_true", help="the older Table 9 scenarios")
+    ap.add_argument("--scenarios-only", action="store_true",
+                    help="the scenario table, CCD ratio and coverage only (no accuracy-vs-"
+                         "loadings sweep, no sequential/fixed/one-axis designs): a fast second "
+                         "seed")
     args = ap.parse_args(argv)
     if args.table9:
         table9(args.quick, args.seed)
@@ -57,7 +62,8 @@ def main(argv=None) -> int:
     verdicts = {}
     for i, (label, base) in enumerate(real_sensors(ATI_DIR)):
         t0 = time.perf_counter()
-        res = evaluate_sensor(label, base, n, seed=args.seed + i)
+        full = not args.scenarios_only
+        res = evaluate_sensor(label, base, n, seed=args.seed + i, sequential=full, sweep=full)
         print(res.summary())
         print(f"  ({time.perf_counter() - t0:.1f} s)")
         verdicts[label] = res.targets()
