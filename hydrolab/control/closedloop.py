@@ -249,16 +249,14 @@ def closed_loop(spec: ControllerSpec, gains, reference, *, duration: float | Non
     psa = _per_sample(ps, n, params.ps, "ps")
     ma = _per_sample(mass, n, params.m, "mass")
     fa = _per_sample(f_ext, n, 0.0, "f_ext")
-    P = params.to_vector()
-    O = pk.pack_options(options, None, SUBSTEP_FACTOR)
-    cache = valve_cache(P, dt, O)
+    pl = pk.plant_pack(params.to_vector(), pk.pack_options(options, None, SUBSTEP_FACTOR), dt)
     met = np.zeros(loop.NMET)
     xrec = np.zeros((n + 1, 7))
     urec = np.zeros(n)
     c_end = np.zeros(law.N_STATE)
-    loop.run_window(th, thf, int(round(blend / dt)), th, spec.code, spec.pack(), x, _c0(c0),
-                    ref, n, 0, psa, ma, fa, P, O, dt, cache, cost.pack(ref, n, 0.0), met,
-                    xrec, urec, c_end)
+    loop.run_window(th, loop.controller_pack(spec, thf, th, int(round(blend / dt)), _c0(c0)),
+                    loop.window_pack(x, n, 0, cost.pack(ref, n, 0.0)),
+                    loop.signals(ref, psa, ma, fa), pl, met, c_end, xrec, urec)
     u = np.clip(urec, -spec.u_max, spec.u_max)
     st = xrec[:n]
     cols = {name: st[:, i].copy() for i, name in enumerate(STATE_NAMES)}
@@ -352,10 +350,14 @@ class SwarmEvaluator:
         self.f_ext = _per_sample(f_ext, ntot, 0.0, "f_ext")
         self.O = pk.pack_options(ModelOptions() if options is None else options, contact,
                                  SUBSTEP_FACTOR)
-        self.CACHE = np.array([valve_cache(P, spec.dt, self.O) for P in self.PP])
+        #: the plant packs, one row per parameter set (:func:`hydrolab.plant.kernels.plant_pack`)
+        self.plants = np.array([pk.plant_pack(P, self.O, spec.dt) for P in self.PP])
         self.cost_settings = CostSettings() if cost is None else cost
         self.w = self.cost_settings.pack(self.ref, n, t0)
-        self.cs = spec.pack()
+        self.ctrl = loop.controller_pack(spec, self.theta_from, self.theta_recovery,
+                                         self.n_blend, self.c0)
+        self.win = loop.window_pack(self.x0, n, self.n_recovery, self.w)
+        self.sig = loop.signals(self.ref, self.ps, self.mass, self.f_ext)
         self.limits = limits
         self.aggregate = aggregate
         self.n_calls = 0
@@ -374,10 +376,7 @@ class SwarmEvaluator:
                                  f"got {X.shape}")
         out = np.zeros((X.shape[0], self.n_draws, loop.NMET))
         if X.shape[0]:
-            loop.eval_batch(X, self.theta_from, self.n_blend, self.theta_recovery,
-                            self.spec.code, self.cs, self.x0, self.c0, self.ref, self.n,
-                            self.n_recovery, self.ps, self.mass, self.f_ext, self.PP, self.O,
-                            self.spec.dt, self.CACHE, self.w, out)
+            loop.eval_batch(X, self.ctrl, self.win, self.sig, self.plants, out)
         self.n_calls += 1
         self.n_evals += X.shape[0]
         return out

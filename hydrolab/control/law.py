@@ -39,14 +39,25 @@ import math
 import numba as nb
 import numpy as np
 
+from hydrolab._layout import layout
+
 #: controller kinds (integer codes used by the kernels)
 P, PI, PD, PID, LEADLAG = 0, 1, 2, 3, 4
-#: indices of the settings array ``cs``
-CS_UMAX, CS_TF, CS_AW, CS_TT, CS_DON = range(5)
-N_SETTINGS = 5
-#: indices of the state array ``c``
-C_I, C_D, C_PREV, C_W, C_INIT = range(5)
-N_STATE = 5
+#: the most gains a law takes (PID, lead–lag: 3); gain slots of the kernels' packs
+MAX_GAINS = 3
+#: Slots of the settings array ``cs`` (:meth:`~hydrolab.control.controllers.ControllerSpec.pack`),
+#: named as the ControllerSpec fields: u_max (V), derivative filter Tf (s), anti-windup code,
+#: tracking time Tt (s), derivative on the measurement (1) or the error (0).
+CS = layout("ControllerSettings", ("u_max", "derivative_filter", "antiwindup", "tracking_time",
+                                   "derivative_on"))
+N_SETTINGS = CS.size
+CS_UMAX, CS_TF, CS_AW, CS_TT = CS.u_max, CS.derivative_filter, CS.antiwindup, CS.tracking_time
+CS_DON = CS.derivative_on
+#: Slots of the controller state ``c``: integral term, filtered derivative, previous error (or
+#: lead–lag input), lead–lag output memory, initialised flag.
+CST = layout("ControllerState", ("integral", "derivative", "previous", "output", "init"))
+N_STATE = CST.size
+C_I, C_D, C_PREV, C_W, C_INIT = CST.integral, CST.derivative, CST.previous, CST.output, CST.init
 #: anti-windup codes
 AW_NONE, AW_CLAMP, AW_BACKCALC = 0, 1, 2
 

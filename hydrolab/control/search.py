@@ -31,7 +31,7 @@ from hydrolab.control.boxes import (
     spectral_radii,
     spectral_radius,
 )
-from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator, valve_cache
+from hydrolab.control.closedloop import SUBSTEP_FACTOR, SwarmEvaluator
 from hydrolab.control.controllers import ControllerSpec
 from hydrolab.control.costs import CostSettings
 from hydrolab.control.limits import SafetyLimits
@@ -269,9 +269,9 @@ def _record(req, theta, theta_from, n_blend, P, x0, c0, ref, ps, mass, n):
     urec = np.zeros(n)
     c_end = np.zeros(law.N_STATE)
     w = req.cost.pack(ref, n)
-    loop.run_window(theta, theta_from, n_blend, theta, req.spec.code, req.spec.pack(), x0, c0,
-                    ref, n, 0, ps, mass, np.zeros(n), P, O, h, valve_cache(P, h, O), w, met,
-                    xrec, urec, c_end)
+    loop.run_window(theta, loop.controller_pack(req.spec, theta_from, theta, n_blend, c0),
+                    loop.window_pack(x0, n, 0, w), loop.signals(ref, ps, mass, np.zeros(n)),
+                    pk.plant_pack(P, O, h), met, c_end, xrec, urec)
     return xrec, c_end, met
 
 

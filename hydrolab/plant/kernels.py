@@ -35,7 +35,7 @@ import numba as nb
 import numpy as np
 
 from hydrolab.plant import vmath as vm
-from hydrolab.plant.packs import N_CACHE, OPT, SP, VC
+from hydrolab.plant.packs import N_CACHE, N_OPTIONS, N_PARAMS, OPT, PL, SP, VC
 from hydrolab.plant.packs import pack_options as pack_options  # re-exported: pk.pack_options
 from hydrolab.plant.packs import unpack_contact as unpack_contact
 
@@ -389,6 +389,21 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
     nsub = crossing_substeps(x[4], target + (cache[VC.b11] * e0 + cache[VC.b12] * x[5]), nsub, O)
     r = rk4_sample(x, target, ps, pt, m, fext, P, O, h, cache, nsub)
     return r if r < 0 else nsub
+
+
+def plant_pack(P, O, h) -> np.ndarray:
+    """The plant pack (layout :data:`~hydrolab.plant.packs.PL`) of parameter vector ``P``,
+    options ``O`` and sample period ``h`` (s), with the valve cache of ``P`` at ``h``."""
+    return PL.pack(P=P, O=O, cache=valve_cache(np.ascontiguousarray(P, dtype=np.float64), h),
+                   h=h)
+
+
+@_jit_inline
+def step_plant(x, u, ps, pt, m, fext, pl):
+    """:func:`step_sample` with the plant pack ``pl`` (layout :data:`~hydrolab.plant.packs.PL`):
+    the workflow kernels' one call of the plant step."""
+    return step_sample(x, u, ps, pt, m, fext, pl[PL.P:PL.P + N_PARAMS],
+                       pl[PL.O:PL.O + N_OPTIONS], pl[PL.h], pl[PL.cache:PL.cache + N_CACHE])
 
 
 @_jit_inline

@@ -14,6 +14,9 @@ gets its slot here without an edit.
   :meth:`ModelOptions.to_array`), a contact flag and the fields of :class:`ContactModel`
   (prefixed ``contact_``), the fields of :class:`SubstepSettings`.
 * :data:`VC` — the per-parameter-set valve cache of :func:`hydrolab.plant.kernels.valve_cache`.
+* :data:`PL` — the plant pack the workflow kernels (closed loop, teleoperation) take: ``P``,
+  ``O``, the valve cache and the sample period in one array
+  (:func:`hydrolab.plant.kernels.plant_pack`, :func:`hydrolab.plant.kernels.step_plant`).
 
 Numba's disk cache is keyed on each module's own source: after a layout changes (a field
 added or moved) run ``make clean-cache`` so that no compiled kernel keeps the old offsets.
@@ -88,6 +91,9 @@ VC = layout("ValveCache", ["a11", "a12", "a21", "a22", "b11", "b12", "b21", "b22
 N_PARAMS = SP.size
 N_OPTIONS = OPT.size
 N_CACHE = VC.size
+#: Slots of the plant pack ``pl`` (:func:`hydrolab.plant.kernels.plant_pack`): the parameter
+#: vector, the options, the valve cache of ``P`` at ``h`` and the sample period ``h`` (s).
+PL = layout("PlantPack", (("P", N_PARAMS), ("O", N_OPTIONS), ("cache", N_CACHE), "h"))
 
 _C0 = OPT.contact_x_c
 _NC = len(fields(ContactModel))
