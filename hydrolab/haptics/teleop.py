@@ -69,13 +69,14 @@ from hydrolab._layout import layout
 from hydrolab._rng import as_generator
 from hydrolab.calibration.sensor import SensorModel, synthetic_omega160
 from hydrolab.control.controllers import ControllerSpec, Gains
-from hydrolab.control.law import N_STATE, blend_weight, ctrl_step
+from hydrolab.control.law import MAX_GAINS, N_SETTINGS, N_STATE, blend_weight, ctrl_step
 from hydrolab.errors import ParameterError, SimulationError
 from hydrolab.haptics import device as dv
 from hydrolab.haptics.contact import SENSOR_OFFSET
 from hydrolab.plant import kernels as pk
 from hydrolab.plant.model import equilibrium_state
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import N_OPTIONS, N_PARAMS, PL
 from hydrolab.plant.params import ServoParams
 from hydrolab.plant.testbed import SensorModel as RigSensors
 
@@ -91,19 +92,35 @@ _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 #: so ``e = u/Kp ≠ 0``; ≈ 0.3 mm with Kp = 200 on the test ball)].
 DEFAULT_GAINS = (200.0, 2000.0)
 
-#: Teleoperation parameters of the compiled tick: position and force scales, slave start and
-#: stylus origin (m), rate limit (m/s), deadband (m, master side), force clip (N), virtual
-#: damping (N s/m), force low-pass factor, velocity-estimate time constant (s), reference
-#: limits (m), blend ticks, encoder quantum and noise (m).
+#: Teleoperation parameters of the compiled tick (``tp``): position and force scales, slave
+#: start and stylus origin (m), rate limit (m/s), deadband (m, master side), force clip (N),
+#: virtual damping (N s/m), force low-pass factor, velocity-estimate time constant (s),
+#: reference limits (m), blend ticks, encoder quantum and noise (m); the slave controller's law
+#: code, its number of gains and its settings (layout :data:`hydrolab.control.law.CS`).
 TP = layout("TeleopPack", ("kx", "kf", "x0", "xm0", "rate", "db", "clip", "bv", "af", "tauv",
-                           "xmin", "xmax", "nblend", "pres", "pnoise"))
-#: Teleoperation state: delayed stylus reading, reference, deadband-held target, filtered
-#: sensor force, master velocity estimate, last stylus reading, pending reflected force,
-#: passivity-observer energy, blend tick, commanded force, initialised flag.
+                           "xmin", "xmax", "nblend", "pres", "pnoise", "kind", "n_gains",
+                           ("cs", N_SETTINGS)))
+#: Teleoperation state (``ts``, what the loop carries from tick to tick): delayed stylus
+#: reading, reference, deadband-held target, filtered sensor force, master velocity estimate,
+#: last stylus reading, pending reflected force, passivity-observer energy, blend tick,
+#: commanded force, initialised flag; the slider's plant state (7), the controller state, the
+#: gains applied, and the blend's start and target gains (``n_gains`` of each gain slot used).
 TS = layout("TeleopState", ("xmd", "xref", "held", "fs", "vm", "xmlast", "pend", "e", "blk",
-                            "fcmd", "init"))
-#: Sensor scalars: gauge voltage range, ADC LSB, quantise flag, second-order flag.
-SP = layout("SensorPack", ("vr", "lsb", "quant", "so"))
+                            "fcmd", "init", ("x", 7), ("c", N_STATE), ("g", MAX_GAINS),
+                            ("gfrom", MAX_GAINS), ("gto", MAX_GAINS)))
+#: The F/T sensor in the loop (``sen``, :func:`sensor_pack`): sensitivity ``K`` (6×6, row
+#: major), second-order coefficients (6×21, row major), bias and drift rate of the six gauges
+#: (V, V/s), the z row of the calibration matrix in use, the tare (V), the full-scale wrench
+#: (N, N·m), the contact point's offset from the sensor origin (m), gauge voltage range (V),
+#: ADC LSB (V), quantise flag, second-order flag.
+SEN = layout("SensorPack", (("K", 36), ("Q", 126), ("bias", 6), ("drift", 6), ("cz", 6),
+                            ("tare", 6), ("full_scale", 6), ("offset", 3), "vr", "lsb", "quant",
+                            "so"))
+#: Per-tick inputs (``inputs``, one row per tick): the operator's hand target (3, m) and its
+#: velocity (3, m/s), grasp stiffness (N/m) and damping (N s/m) (lock-step mode), the six
+#: gauges' noise (V) and the slider encoder's standard-normal noise.
+TICK = layout("TickInputs", (("xh", 3), ("vh", 3), "kh", "bh", ("gauge_noise", 6),
+                             "encoder_noise"))
 
 #: Recorded columns, in order (SI units): time; hand profile, measured and true master
 #: position (m); reference, true and measured slider position (m), slider velocity (m/s);
@@ -283,16 +300,9 @@ def master_side(xm, ts, tp, h):
 
 
 @_jit_inline
-def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK, SQ, SB,
-               SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
-    """Slave side of tick ``k``: position channel, controller, sensor, reflection, plant step.
-
-    ``xm`` is the stylus reading of this tick (used by the slave at tick ``k+1``). Records row
-    ``k`` of ``rec`` (columns :data:`COLUMNS`; the master-side columns are filled by the
-    caller). Returns the plant step's status (>0 ok, <0 failure).
-    """
-    h = pconst[3]
-    # 2. position channel with the delayed reading
+def position_channel(xm, ts, tp, h):
+    """Step 2 of a tick: the reference from the delayed stylus reading (scale, deadband, rate
+    limit, stroke clip); stores this tick's reading ``xm`` for the next. Returns ``x_ref``."""
     xt = tp[TP.x0] + tp[TP.kx] * (ts[TS.xmd] - tp[TP.xm0])
     db = tp[TP.db] * tp[TP.kx]
     held = ts[TS.held]
@@ -314,74 +324,124 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
         xref = tp[TP.xmax]
     ts[TS.xref] = xref
     ts[TS.xmd] = xm
-    # 3. controller on the measured slider position, gains blended after a hand-over
+    return xref
+
+
+@_jit_inline
+def slave_controller(k, xref, ts, tp, inputs, h):
+    """Step 3: the gains of the tick (blended after a hand-over), the measured slider position
+    (encoder noise and quantum) and the control law. Returns ``(v, u, x_meas)``."""
+    d = int(tp[TP.n_gains])
+    g = ts[TS.g:TS.g + d]
     nb_ = int(tp[TP.nblend])
     bk = int(ts[TS.blk])
-    d = g.shape[0]
     if bk < nb_:
         s = blend_weight(bk, nb_)
         for i in range(d):
-            g[i] = gfrom[i] + (gto[i] - gfrom[i]) * s
+            g[i] = ts[TS.gfrom + i] + (ts[TS.gto + i] - ts[TS.gfrom + i]) * s
         ts[TS.blk] = bk + 1
     else:
         for i in range(d):
-            g[i] = gto[i]
-    xmeas = x[0] + tp[TP.pnoise] * NX[k]
+            g[i] = ts[TS.gto + i]
+    xmeas = ts[TS.x] + tp[TP.pnoise] * inputs[k, TICK.encoder_noise]
     q = tp[TP.pres]
     if q > 0.0:
         xmeas = math.floor(xmeas / q + 0.5) * q
-    e = xref - xmeas
-    v, u = ctrl_step(kind, g, c, e, xmeas, h, cs)
-    # 4. sensor: contact wrench -> gauge volts -> calibrated z force -> low-pass -> reflection
-    F = pk.contact_force(x[0], x[1], O)
+    v, u = ctrl_step(int(tp[TP.kind]), g, ts[TS.c:TS.c + N_STATE], xref - xmeas, xmeas, h,
+                     tp[TP.cs:TP.cs + N_SETTINGS])
+    return v, u, xmeas
+
+
+@_jit_inline
+def gauge_volts(k, F, sen, inputs, h):
+    """Step 4a: the six gauge voltages of the sensor under the contact wrench
+    ``(0, 0, F, r×F)`` at tick ``k`` (linear and second-order terms, drift, noise, ±range
+    clip, ADC quantisation)."""
     w0 = 0.0
     w1 = 0.0
     w2 = F
-    w3 = SOFF[1] * F
-    w4 = -SOFF[0] * F
+    w3 = sen[SEN.offset + 1] * F
+    w4 = -sen[SEN.offset] * F
     w5 = 0.0
     t = k * h
-    vr = sp[SP.vr]
-    lsb = sp[SP.lsb]
     volts = np.empty(6)
     for j in range(6):
-        vj = (SB[j] + SK[j, 0] * w0 + SK[j, 1] * w1 + SK[j, 2] * w2 + SK[j, 3] * w3
-              + SK[j, 4] * w4 + SK[j, 5] * w5 + SD[j] * t + NV[k, j])
+        K = SEN.K + 6 * j
+        vj = (sen[SEN.bias + j] + sen[K] * w0 + sen[K + 1] * w1 + sen[K + 2] * w2
+              + sen[K + 3] * w3 + sen[K + 4] * w4 + sen[K + 5] * w5 + sen[SEN.drift + j] * t
+              + inputs[k, TICK.gauge_noise + j])
         volts[j] = vj
-    if sp[SP.so] != 0.0:
+    if sen[SEN.so] != 0.0:
+        fs = SEN.full_scale
         uu = np.empty(6)
-        uu[0] = w0 / SFS[0]
-        uu[1] = w1 / SFS[1]
-        uu[2] = w2 / SFS[2]
-        uu[3] = w3 / SFS[3]
-        uu[4] = w4 / SFS[4]
-        uu[5] = w5 / SFS[5]
+        uu[0] = w0 / sen[fs]
+        uu[1] = w1 / sen[fs + 1]
+        uu[2] = w2 / sen[fs + 2]
+        uu[3] = w3 / sen[fs + 3]
+        uu[4] = w4 / sen[fs + 4]
+        uu[5] = w5 / sen[fs + 5]
         m = 0
         for a in range(6):
             for b in range(a, 6):
                 p = uu[a] * uu[b]
                 for j in range(6):
-                    volts[j] += SQ[j, m] * p
+                    volts[j] += sen[SEN.Q + 21 * j + m] * p
                 m += 1
+    adc(volts, sen)
+    return volts
+
+
+@_jit_inline
+def adc(volts, sen):
+    """Clip to the gauge range and quantise to the ADC's LSB, in place."""
+    vr = sen[SEN.vr]
+    lsb = sen[SEN.lsb]
     for j in range(6):
         vj = volts[j]
         if vj > vr:
             vj = vr
         elif vj < -vr:
             vj = -vr
-        if sp[SP.quant] != 0.0:
+        if sen[SEN.quant] != 0.0:
             vj = math.floor(vj / lsb + 0.5) * lsb
             if vj > vr - lsb:
                 vj = vr - lsb
             elif vj < -vr:
                 vj = -vr
         volts[j] = vj
+
+
+@_jit_inline
+def reflect(volts, ts, tp, sen):
+    """Step 4b: the calibrated z force ``(C (V − V̄0))_z``, low-pass filtered, and the force
+    reflected to the master at the next tick. Returns the filtered sensor force."""
     fz = 0.0
     for j in range(6):
-        fz += SC[2, j] * (volts[j] - STARE[j])
+        fz += sen[SEN.cz + j] * (volts[j] - sen[SEN.tare + j])
     fs = ts[TS.fs] + tp[TP.af] * (fz - ts[TS.fs])
     ts[TS.fs] = fs
     ts[TS.pend] = tp[TP.kf] * fs
+    return fs
+
+
+@_jit_inline
+def slave_tick(k, xm, ts, tp, pl, sen, inputs, rec):
+    """Slave side of tick ``k``: position channel, controller, sensor, reflection, plant step.
+
+    ``xm`` is the stylus reading of this tick (used by the slave at tick ``k+1``). The packs:
+    ``ts`` state (:data:`TS`), ``tp`` parameters (:data:`TP`), ``pl`` the slider's plant pack
+    (:data:`hydrolab.plant.packs.PL`), ``sen`` the sensor (:data:`SEN`), ``inputs`` the
+    per-tick inputs (:data:`TICK`). Records row ``k`` of ``rec`` (columns :data:`COLUMNS`;
+    the master-side columns are filled by the caller). Returns the plant step's status (>0
+    ok, <0 failure).
+    """
+    h = pl[PL.h]
+    x = ts[TS.x:TS.x + 7]
+    xref = position_channel(xm, ts, tp, h)
+    v, u, xmeas = slave_controller(k, xref, ts, tp, inputs, h)
+    F = pk.contact_force(x[0], x[1], pl[PL.O:PL.O + N_OPTIONS])
+    volts = gauge_volts(k, F, sen, inputs, h)
+    fs = reflect(volts, ts, tp, sen)
     # record the slave columns of row k (state at t_k, before the command acts)
     rec[k, COL.xref] = xref
     rec[k, COL.xp_true] = x[0]
@@ -397,16 +457,15 @@ def slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache
     rec[k, COL.Frefl] = ts[TS.pend]
     for j in range(6):
         rec[k, COL.g0 + j] = volts[j]
-    # 5. plant
-    return pk.step_sample(x, u, pconst[0], pconst[1], pconst[2], 0.0, P, O, h, cache)
+    # 5. plant (supply and tank pressure and mass of the parameter vector)
+    P = pl[PL.P:PL.P + N_PARAMS]
+    return pk.step_plant(x, u, P[pk.SP.ps], P[pk.SP.pt], P[pk.SP.m], 0.0, pl)
 
 
 @_jit
-def slave_tick_py(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK, SQ,
-                  SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
+def slave_tick_py(k, xm, ts, tp, pl, sen, inputs, rec):
     """Callable-from-Python :func:`slave_tick` (the protocol path)."""
-    return slave_tick(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache, SK,
-                      SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
+    return slave_tick(k, xm, ts, tp, pl, sen, inputs, rec)
 
 
 @_jit
@@ -416,9 +475,10 @@ def master_side_py(xm, ts, tp, h):
 
 
 @_jit
-def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto, g, c, cs, x,
-                    P, O, pconst, cache, SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec):
-    """Ticks ``k0 … k1−1`` of the whole loop with the simulated PHANTOM and operator.
+def lockstep_kernel(k0, k1, dp, ds, ts, tp, pl, sen, inputs, rec):
+    """Ticks ``k0 … k1−1`` of the whole loop with the simulated PHANTOM (parameters ``dp``,
+    state ``ds``, layouts :data:`~hydrolab.haptics.device.DP`, :data:`~hydrolab.haptics.device.DS`)
+    and the operator's hand of ``inputs``.
 
     It calls the compiled :func:`master_side_py`, :func:`~hydrolab.haptics.device.device_tick_py`
     and :func:`slave_tick_py` — the functions the protocol path calls from Python — so the two
@@ -426,28 +486,28 @@ def lockstep_kernel(k0, k1, dp, dstate, XH, VH, kh, bh, ts, tp, kind, gfrom, gto
 
     Returns ``(status, k_fail)``: 0 and −1, or the plant's failure status and its tick.
     """
-    h = pconst[3]
+    h = pl[PL.h]
     res = dp[dv.DP.res]
     fcmd = np.zeros(3)
     for k in range(k0, k1):
         # 1. master frame: read, command, tick the device
-        xm = dv.quantise(dstate[dv.DS.x], res)
+        xm = dv.quantise(ds[dv.DS.x], res)
         f = master_side_py(xm, ts, tp, h)
         fcmd[0] = f
         rec[k, COL.t] = k * h
-        rec[k, COL.xh] = XH[k, 0]
+        rec[k, COL.xh] = inputs[k, TICK.xh]
         rec[k, COL.xm] = xm
-        rec[k, COL.xm_true] = dstate[dv.DS.x]
-        dv.device_tick_py(fcmd, XH[k], VH[k], kh, bh, dp, dstate, h)
+        rec[k, COL.xm_true] = ds[dv.DS.x]
+        dv.device_tick_py(fcmd, inputs[k, TICK.xh:TICK.xh + 3], inputs[k, TICK.vh:TICK.vh + 3],
+                          inputs[k, TICK.kh], inputs[k, TICK.bh], dp, ds, h)
         rec[k, COL.Fm] = f
-        rec[k, COL.Fdev] = dstate[dv.DS.f]
+        rec[k, COL.Fdev] = ds[dv.DS.f]
         rec[k, COL.vm] = ts[TS.vm]
         rec[k, COL.E] = ts[TS.e]
-        rec[k, COL.q_thermal] = dstate[dv.DS.q]
-        rec[k, COL.limited] = dstate[dv.DS.lim]
+        rec[k, COL.q_thermal] = ds[dv.DS.q]
+        rec[k, COL.limited] = ds[dv.DS.lim]
         # 2.-5. slave (the same compiled function the protocol path calls)
-        r = slave_tick_py(k, xm, ts, tp, kind, gfrom, gto, g, c, cs, x, P, O, pconst, cache,
-                          SK, SQ, SB, SD, SC, STARE, SFS, SOFF, sp, NV, NX, rec)
+        r = slave_tick_py(k, xm, ts, tp, pl, sen, inputs, rec)
         if r < 0:
             for kk in range(k + 1, rec.shape[0]):
                 for j in range(rec.shape[1]):
@@ -480,16 +540,29 @@ class HandOver:
 # ------------------------------------------------------------------------------------------
 # preparation shared by both paths
 class _Loop:
-    """Arrays of one run (built by :func:`prepare`); advanced by the two run functions."""
+    """The packs of one run (built by :func:`prepare`); advanced by the two run functions.
+
+    ``ts``, ``tp``, ``pl``, ``sen``, ``inputs`` and ``rec`` are the kernel's packs; ``x``,
+    ``c``, ``g``, ``gfrom``, ``gto`` are views of the state pack (the slider's state, the
+    controller state, the gains applied, the blend's start and target) and ``P``, ``O`` of the
+    plant pack.
+    """
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
+        d = self.spec.n_gains
+        ts, pl = self.ts, self.pl
+        self.x = ts[TS.x:TS.x + 7]
+        self.c = ts[TS.c:TS.c + N_STATE]
+        self.g = ts[TS.g:TS.g + d]
+        self.gfrom = ts[TS.gfrom:TS.gfrom + d]
+        self.gto = ts[TS.gto:TS.gto + d]
+        self.P = pl[PL.P:PL.P + N_PARAMS]
+        self.O = pl[PL.O:PL.O + N_OPTIONS]
 
     def slave_args(self):
-        return (self.ts, self.tp, self.kind, self.gfrom, self.gto, self.g, self.c, self.cs,
-                self.x, self.P, self.O, self.pconst, self.cache, self.SK, self.SQ, self.SB,
-                self.SD, self.SC, self.STARE, self.SFS, self.SOFF, self.sp, self.NV, self.NX,
-                self.rec)
+        """The packs :func:`slave_tick` takes after ``(k, xm)``."""
+        return (self.ts, self.tp, self.pl, self.sen, self.inputs, self.rec)
 
     def hand_over(self, gains, blend_ticks=None, start=None):
         """Start blending the controller gains to ``gains`` (bumpless, docs/model.md §8.2 step
@@ -501,6 +574,17 @@ class _Loop:
         self.ts[TS.blk] = 0.0
         if blend_ticks is not None:
             self.tp[TP.nblend] = float(blend_ticks)
+
+
+def sensor_pack(sensor: SensorSetup, tare) -> np.ndarray:
+    """The sensor pack (layout :data:`SEN`) of ``sensor`` with the tare ``tare`` (6,) (V)."""
+    sm = sensor.true
+    SQ = np.zeros((6, 21)) if sm.second_order is None else np.array(sm.second_order, float)
+    return SEN.pack(
+        K=np.asarray(sm.sensitivity, float).ravel(), Q=SQ.ravel(), bias=sm.bias,
+        drift=sm.drift_rate, cz=sensor.matrix[2], tare=tare, full_scale=sm.ranges.vector,
+        offset=SENSOR_OFFSET, vr=sm.v_range, lsb=sm.lsb if sm.adc_bits is not None else 1.0,
+        quant=0.0 if sm.adc_bits is None else 1.0, so=0.0 if sm.second_order is None else 1.0)
 
 
 def prepare(n: int, settings: TeleopSettings, environment, sensor: SensorSetup, *, seed,
@@ -542,33 +626,30 @@ def prepare(n: int, settings: TeleopSettings, environment, sensor: SensorSetup, 
     x[2] = 0.4 * p.ps
     x[3] = x[2] * p.A1 / p.A2
     x[6] = 0.0
+    spec = st.controller
+    d = spec.n_gains
     tp = TP.pack(
         kx=st.position_scale, kf=st.force_scale, x0=st.slave_start, xm0=xm0,
         rate=st.rate_limit, db=st.deadband, clip=st.force_clip, bv=st.virtual_damping,
         af=1.0 - math.exp(-2 * math.pi * st.force_cutoff_hz * h), tauv=st.velocity_tau,
         xmin=st.stroke_margin, xmax=p.L - st.stroke_margin, nblend=round(st.blend / h),
-        pres=rig.position_resolution, pnoise=rig.position_noise)
+        pres=rig.position_resolution, pnoise=rig.position_noise, kind=spec.code, n_gains=d,
+        cs=spec.pack())
     ts = TS.zeros()
     ts[TS.xmd] = xm0
     ts[TS.xref] = st.slave_start
     ts[TS.held] = st.slave_start
     ts[TS.blk] = tp[TP.nblend]          # no blend at the start
-    g = np.array(st.gains, float)
-    sp = SP.pack(vr=sm.v_range, lsb=sm.lsb if sm.adc_bits is not None else 1.0,
-                 quant=0.0 if sm.adc_bits is None else 1.0,
-                 so=0.0 if sm.second_order is None else 1.0)
-    SQ = np.zeros((6, 21)) if sm.second_order is None else np.array(sm.second_order, float)
-    rec = np.zeros((n, COL.size))
+    ts[TS.x:TS.x + 7] = x
+    for slot in (TS.g, TS.gfrom, TS.gto):
+        ts[slot:slot + d] = st.gains
+    inputs = np.zeros((n, TICK.size))
+    inputs[:, TICK.gauge_noise:TICK.gauge_noise + 6] = NV
+    inputs[:, TICK.encoder_noise] = NX
     return _Loop(
         n=n, h=h, settings=st, params=p, environment=environment, sensor=sensor, rig=rig,
-        spec=st.controller, ts=ts, tp=tp, kind=st.controller.code, gfrom=g.copy(),
-        gto=g.copy(), g=g.copy(), c=np.zeros(N_STATE), cs=st.controller.pack(), x=x, P=P, O=O,
-        pconst=np.array([p.ps, p.pt, p.m, h]), cache=pk.valve_cache(P, h),
-        SK=np.ascontiguousarray(sm.sensitivity), SQ=np.ascontiguousarray(SQ),
-        SB=np.array(sm.bias, float), SD=np.array(sm.drift_rate, float),
-        SC=np.ascontiguousarray(sensor.matrix), STARE=tare,
-        SFS=np.array(sm.ranges.vector, float), SOFF=np.array(SENSOR_OFFSET, float), sp=sp,
-        NV=np.ascontiguousarray(NV), NX=NX, rec=rec, status=0, k_fail=-1, k=0, rng=rng,
+        spec=spec, ts=ts, tp=tp, pl=pk.plant_pack(P, O, h), sen=sensor_pack(sensor, tare),
+        inputs=inputs, rec=np.zeros((n, COL.size)), status=0, k_fail=-1, k=0, rng=rng,
     )
 
 
@@ -599,15 +680,16 @@ def run_lockstep(loop: _Loop, device: dv.SimulatedPhantom, *, supervisor=None,
     XH, VH = device.hand_profile()
     if XH.shape[0] < loop.n:
         raise ParameterError(f"the operator profile has {XH.shape[0]} ticks, the run {loop.n}")
-    XH = np.ascontiguousarray(XH[:loop.n])
-    VH = np.ascontiguousarray(VH[:loop.n])
-    op = device.operator
+    inputs = loop.inputs
+    inputs[:, TICK.xh:TICK.xh + 3] = XH[:loop.n]
+    inputs[:, TICK.vh:TICK.vh + 3] = VH[:loop.n]
+    inputs[:, TICK.kh] = device.operator.hand_stiffness
+    inputs[:, TICK.bh] = device.operator.hand_damping
     step = loop.n if supervisor is None else max(1, int(round(segment / loop.h)))
     k = loop.k
     while k < loop.n:
         k1 = min(loop.n, k + step)
-        status, kf = lockstep_kernel(k, k1, device.dp, device.ds, XH, VH, op.hand_stiffness,
-                                     op.hand_damping, *loop.slave_args())
+        status, kf = lockstep_kernel(k, k1, device.dp, device.ds, *loop.slave_args())
         if status != 0:
             loop.status, loop.k_fail = int(status), int(kf)
             raise SimulationError(f"teleoperation: the slave plant diverged at t = "
