@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hydrolab.plant import kernels, lanes, model  # noqa: E402
 from hydrolab.plant.options import ModelOptions  # noqa: E402
+from hydrolab.plant.packs import SP  # noqa: E402
 from hydrolab.plant.params import ServoParams  # noqa: E402
 from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate, simulate_batch  # noqa: E402
 from tests.plant import profiles  # noqa: E402
@@ -78,10 +79,12 @@ def make_python_rhs(params):
 
 @nb.njit(cache=True)
 def numba_rhs(_t, y, uk, P, O):
-    dx, dv, dp1, dp2, dz = kernels.derivs(y[0], y[1], y[2], y[3], y[4], y[6], P[4], P[5],
-                                          1.0 / P[3], 0.0, P, O)
+    dx, dv, dp1, dp2, dz = kernels.derivs(y[0], y[1], y[2], y[3], y[4], y[6], P[SP.ps], P[SP.pt],
+                                          1.0 / P[SP.m], 0.0, P, O)
     u = min(max(uk, -10.0), 10.0)
-    ddus = P[16] * P[31] ** 2 * u - 2.0 * P[28] * P[31] * y[5] - P[31] ** 2 * y[4]
+    wn = P[SP.wn]
+    # Eq. 1 written out here: the peer's own second-order valve (y[4] = us, y[5] = dus/dt)
+    ddus = P[SP.k] * wn ** 2 * u - 2.0 * P[SP.zeta] * wn * y[5] - wn ** 2 * y[4]
     out = np.empty(7)
     out[0], out[1], out[2], out[3], out[4], out[5], out[6] = dx, dv, dp1, dp2, y[5], ddus, dz
     return out

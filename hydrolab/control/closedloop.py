@@ -192,11 +192,13 @@ class LoopResult:
             ps=self.ps, pt=np.full(self.t.size, self.params.pt), xref=self.xref, vp=self.vp)
 
 
-def closed_loop(spec: ControllerSpec, gains, reference, *, duration: float | None = None,
-                n: int | None = None, params: ServoParams | None = None, x0=None, c0=None,
-                ps=None, mass=None, f_ext=None, options: ModelOptions | None = None,
-                cost: CostSettings | None = None, gains_from=None, blend: float = 0.0,
-                t0: float = 0.0) -> LoopResult:
+# public keyword-only API (every option named and defaulted, used by name in control/)
+def closed_loop(  # noqa: PLR0913
+        spec: ControllerSpec, gains, reference, *, duration: float | None = None,
+        n: int | None = None, params: ServoParams | None = None, x0=None, c0=None, ps=None,
+        mass=None, f_ext=None, options: ModelOptions | None = None,
+        cost: CostSettings | None = None, gains_from=None, blend: float = 0.0,
+        t0: float = 0.0) -> LoopResult:
     """Simulate one closed loop: controller ``spec``/``gains`` on the plant ``params``.
 
     Parameters
@@ -312,12 +314,13 @@ class SwarmEvaluator:
         Kernel calls and candidate rows evaluated so far.
     """
 
-    def __init__(self, spec: ControllerSpec, reference, *, n: int, params=None, x0=None,
-                 c0=None, theta_from=None, n_blend: int = 0, theta_recovery=None,
-                 n_recovery: int = 0, ps=None, mass=None, f_ext=None,
-                 options: ModelOptions | None = None, cost: CostSettings | None = None,
-                 contact=None,
-                 limits: SafetyLimits | None = None, t0: float = 0.0, aggregate: str = "mean"):
+    # public keyword-only API (every option named and defaulted, used by name in control/)
+    def __init__(  # noqa: PLR0913
+            self, spec: ControllerSpec, reference, *, n: int, params=None, x0=None, c0=None,
+            theta_from=None, n_blend: int = 0, theta_recovery=None, n_recovery: int = 0,
+            ps=None, mass=None, f_ext=None, options: ModelOptions | None = None,
+            cost: CostSettings | None = None, contact=None, limits: SafetyLimits | None = None,
+            t0: float = 0.0, aggregate: str = "mean"):
         if not isinstance(spec, ControllerSpec):
             raise ParameterError("spec must be a ControllerSpec")
         if aggregate not in ("mean", "max"):

@@ -262,10 +262,13 @@ def _check_contact(contact):
     return vals
 
 
-def simulate(u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None, ps=None,
-             pt=None, mass=None, f_ext=None, options: ModelOptions | None = None, contact=None,
-             t0: float = 0.0, substep_factor: float = DEFAULT_SUBSTEP_FACTOR,
-             raise_on_failure: bool = True) -> SimResult:
+# public keyword-only API, documented in the README and the notebooks (every option named and
+# defaulted; simulate_batch takes the same names)
+def simulate(  # noqa: PLR0913
+        u, params: ServoParams | None = None, *, dt: float = 1e-3, x0=None, ps=None, pt=None,
+        mass=None, f_ext=None, options: ModelOptions | None = None, contact=None,
+        t0: float = 0.0, substep_factor: float = DEFAULT_SUBSTEP_FACTOR,
+        raise_on_failure: bool = True) -> SimResult:
     """Simulate the servo system driven by a sampled valve command (zero-order hold).
 
     Parameters
