@@ -43,7 +43,6 @@ import numpy as np
 from hydrolab._layout import layout
 from hydrolab.control.law import CS, MAX_GAINS, N_SETTINGS, N_STATE, blend_weight, ctrl_step
 from hydrolab.plant import kernels as pk
-from hydrolab.plant.packs import PL, SP
 
 METRIC_NAMES = ("cost", "ise", "iae", "itae", "overshoot", "sat_penalty", "sat_share", "max_e",
                 "status", "k_fail", "xp_min", "xp_max", "p_min", "p_max", "rec_status",
@@ -132,164 +131,8 @@ def signals(ref, ps, mass, fext) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------
-# the window kernel and its named steps (each phase keeps its sums in local scalars: in the
-# metrics array they cost a load and a store per sample, +30 % on a window, measured)
-@_jit_inline
-def fail_rows(xrec, k, ntot):
-    """NaN in the recorded states from sample ``k`` on (the integration failed before it)."""
-    for j in range(k, ntot + 1):
-        for i in range(7):
-            xrec[j, i] = np.nan
-
-
-@_jit_inline
-def blend_gains(k, g, th, ctrl, n_blend):
-    """The gains ``g`` at window sample ``k``: the blend from the pack's gains in use to ``th``
-    over ``n_blend`` samples (cosine ramp, :func:`~hydrolab.control.law.blend_weight`), then
-    ``th``."""
-    if k < n_blend:
-        s = blend_weight(k, n_blend)
-        for i in range(th.shape[0]):
-            g[i] = ctrl[CTRL.th_from + i] + (th[i] - ctrl[CTRL.th_from + i]) * s
-    elif k == n_blend:
-        for i in range(th.shape[0]):
-            g[i] = th[i]
-
-
-@_jit_inline
-def window_phase(th, g, c, x, ctrl, win, sig, pl, met, xrec, urec):
-    """Samples ``0 … n−1``: the controller with the gains of :func:`blend_gains` drives the
-    plant; the window metrics go into ``met``. Returns False if the integration failed."""
-    cs = ctrl[CTRL.cs:CTRL.cs + N_SETTINGS]
-    kind = int(ctrl[CTRL.kind])
-    n_blend = int(ctrl[CTRL.n_blend])
-    w = win[WIN.w:WIN.w + N_WEIGHTS]
-    n = int(win[WIN.n])
-    ntot = n + int(win[WIN.n_rec])
-    h = pl[PL.h]
-    pt = pl[PL.P + SP.pt]
-    umax = cs[CS.u_max]
-    record = xrec.shape[0] > 0
-    ise = iae = itae = satpen = ise_late = maxe = maxe_late = 0.0
-    nsat = 0
-    osmax = -1e300
-    xmin = xmax = x[0]
-    pmin = min(x[2], x[3])
-    pmax = max(x[2], x[3])
-    half = n // 2
-    ok = True
-    for k in range(n):
-        blend_gains(k, g, th, ctrl, n_blend)
-        y = x[0]
-        e = sig[SIG.ref, k] - y
-        v, u = ctrl_step(kind, g, c, e, y, h, cs)
-        ae = abs(e)
-        e2 = e * e
-        ise += e2
-        iae += ae
-        itae += (w[W.t0] + k * h) * ae
-        if ae > maxe:
-            maxe = ae
-        if k >= half:
-            ise_late += e2
-            if ae > maxe_late:
-                maxe_late = ae
-        exc = abs(v) - umax
-        if exc > 0.0:
-            satpen += exc * exc
-        if abs(v) >= umax:
-            nsat += 1
-        osv = w[W.os_direction] * (y - w[W.r_final])
-        if osv > osmax:
-            osmax = osv
-        if record:
-            urec[k] = v
-        r = pk.step_plant(x, u, sig[SIG.ps, k], pt, sig[SIG.mass, k], sig[SIG.fext, k], pl)
-        if r < 0:
-            met[MET.status] = -r
-            met[MET.k_fail] = k + 1
-            if record:
-                fail_rows(xrec, k + 1, ntot)
-            ok = False
-            break
-        if record:
-            xrec[k + 1, :] = x
-        xmin = min(xmin, x[0])
-        xmax = max(xmax, x[0])
-        pmin = min(pmin, min(x[2], x[3]))
-        pmax = max(pmax, max(x[2], x[3]))
-    met[MET.ise] = h * ise
-    met[MET.iae] = h * iae
-    met[MET.itae] = h * itae
-    met[MET.overshoot] = max(osmax, 0.0)
-    met[MET.sat_penalty] = h * satpen
-    met[MET.sat_share] = nsat / n if n > 0 else 0.0
-    met[MET.max_e] = maxe
-    met[MET.xp_min] = xmin
-    met[MET.xp_max] = xmax
-    met[MET.p_min] = pmin
-    met[MET.p_max] = pmax
-    met[MET.ise_late] = h * ise_late
-    met[MET.max_e_late] = maxe_late
-    return ok
-
-
-@_jit_inline
-def recovery_phase(g, c, x, ctrl, win, sig, pl, met, xrec, urec, ok):
-    """Samples ``n … n+n_rec−1`` with the pack's recovery gains (none if the window failed,
-    ``ok`` False); the recovery metrics go into ``met``."""
-    cs = ctrl[CTRL.cs:CTRL.cs + N_SETTINGS]
-    kind = int(ctrl[CTRL.kind])
-    n = int(win[WIN.n])
-    nrec = int(win[WIN.n_rec])
-    ntot = n + nrec
-    h = pl[PL.h]
-    pt = pl[PL.P + SP.pt]
-    umax = cs[CS.u_max]
-    record = xrec.shape[0] > 0
-    for i in range(g.shape[0]):
-        g[i] = ctrl[CTRL.th_rec + i]
-    rise = rmaxe = rmaxe_late = 0.0
-    rsat = 0
-    rxmin = rpmin = 1e300
-    rxmax = rpmax = -1e300
-    rhalf = n + nrec // 2
-    for k in range(n, ntot if ok else n):
-        y = x[0]
-        e = sig[SIG.ref, k] - y
-        v, u = ctrl_step(kind, g, c, e, y, h, cs)
-        ae = abs(e)
-        rise += e * e
-        if ae > rmaxe:
-            rmaxe = ae
-        if k >= rhalf and ae > rmaxe_late:
-            rmaxe_late = ae
-        if abs(v) >= umax:
-            rsat += 1
-        if record:
-            urec[k] = v
-        r = pk.step_plant(x, u, sig[SIG.ps, k], pt, sig[SIG.mass, k], sig[SIG.fext, k], pl)
-        if r < 0:
-            met[MET.rec_status] = -r
-            if record:
-                fail_rows(xrec, k + 1, ntot)
-            break
-        if record:
-            xrec[k + 1, :] = x
-        rxmin = min(rxmin, x[0])
-        rxmax = max(rxmax, x[0])
-        rpmin = min(rpmin, min(x[2], x[3]))
-        rpmax = max(rpmax, max(x[2], x[3]))
-    met[MET.rec_ise] = h * rise
-    met[MET.rec_max_e] = rmaxe
-    met[MET.rec_max_e_late] = rmaxe_late
-    met[MET.rec_sat_share] = rsat / nrec if nrec > 0 else 0.0
-    met[MET.rec_xp_min] = rxmin
-    met[MET.rec_xp_max] = rxmax
-    met[MET.rec_p_min] = rpmin
-    met[MET.rec_p_max] = rpmax
-
-
+# the window kernel: one loop body on purpose (split into named steps it measured 10-20 %
+# slower per window; the figures are in pyproject.toml beside its ruff exception)
 @_jit
 def run_window(th, ctrl, win, sig, pl, met, c_end, xrec, urec):
     """Simulate one closed loop over ``n`` window samples plus ``n_rec`` recovery samples.
@@ -317,20 +160,160 @@ def run_window(th, ctrl, win, sig, pl, met, c_end, xrec, urec):
     """
     x = win[WIN.x0:WIN.x0 + 7].copy()
     c = ctrl[CTRL.c0:CTRL.c0 + N_STATE].copy()
-    g = th.copy()
+    cs = ctrl[CTRL.cs:CTRL.cs + N_SETTINGS]
+    kind = int(ctrl[CTRL.kind])
     w = win[WIN.w:WIN.w + N_WEIGHTS]
-    met[:] = 0.0
-    met[MET.k_fail] = -1.0
-    if xrec.shape[0] > 0:
+    n = int(win[WIN.n])
+    nrec = int(win[WIN.n_rec])
+    P, O, h, cache = pk.plant_views(pl)
+    th_from = ctrl[CTRL.th_from:CTRL.th_from + MAX_GAINS]
+    th_rec = ctrl[CTRL.th_rec:CTRL.th_rec + MAX_GAINS]
+    n_blend = int(ctrl[CTRL.n_blend])
+    ref = sig[SIG.ref]
+    ps = sig[SIG.ps]
+    m = sig[SIG.mass]
+    fext = sig[SIG.fext]
+    d = th.shape[0]
+    g = np.empty(d)
+    record = xrec.shape[0] > 0
+    umax = cs[CS.u_max]
+    pt = P[pk.SP.pt]
+    ise = 0.0
+    iae = 0.0
+    itae = 0.0
+    satpen = 0.0
+    nsat = 0
+    maxe = 0.0
+    ise_late = 0.0
+    maxe_late = 0.0
+    osmax = -1e300
+    xmin = x[0]
+    xmax = x[0]
+    pmin = min(x[2], x[3])
+    pmax = max(x[2], x[3])
+    status = 0
+    kfail = -1
+    rise = 0.0
+    rmaxe = 0.0
+    rmaxe_late = 0.0
+    rsat = 0
+    rxmin = 1e300
+    rxmax = -1e300
+    rpmin = 1e300
+    rpmax = -1e300
+    rstatus = 0
+    half = n // 2
+    rhalf = n + nrec // 2
+    if record:
         xrec[0, :] = x
-    ok = window_phase(th, g, c, x, ctrl, win, sig, pl, met, xrec, urec)
-    c_end[:] = c
-    recovery_phase(g, c, x, ctrl, win, sig, pl, met, xrec, urec, ok)
-    if not ok:
-        met[MET.rec_status] = met[MET.status]
-    cost = (w[W.ise] * met[MET.ise] + w[W.iae] * met[MET.iae] + w[W.itae] * met[MET.itae]
-            + w[W.overshoot] * met[MET.overshoot] + w[W.saturation] * met[MET.sat_penalty])
-    met[MET.cost] = cost if ok and math.isfinite(cost) else np.inf
+    ntot = n + nrec
+    for i in range(d):
+        g[i] = th[i]
+    for k in range(ntot):
+        if k < n_blend and k < n:
+            s = blend_weight(k, n_blend)
+            for i in range(d):
+                g[i] = th_from[i] + (th[i] - th_from[i]) * s
+        elif k == n_blend and k < n:
+            for i in range(d):
+                g[i] = th[i]
+        if k == n:
+            for i in range(d):
+                g[i] = th_rec[i]
+            for i in range(N_STATE):
+                c_end[i] = c[i]
+        y = x[0]
+        e = ref[k] - y
+        v, u = ctrl_step(kind, g, c, e, y, h, cs)
+        ae = abs(e)
+        saturated = abs(v) >= umax
+        if k < n:
+            e2 = e * e
+            ise += e2
+            iae += ae
+            itae += (w[W_T0] + k * h) * ae
+            if ae > maxe:
+                maxe = ae
+            if k >= half:
+                ise_late += e2
+                if ae > maxe_late:
+                    maxe_late = ae
+            exc = abs(v) - umax
+            if exc > 0.0:
+                satpen += exc * exc
+            if saturated:
+                nsat += 1
+            osv = w[W_OSDIR] * (y - w[W_RFINAL])
+            if osv > osmax:
+                osmax = osv
+        else:
+            rise += e * e
+            if ae > rmaxe:
+                rmaxe = ae
+            if k >= rhalf and ae > rmaxe_late:
+                rmaxe_late = ae
+            if saturated:
+                rsat += 1
+        if record:
+            urec[k] = v
+        r = pk.step_sample(x, u, ps[k], pt, m[k], fext[k], P, O, h, cache)
+        if r < 0:
+            if k < n:
+                status = -r
+                kfail = k + 1
+            else:
+                rstatus = -r
+            if record:
+                for j in range(k + 1, ntot + 1):
+                    for i in range(7):
+                        xrec[j, i] = np.nan
+            break
+        if record:
+            xrec[k + 1, :] = x
+        p_lo = min(x[2], x[3])
+        p_hi = max(x[2], x[3])
+        if k < n:
+            xmin = min(xmin, x[0])
+            xmax = max(xmax, x[0])
+            pmin = min(pmin, p_lo)
+            pmax = max(pmax, p_hi)
+        else:
+            rxmin = min(rxmin, x[0])
+            rxmax = max(rxmax, x[0])
+            rpmin = min(rpmin, p_lo)
+            rpmax = max(rpmax, p_hi)
+    if nrec == 0 or status != 0:
+        for i in range(N_STATE):
+            c_end[i] = c[i]
+    met[M_ISE] = h * ise
+    met[M_IAE] = h * iae
+    met[M_ITAE] = h * itae
+    met[M_OS] = max(osmax, 0.0)
+    met[M_SATPEN] = h * satpen
+    met[M_SAT] = nsat / n if n > 0 else 0.0
+    met[M_MAXE] = maxe
+    met[M_STATUS] = status
+    met[M_KFAIL] = kfail
+    met[M_XMIN] = xmin
+    met[M_XMAX] = xmax
+    met[M_PMIN] = pmin
+    met[M_PMAX] = pmax
+    met[M_RSTATUS] = rstatus if status == 0 else status
+    met[M_RISE] = h * rise
+    met[M_RMAXE_LATE] = rmaxe_late
+    met[M_RSAT] = rsat / nrec if nrec > 0 else 0.0
+    met[M_RXMIN] = rxmin
+    met[M_RXMAX] = rxmax
+    met[M_RPMIN] = rpmin
+    met[M_RPMAX] = rpmax
+    met[M_ISE_LATE] = h * ise_late
+    met[M_MAXE_LATE] = maxe_late
+    met[M_RMAXE] = rmaxe
+    cost = (w[W_ISE] * met[M_ISE] + w[W_IAE] * met[M_IAE] + w[W_ITAE] * met[M_ITAE]
+            + w[W_OS] * met[M_OS] + w[W_SAT] * met[M_SATPEN])
+    if status != 0 or not math.isfinite(cost):
+        cost = np.inf
+    met[M_COST] = cost
 
 
 @nb.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")

@@ -435,11 +435,11 @@ def slave_tick(k, xm, ts, tp, pl, sen, inputs, rec):
     the master-side columns are filled by the caller). Returns the plant step's status (>0
     ok, <0 failure).
     """
-    h = pl[PL.h]
+    P, O, h, cache = pk.plant_views(pl)
     x = ts[TS.x:TS.x + 7]
     xref = position_channel(xm, ts, tp, h)
     v, u, xmeas = slave_controller(k, xref, ts, tp, inputs, h)
-    F = pk.contact_force(x[0], x[1], pl[PL.O:PL.O + N_OPTIONS])
+    F = pk.contact_force(x[0], x[1], O)
     volts = gauge_volts(k, F, sen, inputs, h)
     fs = reflect(volts, ts, tp, sen)
     # record the slave columns of row k (state at t_k, before the command acts)
@@ -458,8 +458,7 @@ def slave_tick(k, xm, ts, tp, pl, sen, inputs, rec):
     for j in range(6):
         rec[k, COL.g0 + j] = volts[j]
     # 5. plant (supply and tank pressure and mass of the parameter vector)
-    P = pl[PL.P:PL.P + N_PARAMS]
-    return pk.step_plant(x, u, P[pk.SP.ps], P[pk.SP.pt], P[pk.SP.m], 0.0, pl)
+    return pk.step_sample(x, u, P[pk.SP.ps], P[pk.SP.pt], P[pk.SP.m], 0.0, P, O, h, cache)
 
 
 @_jit

@@ -16,7 +16,7 @@ gets its slot here without an edit.
 * :data:`VC` — the per-parameter-set valve cache of :func:`hydrolab.plant.kernels.valve_cache`.
 * :data:`PL` — the plant pack the workflow kernels (closed loop, teleoperation) take: ``P``,
   ``O``, the valve cache and the sample period in one array
-  (:func:`hydrolab.plant.kernels.plant_pack`, :func:`hydrolab.plant.kernels.step_plant`).
+  (:func:`hydrolab.plant.kernels.plant_pack`, :func:`hydrolab.plant.kernels.plant_views`).
 
 Numba's disk cache is keyed on each module's own source: after a layout changes (a field
 added or moved) run ``make clean-cache`` so that no compiled kernel keeps the old offsets.
