@@ -311,9 +311,11 @@ def _ccd_block(obj: _Objective, theta, block: _Block, loop: CCDLoop, log):
                     "response": float(resp(step * centre)[0])})
         # converged: the surface's minimum is at the centre (a move below tol_step), or the
         # response cannot be lowered beyond its round-off (an interior move that changes it
-        # by less than 1e-12 of itself)
+        # by less than 1e-12 of the largest response of the design's runs: the posterior form
+        # is ~0 at its minimum, a difference of terms as large as those responses)
+        scale = max(abs(here), float(np.max(np.abs(yr))), 1e-300)
         if interior and (moved < max(loop.tol_step, 1e-12) if accepted
-                         else actual <= 1e-12 * max(abs(here), 1e-300)):
+                         else actual <= 1e-12 * scale):
             done = True
             break
         if interior and accepted:
