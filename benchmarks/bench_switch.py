@@ -15,17 +15,19 @@ of the switch's gain is the check's.
 
 Printed per scenario: medians over the seeds of the four ISEs, switch/tuned (median of the
 per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), restores
-(``rst``: back to the offline-tuned controller on a re-check, median), unsafe
+(``rst``: back to the offline-tuned controller on a re-check, median), hand-backs (``hb``:
+timed hand-overs that ended as planned, back to the gains they left, median), unsafe
 hand-overs (applied gains that break the safety limits on the hidden truth, summed over the
 seeds), time to recover the pre-disturbance 1 s ISE, and the online estimate of the parameter
 the disturbance changes: its largest relative error from 2 s after the step to the end
 (``n/i``: not identified — Fc, see :mod:`hydrolab.control.learning`; ``-``: no parameter
 changes).
 
-Usage: ``python benchmarks/bench_switch.py [--quick | --full] [--seeds N] [--scenarios a,b]
-[--workers N]``. The default runs seeds 1-3 at the scenarios' full durations (what is
-measured is unchanged, only the number of seeds); ``--quick`` seed 1 only (a few minutes);
-``--full`` runs seeds 1-5, the issue's targets. Runs are spread over ``--workers`` processes
+Usage: ``python benchmarks/bench_switch.py [--quick | --full] [--seeds N] [--first-seed S]
+[--scenarios a,b] [--workers N]``. The default runs seeds 1-3 at the scenarios' full
+durations (what is measured is unchanged, only the number of seeds); ``--quick`` seed 1 only
+(a few minutes); ``--full`` runs seeds 1-5, the issue's targets; ``--first-seed 6 --seeds 3``
+checks seeds 6-8 (nothing was tuned to seeds 1-5). Runs are spread over ``--workers`` processes
 (default: the machine's cores, at most
 2; the project's spawn process pool, :func:`hydrolab.ident.executors.process_executor`).
 Wall-clock time depends on the machine's load.
@@ -90,6 +92,7 @@ def _run(name, seed, kind, gains):
         t_d = sc.disturbance_time
         T = r.t[-1]
         out.update(ho=r.count("switch"), rev=r.count("revert"), rst=r.count("restore"),
+                   hb=r.count("handback"),
                    unsafe=unsafe_handovers(r),
                    rec=(disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
                         else float("nan")),
@@ -106,7 +109,7 @@ def _table(rows, seeds, full):
              "worst = the largest"]
     hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
            f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
-           f"{'rst':>4}"
+           f"{'rst':>4}{'hb':>4}"
            f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
     lines.append(hdr)
     for name, m in rows:
@@ -116,7 +119,7 @@ def _table(rows, seeds, full):
         lines.append(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
                      f"{m['issue']:>10.3g}{m['ratio']:>9.2f}{m['worst']:>7.2f}"
                      f"{m['sw_issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{m['maxrev']:>7d}"
-                     f"{m['rst']:>4.0f}"
+                     f"{m['rst']:>4.0f}{m['hb']:>4.0f}"
                      f"{m['unsafe']:>7d}{m['rec']:>10.2f}{est_s:>8}")
     return lines
 
@@ -155,10 +158,14 @@ def main(argv=None):
     mode.add_argument("--full", action="store_true", help="seeds 1-5 (the issue's targets)")
     mode.add_argument("--quick", action="store_true", help="seed 1 only")
     ap.add_argument("--seeds", type=int, default=None, help="number of seeds (default 3)")
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="first seed (default 1; e.g. --first-seed 6 --seeds 3: seeds 6-8, "
+                         "a check that nothing was tuned to seeds 1-5)")
     ap.add_argument("--scenarios", default=None, help="comma-separated scenario names")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     a = ap.parse_args(argv)
-    seeds = list(range(1, 1 + (a.seeds or (5 if a.full else 1 if a.quick else 3))))
+    n_seeds = a.seeds or (5 if a.full else 1 if a.quick else 3)
+    seeds = list(range(a.first_seed, a.first_seed + n_seeds))
     names = a.scenarios.split(",") if a.scenarios else list(ORDER)
     unknown = [n for n in names if n not in ORDER]
     if unknown:
@@ -197,6 +204,7 @@ def main(argv=None):
             "ho": float(np.median([w["ho"] for w in sw])),
             "rev": float(np.median([w["rev"] for w in sw])),
             "rst": float(np.median([w["rst"] for w in sw])),
+            "hb": float(np.median([w["hb"] for w in sw])),
             "maxrev": int(max(w["rev"] for w in sw)),
             "unsafe": int(sum(w["unsafe"] for w in sw)),
             "rec": float(np.median([w["rec"] for w in sw])),

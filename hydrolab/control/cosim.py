@@ -69,6 +69,11 @@ def perturbed(params: ServoParams, **factors) -> ServoParams:
 TRUTH_MISMATCH = {"Emax": 0.92, "cs": 1.06, "Fc": 1.1, "Fs": 0.9, "Li": 1.1, "sigma1": 1.08}
 
 
+#: hold times (s) of the scenarios' timed hand-overs (:class:`SearchSettings` ``hold``)
+#: [INFERRED: whole windows below the 4 s decision horizon, chosen before measuring]
+TIMED_HOLDS = (1.0, 2.0, 3.0)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A co-simulation set-up.
@@ -92,6 +97,7 @@ class Scenario:
         The linear controller's initial gains.
     switch : SwitchSettings
     search : SearchSettings
+        Default: :class:`SearchSettings` with timed hand-overs of :data:`TIMED_HOLDS`.
     cost : CostSettings
     adversary : bool
         Replace the optimizer by the adversary of :func:`hydrolab.control.search.
@@ -130,7 +136,7 @@ class Scenario:
     spec: ControllerSpec = field(default_factory=ControllerSpec)
     baseline: tuple | str = "tuned"
     switch: SwitchSettings = field(default_factory=SwitchSettings)
-    search: SearchSettings = field(default_factory=SearchSettings)
+    search: SearchSettings = field(default_factory=lambda: SearchSettings(hold=TIMED_HOLDS))
     cost: CostSettings = field(default_factory=CostSettings)
     adversary: bool = False
     seed: int = 0
@@ -596,7 +602,8 @@ class _CosimRun:
         """3. The monitor on this sample; a revert marks the last hand-over."""
         m = self.meas
         reason = self.switch.monitor(k, r - m.xp, m.xp, m.p1, m.p2,
-                                     abs(self.ctrl.raw) >= self.sc.spec.u_max, ps=self.est.ps)
+                                     abs(self.ctrl.raw) >= self.sc.spec.u_max, ps=self.est.ps,
+                                     r=r)
         if reason is not None and self.handovers:
             self.handovers[-1] = replace(self.handovers[-1], reverted=True)
 

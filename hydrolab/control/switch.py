@@ -30,6 +30,18 @@ Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sampl
 5. then the gains blend from the old to the new over ``blend`` seconds (cosine ramp); the
    integral and derivative states hold their terms, so the transfer is bumpless.
 
+*Timed hand-over* [INFERRED]: a candidate that passes 1-4 in its window but, kept, loses the
+decision horizon may still be handed over *for a while*: when the proposal predicts
+(``Proposal.holds``, ``Jh_t``; :class:`~hydrolab.control.search.SearchSettings` ``hold``)
+that "the candidate for ``hold`` seconds, then back to the gains in use" beats the gains in
+use over the horizon by the hysteresis under every draw, after the same model-gap correction
+and uncertainty margin, the switch hands it over for the best such hold and hands back at its
+end (a ``handback`` event; the baseline stays trusted). The reference is known ahead, so the
+phase in which a gain set is the better one is known too (the thesis's simulator runs in
+parallel over the known reference): measured on the mass scenario, after the mass step a lower
+integral gain damps the 8 Hz oscillation of the quiet stretch of the ramp and loses at the
+next reversal.
+
 Monitor (:meth:`IntelligentSwitch.monitor`, every sample of the *probation* window that
 follows a hand-over): the candidate is reverted to the baseline at once (over
 ``revert_blend``) when
@@ -47,7 +59,8 @@ follows a hand-over): the candidate is reverted to the baseline at once (over
   baseline's predicted ISE over the same samples plus ``ise_floor``: the candidate is doing
   worse on the real system than the baseline is estimated to have done.
 
-A candidate that survives its probation window is *committed*: it becomes the baseline. If
+A candidate that survives its probation window is *committed*: it becomes the baseline (a
+timed one is handed back instead: its probation is its hold, watched by the same rules). If
 committed gains later fail (realised ISE far beyond their prediction, or a model that no longer
 predicts the loop under them), the switch falls back to the initial baseline, the Simplex
 safety controller.
@@ -78,8 +91,11 @@ from hydrolab.errors import ParameterError
 
 #: stale proposals in a row (position off the prediction) that make committed gains fall back
 FALLBACK_STALE = 4
+#: time span (s) of the reference-jump measure that widens the committed gains' error bound
+#: (:meth:`IntelligentSwitch._ref_jump`) [INFERRED: longer than a smoothed step's rise]
+JUMP_SPAN = 0.02
 EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6,
-               "restore": 7}
+               "restore": 7, "handback": 8}
 
 
 @dataclass(frozen=True)
@@ -125,8 +141,14 @@ class SwitchSettings:
         ``error_factor ×`` the largest |e| predicted or realised in their probation plus
         ``error_tol`` (a bound on error growth: measured, a stick-slip limit cycle of 58 mm
         on the mass scenario's ramp under committed gains ran for 3.5 s before the stale
-        rule caught it): committed gains can fail later, under a disturbance their probation
-        never saw. Logged as a revert; 0 disables the fallback. Default 4 [INFERRED].
+        rule caught it), plus the largest jump of the reference (its departure from its own
+        linear trend over ``JUMP_SPAN``) in the last ``evidence`` seconds when the caller
+        passes the reference to :meth:`monitor` (a 2 cm reference step moves the error 2 cm
+        under any gains: measured on the
+        reference-change scenario, gains committed on the quiet ramp fell back at the first
+        step, 10.9 mm against a 10.2 mm bound): committed gains can fail later, under a
+        disturbance their probation never saw. Logged as a revert; 0 disables the
+        fallback. Default 4 [INFERRED].
     correct : bool
         Correct the candidate's predicted ISE for the simulator–plant gap (default ``True``):
         by the realised/predicted ratio of earlier hand-overs of the same kind of gains, else
@@ -212,7 +234,7 @@ class SwitchEvent:
     ----------
     t : float
         Time (s).
-    kind : {"switch", "revert", "commit", "reject", "stale", "late", "restore"}
+    kind : {"switch", "revert", "commit", "reject", "stale", "late", "restore", "handback"}
     old, new : tuple of float
         Gains before and after (for a refusal: in use, proposed).
     predicted_ise : float
@@ -270,6 +292,15 @@ class Probation:
         Gains applied just before the hand-over.
     trusted : ndarray
         The baseline a revert returns to.
+    cum_c, cum_b : ndarray
+        Predicted cumulative ISE of the candidate and of the baseline over the probation
+        (the window; for a timed hand-over its hold): the monitor's references. Their
+        length is the probation's.
+    max_e : float
+        Predicted max |e| of the candidate over the probation (worst draw).
+    timed : bool
+        A timed hand-over: at the end of the probation the gains go back to ``trusted``
+        (``handback``) instead of being committed.
     e2 : float
         Sum of the squared real errors since the hand-over (m²).
     emax : float
@@ -280,6 +311,10 @@ class Probation:
     prop: object
     old: np.ndarray
     trusted: np.ndarray
+    cum_c: np.ndarray
+    cum_b: np.ndarray
+    max_e: float
+    timed: bool = False
     e2: float = 0.0
     emax: float = 0.0
 
@@ -294,7 +329,7 @@ class Region:
         The gains handed over.
     ratio : float
         Realised over predicted window ISE (a revert's at least 2).
-    kind : {"revert", "commit", "restore"}
+    kind : {"revert", "commit", "restore", "handback"}
     version : int
         :attr:`IntelligentSwitch.model_version` when it ended.
     t : float
@@ -360,6 +395,10 @@ class IntelligentSwitch:
         self._tracks: list[_Track] = []
         self._e2 = deque(maxlen=self.W)
         self._sat = deque(maxlen=max(1, int(round(settings.sat_window / dt))))
+        #: reference jumps (see :meth:`_ref_jump`) over the last ``evidence`` seconds
+        self._dr = deque(maxlen=max(1, int(round(settings.evidence / dt))))
+        self._n_jump = max(1, int(round(JUMP_SPAN / dt)))
+        self._r = deque(maxlen=2 * self._n_jump + 1)
         self.handovers = []  #: (k, proposal) of every hand-over
         #: version of the learned simulator (the caller sets it); penalties of reverted gains
         #: last until it changes
@@ -456,35 +495,60 @@ class IntelligentSwitch:
             return False
         ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
         why = self._refusal(prop, pj, ref_j)
+        hold = None
+        if why is None and s.criterion == "predicted":
+            why = self._horizon_refusal(prop)
+            if why is not None:
+                hold = self._timed_hold(prop)
+                if hold is not None:
+                    why = None
         if why is not None:
             return refuse("reject", why)
         old = cur.copy()
         self._change(k, prop.theta, round(s.blend / self.dt))
-        self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy())
-        self._log(k, "switch", old, prop.theta, pj, bj, rj,
-                  f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}", prop.source)
+        msg = f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}"
+        if hold is None:
+            self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy(),
+                                       cum_c=prop.cum_c, cum_b=prop.cum_b,
+                                       max_e=float(prop.max_e_c))
+        else:
+            D = int(prop.holds[hold])
+            self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy(),
+                                       cum_c=prop.cum_c_t[:D], cum_b=prop.cum_b_t[:D],
+                                       max_e=max(float(prop.max_e_c),
+                                                 float(prop.max_e_t[hold])),
+                                       timed=True)
+            msg += (f"; timed: held {D * self.dt:g} s, then back to the gains in use "
+                    f"(horizon ISE {np.mean(prop.Jh_t[hold]):.3g} vs "
+                    f"{np.mean(prop.Jh_b):.3g} kept)")
+        self._log(k, "switch", old, prop.theta, pj, bj, rj, msg, prop.source)
         self.handovers.append((k, prop))
         return True
+
+    def _corrections(self, theta):
+        """``(corr_c, corr_b, spread)``: the model-gap correction of a candidate's and of the
+        baseline's predicted ISE and the uncertainty margin (``correct``)."""
+        s = self.s
+        if not s.correct:
+            return 1.0, 1.0, 1.0
+        corr_b = self.bias if s.criterion == "predicted" else 1.0
+        return (self.region_ratio(theta), corr_b,
+                math.exp(s.margin_sigma * self.ratio_spread))
 
     def _refusal(self, prop, pj, ref_j) -> str | None:
         """Why a fresh proposal is refused after the dwell time (items 3-4 of the module
         docstring, in order), or ``None``: the gate's reasons, a reverted region, the ISE
-        criterion after the model-gap correction and its uncertainty margin, every draw, the
-        decision horizon."""
+        criterion after the model-gap correction and its uncertainty margin, every draw (the
+        decision horizon is :meth:`_horizon_refusal`)."""
         s = self.s
         if prop.reasons:
             return "gate: " + "; ".join(prop.reasons[:3])
-        corr_c = corr_b = 1.0
         if s.correct:
             failed = self._failed_region(prop.theta)
             if failed is not None:
                 return (f"gains of the kind reverted at t={failed:.3g} s; the model has not "
                         "changed since")
-            corr_b = self.bias
-            corr_c = self.region_ratio(prop.theta)
-            if s.criterion == "realised":
-                corr_b = 1.0
-        spread = math.exp(s.margin_sigma * self.ratio_spread) if s.correct else 1.0
+        corr_c, corr_b, spread = self._corrections(prop.theta)
         eta = 1.0 - s.hysteresis
         if not pj * corr_c * spread < eta * ref_j * corr_b:
             return (f"not better by {100 * s.hysteresis:g} % after the model-gap correction "
@@ -497,14 +561,45 @@ class IntelligentSwitch:
             if not np.all(rat < eta):
                 return (f"not better by {100 * s.hysteresis:g} % under every parameter draw "
                         f"(worst candidate/baseline {np.max(rat):.3g})")
+        return None
+
+    def _horizon_ratio(self, prop, Jh) -> np.ndarray:
+        """Corrected candidate/baseline ratios of the predicted ISE over the decision horizon
+        under every draw (``Jh`` the candidate's or a timed schedule's)."""
+        corr_c, corr_b, spread = self._corrections(prop.theta)
+        return np.asarray(Jh, dtype=float) * corr_c * spread / (
+            np.maximum(prop.Jh_b, 1e-30) * corr_b)
+
+    def _horizon_refusal(self, prop) -> str | None:
+        """Why the candidate, kept, is refused over the decision horizon, or ``None``."""
         Jh_c = np.asarray(getattr(prop, "Jh_c", ()), dtype=float)
         if Jh_c.size:
-            rat = Jh_c * corr_c * spread / (np.maximum(prop.Jh_b, 1e-30) * corr_b)
-            if not np.all(rat < eta):
-                return (f"not better by {100 * s.hysteresis:g} % over the decision horizon "
-                        f"under every draw after the correction (worst candidate/baseline "
-                        f"{np.max(rat):.3g})")
+            rat = self._horizon_ratio(prop, Jh_c)
+            if not np.all(rat < 1.0 - self.s.hysteresis):
+                return (f"not better by {100 * self.s.hysteresis:g} % over the decision "
+                        f"horizon under every draw after the correction (worst "
+                        f"candidate/baseline {np.max(rat):.3g})")
         return None
+
+    def _timed_hold(self, prop) -> int | None:
+        """Index of the best timed hand-over of ``prop`` (``Proposal.holds``), or ``None``:
+        the schedule beats the gains in use over the decision horizon by the hysteresis
+        under every draw after the correction — the candidate's correction and uncertainty
+        margin on the held samples, the baseline's bias on the samples after the hand-back
+        (they run the gains in use); of those, the smallest corrected mean."""
+        Jh_t = np.asarray(getattr(prop, "Jh_t", np.zeros((0, 0))), dtype=float)
+        Jt_hold = np.asarray(getattr(prop, "Jt_hold", np.zeros((0, 0))), dtype=float)
+        corr_c, corr_b, spread = self._corrections(prop.theta)
+        Jb = np.maximum(prop.Jh_b, 1e-30) * corr_b
+        best, best_j = None, np.inf
+        for i in range(Jh_t.shape[0]):
+            if not (np.all(np.isfinite(Jh_t[i])) and np.all(np.isfinite(Jt_hold[i]))):
+                continue
+            Jc = Jt_hold[i] * corr_c * spread + (Jh_t[i] - Jt_hold[i]) * corr_b
+            j = float(np.mean(Jc))
+            if np.all(Jc / Jb < 1.0 - self.s.hysteresis) and j < best_j:
+                best, best_j = i, j
+        return best
 
     def _restore_due(self, prop) -> bool:
         """Committed gains are in use and the initial baseline is predicted better than them by
@@ -580,7 +675,10 @@ class IntelligentSwitch:
                 or (k - self.k_last_change) * self.dt < s.dwell):
             return None
         b = self.bias
-        lim_e = s.error_factor * self._commit_emax + s.error_tol
+        # a jump of the reference moves the error at once under any gains: the bound is
+        # raised by the largest reference jump of the last ``evidence`` seconds
+        lim_e = s.error_factor * self._commit_emax + s.error_tol + (max(self._dr) if self._dr
+                                                                    else 0.0)
         if abs(e) > lim_e:
             why = (f"tracking error {abs(e) * 1e3:.1f} mm beyond the committed gains' bound "
                    f"{lim_e * 1e3:.1f} mm ({s.error_factor:g} x the largest of their probation)")
@@ -606,8 +704,11 @@ class IntelligentSwitch:
 
     # -- monitor -----------------------------------------------------------------------------
     def monitor(self, k: int, e: float, xp: float, p1: float, p2: float, saturated: bool,
-                ps: float | None = None) -> str | None:
+                ps: float | None = None, r: float | None = None) -> str | None:
         """Feed one real sample (before the command of sample ``k`` acts); may revert.
+
+        ``r`` (optional) is the reference of the sample: its jumps widen the committed gains'
+        error bound (see ``fallback_factor``).
 
         The named steps: learn the baseline's bias (:meth:`_learn_bias`), then, with no
         hand-over on probation, the committed gains' fallback (:meth:`_fallback`); else the
@@ -619,6 +720,9 @@ class IntelligentSwitch:
         e2 = e * e
         self._e2.append(e2)
         self._sat.append(1.0 if saturated else 0.0)
+        if r is not None:
+            self._r.append(float(r))
+            self._dr.append(self._ref_jump())
         if ps is not None:
             self.ps = float(ps)
         self._learn_bias(k, e2)
@@ -629,14 +733,26 @@ class IntelligentSwitch:
         pr.e2 += e2
         pr.emax = max(pr.emax, abs(e))
         realised = self.dt * pr.e2
-        jj = min(j, pr.prop.cum_c.size - 1)
+        jj = min(j, pr.cum_c.size - 1)
         reason = self._probation_reason(j, jj, e, xp, p1, p2, realised)
         if reason is not None:
             self._revert(k, jj, realised, reason)
             return reason
-        if j >= self.W - 1:
-            self._commit(k, realised)
+        if j >= pr.cum_c.size - 1:
+            if pr.timed:
+                self._hand_back(k, realised)
+            else:
+                self._commit(k, realised)
         return None
+
+    def _ref_jump(self) -> float:
+        """How far the reference departs from its own linear trend: the second difference
+        ``|r_k − 2 r_(k−n) + r_(k−2n)|`` over ``n`` samples of :data:`JUMP_SPAN` (zero on a
+        ramp, ~1e-4 m on the 0.5 Hz sine, the step size on a step, smoothed or not)."""
+        if len(self._r) < self._r.maxlen:
+            return 0.0
+        n = self._n_jump
+        return abs(self._r[-1] - 2.0 * self._r[-1 - n] + self._r[0])
 
     def _learn_bias(self, k, e2):
         """Learn the bias of the baseline's predictions on windows where it stayed in use."""
@@ -655,8 +771,8 @@ class IntelligentSwitch:
         is reverted now: a limit approached on the real system, or, after ``evidence``
         seconds, a realised ISE beyond the prediction or the baseline's estimate
         (module docstring); ``None`` to keep it."""
-        s, prop = self.s, self.probation.prop
-        lim_e = s.error_factor * prop.max_e_c + s.error_tol
+        s, pr = self.s, self.probation
+        lim_e = s.error_factor * pr.max_e + s.error_tol
         if abs(e) > lim_e:
             return (f"tracking error {abs(e) * 1e3:.1f} mm beyond the limit "
                     f"{lim_e * 1e3:.1f} mm")
@@ -671,12 +787,12 @@ class IntelligentSwitch:
         if j * self.dt < s.evidence:
             return None
         b = self.bias
-        if realised > s.ratio * b * prop.cum_c[jj] + s.ise_floor:
+        if realised > s.ratio * b * pr.cum_c[jj] + s.ise_floor:
             return (f"realised ISE {realised:.3g} > {s.ratio:g} x bias {b:.3g} x "
-                    f"predicted {prop.cum_c[jj]:.3g}")
-        if realised > (1.0 + s.worse_margin) * b * prop.cum_b[jj] + s.ise_floor:
+                    f"predicted {pr.cum_c[jj]:.3g}")
+        if realised > (1.0 + s.worse_margin) * b * pr.cum_b[jj] + s.ise_floor:
             return (f"realised ISE {realised:.3g} worse than the baseline's estimate "
-                    f"{b * prop.cum_b[jj]:.3g}")
+                    f"{b * pr.cum_b[jj]:.3g}")
         return None
 
     def _revert(self, k, jj, realised, reason):
@@ -684,7 +800,7 @@ class IntelligentSwitch:
         reverted gains is penalised (:class:`Region`)."""
         s, pr = self.s, self.probation
         prop = pr.prop
-        pred = max(float(prop.cum_c[jj]), s.ise_floor)
+        pred = max(float(pr.cum_c[jj]), s.ise_floor)
         self.regions.append(Region(prop.theta.copy(), max(realised / pred, 2.0), "revert",
                                    self.model_version, k * self.dt))
         cur = self.gains_at(k)
@@ -701,10 +817,25 @@ class IntelligentSwitch:
             float(prop.cum_c[-1]), self.s.ise_floor), "commit", self.model_version,
             k * self.dt))
         self.trusted = prop.theta.copy()
-        self._commit_emax = max(float(prop.max_e_c), pr.emax)
+        self._commit_emax = max(pr.max_e, pr.emax)
         self.probation = None
         self.bias_log.clear()  # the bias belongs to the old baseline
         self._log(k, "commit", pr.old, prop.theta, float(np.mean(prop.J_c)),
                   float(np.mean(prop.J_b)), realised,
                   f"probation passed (realised {realised:.3g}, predicted "
                   f"{prop.cum_c[-1]:.3g})", prop.source)
+
+    def _hand_back(self, k, realised):
+        """A timed hand-over's hold is over: back to the baseline it left (over
+        ``revert_blend``, as the gate simulated it); the baseline stays trusted."""
+        s, pr = self.s, self.probation
+        prop = pr.prop
+        self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
+            float(pr.cum_c[-1]), s.ise_floor), "handback", self.model_version, k * self.dt))
+        cur = self.gains_at(k)
+        self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt))
+        self.probation = None
+        self._log(k, "handback", cur, pr.trusted, float(pr.cum_c[-1]), float(pr.cum_b[-1]),
+                  realised,
+                  f"timed hand-over held {pr.cum_c.size * self.dt:g} s (realised "
+                  f"{realised:.3g}, predicted {pr.cum_c[-1]:.3g})", prop.source)
