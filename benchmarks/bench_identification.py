@@ -22,6 +22,18 @@ lead's run): 2048 / 1728 / 2048 draws, 8363 / 7157 / 8424 evaluations, max R-hat
 evaluations, wall 33.2 / 28.3 / 33.6 s; the slowest parameter is a friction parameter, no
 longer an initial state.
 
+2026-12-16, session 19 (2 cores shared with four other agents' jobs, load 5-9; evaluation
+counts machine-independent), the proposal with the quadratic shear and gauss_scale 1.15
+(hydrolab.mcmc.imh, "why the shear"): seeds 1, 2, 3 converged after 2752 / 3584 / 3648 draws
+per chain, 10767 / 13783 / 14247 evaluations, max R-hat 1.0095 / 1.0100 / 1.0098, min bulk
+ESS 701 / 908 / 926 (vs), 65.1 / 65.9 / 65.0 per 1000 evaluations against AM's 5.96 (10.9x;
+AM seed 2026, 60000 draws: max R-hat 1.0058, min ESS 1563, 261988 evaluations, 1560 s at
+that load); against that AM run the largest |quantile difference| 3.36 / 2.89 / 2.71 MC
+standard errors (before: 2.83 / 3.48 / 4.31), q95 below AM's in 21 of 36 (before 28 of 36),
+q05 below in 12 of 36; wall 236 / 164 / 153 s at that load (about 1.6x the evaluations of
+the 33 s runs above). ``--reference-file`` with a file written by ``--save-reference``
+compares imh variants with one stored AM run during development.
+
 SBC (``--sbc 20``, 2 s logs): datasets 0-2, 2 cores at load ~7-10 (about five times the
 machine's capacity asked for): 28/36 90 % intervals covered, 3 of them converged after
 4160-4864 draws per chain (the third hit the 5000 cap at R-hat 1.0146), ~200 s per dataset at
@@ -86,6 +98,16 @@ def _problem():
     return tr, logs, pri
 
 
+def _imh_settings(args):
+    """The ``imh`` settings of the run: the defaults, or ``--imh-settings`` (development)."""
+    import json
+
+    from hydrolab.mcmc import IMHSettings
+
+    extra = getattr(args, "imh_settings", None)
+    return IMHSettings(**json.loads(extra)) if extra else None
+
+
 def run_one(sampler, seed, args, draws=None, tune=None):
     """One end-to-end identification; returns its figures and the InferenceData."""
     tr, logs, pri = _problem()
@@ -93,6 +115,7 @@ def run_one(sampler, seed, args, draws=None, tune=None):
     cfg = IdentConfig(channels="xp,p1,p2,us", initial_state="estimate", sampler=sampler,
                       n_chains=4, n_tune=tune, **({} if draws is None else {"n_draws": draws}))
     idata = identify(logs, cfg, priors=pri, seed=seed,
+                     settings=_imh_settings(args) if sampler == "imh" else None,
                      run=RunOptions(workers=args.workers, progress=False))
     wall = time.perf_counter() - t0
     rows = {r["name"]: r for r in summary_rows(idata, include_x0=True)}
@@ -121,23 +144,58 @@ def _line(r):
 
 def compare(new, ref):
     """Physical posterior of ``new`` against the reference run: median difference and 5 %/95 %
-    quantile differences in units of their Monte-Carlo standard errors (arviz mcse)."""
+    quantile differences in units of their Monte-Carlo standard errors (arviz mcse).
+
+    Returns the largest |difference|, the printed lines and the (12, 3) array of the
+    differences (columns q05, median, q95)."""
     import arviz as az
 
-    worst = 0.0
+    Z = np.zeros((len(FREE), 3))
     lines = []
-    for n in FREE:
-        z = []
-        for q in (0.05, 0.5, 0.95):
+    for i, n in enumerate(FREE):
+        for j, q in enumerate((0.05, 0.5, 0.95)):
             a = np.quantile(new.posterior[n].values, q)
             b = np.quantile(ref.posterior[n].values, q)
             se = math.hypot(float(az.mcse(new.posterior[n], method="quantile", prob=q)[n]),
                             float(az.mcse(ref.posterior[n], method="quantile", prob=q)[n]))
-            z.append((a - b) / se)
-        worst = max(worst, max(abs(v) for v in z))
-        lines.append(f"  {n:>7}: q05 {z[0]:+5.2f}  median {z[1]:+5.2f}  q95 {z[2]:+5.2f} "
-                     "(differences / combined MC standard error)")
-    return worst, lines
+            Z[i, j] = (a - b) / se
+        lines.append(f"  {n:>7}: q05 {Z[i, 0]:+5.2f}  median {Z[i, 1]:+5.2f}  q95 "
+                     f"{Z[i, 2]:+5.2f} (differences / combined MC standard error)")
+    return float(np.abs(Z).max()), lines, Z
+
+
+def _signs(Z, what):
+    """``q95 below the reference in n/N`` with the two-sided binomial p-value (a sampler
+    whose tails are too short or too long shows as a one-sided count)."""
+    from scipy.stats import binomtest
+
+    col = {"q05": 0, "median": 1, "q95": 2}[what]
+    below = int(np.sum(Z[..., col] < 0))
+    N = Z[..., col].size
+    return f"{what} below AM's in {below}/{N} (binomial p = {binomtest(below, N).pvalue:.3f})"
+
+
+def load_reference(path):
+    """The AM reference run stored by ``--save-reference`` (netCDF: its posterior, and its
+    figures in the attributes), for development runs of the new sampler against it."""
+    import json
+
+    import arviz as az
+
+    idata = az.from_netcdf(path)
+    return json.loads(idata.posterior.attrs["bench_figures"]), idata
+
+
+def save_reference(path, r, idata):
+    import json
+
+    from hydrolab.io.atomic import atomic_path
+
+    post = idata.posterior.copy()
+    post.attrs = {"bench_figures": json.dumps({k: v for k, v in r.items() if k != "cover"})}
+    with atomic_path(path, ".nc") as tmp:
+        post.to_netcdf(str(tmp))
+    print(f"AM reference written to {path}")
 
 
 def end_to_end(args):
@@ -150,13 +208,19 @@ def end_to_end(args):
             results.append(r)
             new_runs.append((r, idata))
     ref = None
-    if args.only in ("all", "reference"):
+    if args.reference_file:
+        r, post = load_reference(args.reference_file)
+        print(_line(dict(r, cover={})) + f"  (stored: {args.reference_file})", flush=True)
+        ref = (r, post)
+    elif args.only in ("all", "reference"):
         for sampler in args.reference:
             r, idata = run_one(sampler, args.seed, args, draws=args.draws, tune=args.tune)
             print(_line(r), flush=True)
             results.append(r)
             if sampler == "am":
                 ref = (r, idata)
+                if args.save_reference:
+                    save_reference(args.save_reference, r, idata)
     print()
     print(f"machine: {os.cpu_count()} cores (shared: wall times inflated); 3 experiments x "
           f"5 s, {len(FREE)} free + 12 initial-state parameters, 4 chains")
@@ -183,12 +247,22 @@ def end_to_end(args):
             print(f"ESS per 1000 evaluations on the worst parameter: imh {per:.2f} vs am "
                   f"{ref[0]['ess_per_1k']:.2f} = {ratio:.1f}x (target >= 3x)")
             ok &= ratio >= 3
+            allZ = []
             for r, idata in new_runs:
-                w, lines = compare(idata, ref[1])
+                w, lines, Z = compare(idata, ref[1])
+                allZ.append(Z)
+                mx = np.abs(Z).max(axis=0)
                 print(f"imh seed {r['seed']} vs am reference: largest |difference| "
-                      f"{w:.2f} MC standard errors")
+                      f"{w:.2f} MC standard errors (q05 {mx[0]:.2f}, median {mx[1]:.2f}, "
+                      f"q95 {mx[2]:.2f}; target <= 4); {_signs(Z, 'q05')}; "
+                      f"{_signs(Z, 'q95')}; max R-hat {r['max_rhat']:.4f}, min bulk ESS "
+                      f"{r['min_ess']:.0f}, {r['evals']} evaluations, wall {r['wall']:.1f} s")
                 print("\n".join(lines))
                 ok &= w <= 4.0
+            Z = np.array(allZ)
+            print(f"imh, all {len(allZ)} seeds vs am: {_signs(Z, 'q05')}; {_signs(Z, 'median')}; "
+                  f"{_signs(Z, 'q95')}; mean difference q05 {Z[..., 0].mean():+.2f}, median "
+                  f"{Z[..., 1].mean():+.2f}, q95 {Z[..., 2].mean():+.2f} MC s.e.")
         elif args.am_figure:
             ratio = per / args.am_figure
             print(f"vs the AM figure given ({args.am_figure:.2f} per 1000): {ratio:.1f}x")
@@ -243,13 +317,15 @@ def sbc(n_datasets, args):
     t0 = time.perf_counter()
     for j in range(n_datasets):
         tr = th.replace(**{n: rng.uniform(*bounds[n]) for n in FREE})
-        if j < getattr(args, "sbc_first", 0):
+        if j < getattr(args, "sbc_first", 0) or (getattr(args, "sbc_datasets", None)
+                                                 and j not in args.sbc_datasets):
             continue  # the truths are drawn in order: dataset j is the same in every run
         logs = [get_experiment(c).run(tr, seed=1000 + 10 * j + i).slice(0, args.sbc_samples)
                 for i, c in enumerate(CASES)]
         pri = make_priors(FREE, base=tr, bounds=bounds,
                           start={n: getattr(th, n) for n in FREE})
         idata = identify(logs, IdentConfig(channels="xp,p1,p2,us"), priors=pri, seed=j,
+                         settings=_imh_settings(args),
                          run=RunOptions(workers=args.workers, progress=False))
         evals += total_evals(idata)
         prov = provenance(idata)
@@ -309,11 +385,23 @@ def main():
     ap.add_argument("--am-figure", type=float, default=6.6,
                     help="AM's worst ESS per 1000 evaluations when the reference is not run "
                     "(issue 13: 6.6 from the 60000-draw run)")
+    ap.add_argument("--save-reference", metavar="FILE.nc",
+                    help="also write the AM run's posterior and figures to FILE.nc")
+    ap.add_argument("--reference-file", metavar="FILE.nc",
+                    help="development: compare with the AM run stored by --save-reference "
+                    "instead of running AM and DRAM (the issue's figures come from one run "
+                    "without it)")
+    ap.add_argument("--imh-settings", metavar="JSON",
+                    help='development: IMHSettings fields, e.g. \'{"rw_steps": 1}\'')
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--sbc", type=int, default=0, metavar="N",
                     help="run simulation-based calibration over N datasets instead")
     ap.add_argument("--sbc-first", type=int, default=0, metavar="J",
                     help="run SBC datasets J..N-1 only (the same datasets as in a full run)")
+    ap.add_argument("--sbc-datasets", type=lambda s: [int(v) for v in s.split(",")],
+                    default=None, metavar="J,K,...",
+                    help="run these SBC datasets only (development; the same datasets as in "
+                    "a full run)")
     ap.add_argument("--sbc-samples", type=int, default=2000,
                     help="samples per log in the SBC datasets (default 2000 = 2 s)")
     args = ap.parse_args()

@@ -82,9 +82,10 @@ class IdentConfig:
         adaptive Metropolis / DRAM chains of fixed length; ``"emcee"``: comparison backend.
         Chosen by ``benchmarks/bench_identification.py`` (12 physical + 12 initial-state
         parameters, 4 chains): imh reached max R-hat <= 1.01 and min bulk ESS >= 400 with
-        6000-7650 likelihood evaluations (3 seeds), 74-85 ESS per 1000 evaluations on the
-        worst parameter, against AM's 6.6 (260 000 evaluations for ESS 1718) and DRAM
-        below AM.
+        10 800-14 200 likelihood evaluations (3 seeds), 65-66 ESS per 1000 evaluations on
+        the worst parameter, against AM's 5.96 (262 000 evaluations for ESS 1563) and DRAM
+        below AM, with its physical posterior within 3.4 Monte-Carlo standard errors of
+        AM's (5 %, 50 %, 95 % quantiles).
     n_chains, n_draws, n_tune : int
         Independent chains (emcee: ignored, the ensemble has its own walkers), kept draws
         (``imh``: the cap; the run stops earlier when converged) and warm-up rows per chain

@@ -14,9 +14,14 @@ initial states).
 
 Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
 
-1. Proposal ``q = (1 - w) N(mu, C) + w t_nu(mu, s^2 C)`` in internal coordinates, ``mu`` and
-   ``C`` from the least-squares fit and its Laplace covariance; the heavy-tailed component
+1. Proposal ``q = (1 - w) G + w t_nu(mu0, s^2 C0)`` in internal coordinates, ``mu0`` and
+   ``C0`` the least-squares fit and its Laplace covariance; the heavy-tailed component
    (weight ``w``) keeps ``pi/q`` bounded in the tails (defensive mixture, Hesterberg 1995).
+   ``G`` is the adapted Gaussian ``N(mu, c^2 C)`` (``c = gauss_scale``, slightly
+   over-dispersed), with ``shear`` (default) taken in the coordinates of a quadratic shear
+   fitted to the draws (:mod:`hydrolab.mcmc.shear`): a "banana" Gaussian that follows the
+   narrow curved ridges of the posterior. With ``log_proposal`` the mixture is defined on
+   the logarithm of the positive coordinates (log-normal there, Jacobian in its density).
 2. Each generation draws ``K M`` proposals (a fixed amount of random numbers per proposal),
    evaluates the in-bounds ones in one call of the model's ``ss_batch`` (out-of-bounds ones
    are rejected without a call), then for each chain in turn and each of its ``M`` proposals
@@ -33,11 +38,28 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    benchmark problem (12 physical + 12 initial-state parameters): adapting once only, 3 of
    12 short runs had a chain stuck for hundreds of rows (the friction parameters' posterior is
    skewed and truncated by the Fc bound, so a Gaussian fitted once is too light somewhere);
-   with the refits, 0 of 6.
+   with the refits, 0 of 6. The shear is refit at the same points, to the same rows.
+
+   Why the shear and the over-dispersion (measured on the same problem against a long AM
+   run, 4 x 60 000 draws): the plain Gaussian, fitted to the posterior, is far too light
+   across its narrowest directions (the tightest whitened direction, a ``kv + sigma1`` /
+   friction combination, has kurtosis 3.2: the ridge is curved), so ``pi/q`` has a Pareto
+   tail index k = 5.7 there and a stopped-on-convergence run under-covers the tails: the
+   95 % quantiles came out below AM's in 28 of 36 parameter-seed pairs, up to 4.3 combined
+   Monte-Carlo standard errors off. The chains agree with each other all the same (they share
+   the proposal), so R-hat cannot see it. With the shear k = 1.2 (sd of log(pi/q) 1.84 ->
+   0.85); with the shear and ``gauss_scale = 1.15`` the three benchmark seeds are within
+   3.4 standard errors of AM everywhere and the q95 signs balanced (21 of 36 below), at
+   1.3-1.9x the evaluations. Tried and not taken: random-walk steps, a heavier defensive
+   component (weight 0.3) and two consecutive converged checks (together: 6.5 s.e. off);
+   multivariate-t or 2-8 component Gaussian-mixture main components (Pareto k 1.6
+   or more); the log scale for
+   all twelve physical parameters (k 4.7: the friction ridges are sums, which the log
+   bends).
 4. Every ``check_every`` kept rows the rank-normalised split R-hat and the bulk ESS of every
    parameter are computed (Vehtari et al. 2021); the run stops as soon as both targets hold
-   (``stop_on_convergence``), or at ``n_draws`` kept rows per chain, unconverged — the
-   result then says so (``success = False``).
+   (``stop_on_convergence``; at ``confirm_checks`` consecutive checks), or at ``n_draws``
+   kept rows per chain, unconverged — the result then says so (``success = False``).
 
 Chains start at over-dispersed points (the caller's ``initial_points``), so R-hat compares
 chains that started apart; the proposal is shared (adapted on the chains' pooled draws, so
@@ -59,6 +81,8 @@ L. Tierney, "Markov chains for exploring posterior distributions", Ann. Statist.
 1701-1728, 1994.
 T. Hesterberg, "Weighted average importance sampling and defensive mixture distributions",
 Technometrics 37(2), 185-194, 1995.
+H. Haario, E. Saksman, J. Tamminen, "Adaptive proposal distribution for random walk
+Metropolis algorithm", Computational Statistics 14, 375-395, 1999 (the banana twist).
 G. O. Roberts, J. S. Rosenthal, "Coupling and ergodicity of adaptive Markov chain Monte Carlo
 algorithms", J. Appl. Prob. 44, 458-475, 2007.
 P. Giordani, R. Kohn, "Adaptive independent Metropolis-Hastings by fast estimation of mixtures
@@ -84,6 +108,7 @@ from hydrolab.mcmc import checkpoint as ckpt
 from hydrolab.mcmc.diagnostics import diagnostics
 from hydrolab.mcmc.posterior import Posterior
 from hydrolab.mcmc.settings import IMHSettings
+from hydrolab.mcmc.shear import ROWS_PER_COEF, QuadraticShear, default_sizes, n_features
 from hydrolab.mcmc.space import ParameterSpace
 
 NEG_INF = -math.inf
@@ -96,9 +121,16 @@ class MixtureProposal:
     The Gaussian component is the adapted one; the heavy-tailed component stays at the
     initial (Laplace) mean and covariance ``mu0, C0`` (default: the Gaussian's), so the
     proposal keeps a fixed lower bound whatever the adaptation does (containment).
+
+    With ``log_mask`` the mixture is defined on ``v``: ``v_i = log(u_i)`` where the mask is
+    set, ``v_i = u_i`` elsewhere; ``mu``, ``C``, ``mu0``, ``C0`` are in ``v``, draws are
+    returned in ``u`` and :meth:`log_density` is the density of ``u``, i.e. of ``v`` plus
+    the log-Jacobian ``-sum_i log(u_i)`` over the masked coordinates (a log-normal
+    proposal for those: right-skewed, and straight along a ridge ``u_i u_j = const``).
     """
 
-    def __init__(self, mu, cov, settings: IMHSettings, mu0=None, cov0=None):
+    def __init__(self, mu, cov, settings: IMHSettings, mu0=None, cov0=None, log_mask=None,
+                 shear: QuadraticShear | None = None):
         self.mu = np.array(mu, dtype=float)
         cov = 0.5 * (np.asarray(cov, dtype=float) + np.asarray(cov, dtype=float).T)
         self.L = np.linalg.cholesky(cov)
@@ -106,41 +138,93 @@ class MixtureProposal:
         cov0 = cov if cov0 is None else 0.5 * (np.asarray(cov0) + np.asarray(cov0).T)
         self.L0 = np.linalg.cholesky(cov0)
         self.d = self.mu.size
+        self.log_mask = (np.zeros(self.d, dtype=bool) if log_mask is None
+                         else np.asarray(log_mask, dtype=bool))
         self.w = float(settings.tail_weight)
         self.nu = float(settings.tail_df)
         self.s = float(settings.tail_scale)
+        # the Gaussian component: N(mu, c^2 C), or, with a shear, N(mean', c^2 C') of the
+        # sheared coordinates y' (its density in v carries the constant |det W|)
+        c = float(settings.gauss_scale)
+        self.shear = shear
+        if shear is None:
+            self.Lg = self.L if c == 1.0 else c * self.L
+            log_det = 0.0
+        else:
+            self.Lg = shear.chol if c == 1.0 else c * shear.chol
+            log_det = shear.log_det
+        # explicit inverses of the triangular factors: the density is then two small
+        # matrix products (LAPACK's triangular solve on 32 columns was measured at 7-30 ms
+        # a call on a loaded machine, against microseconds for the product)
+        self._Lg_inv = solve_triangular(self.Lg, np.eye(self.d), lower=True)
+        self._L0_inv = solve_triangular(self.L0, np.eye(self.d), lower=True)
         d = self.d
-        self._cn = -float(np.sum(np.log(np.diag(self.L)))) - 0.5 * d * math.log(2 * math.pi)
+        self._cn = (-float(np.sum(np.log(np.diag(self.Lg)))) - 0.5 * d * math.log(2 * math.pi)
+                    + log_det)
         nu = self.nu
         self._ct = (gammaln(0.5 * (nu + d)) - gammaln(0.5 * nu) - 0.5 * d * math.log(nu * math.pi)
                     - d * math.log(self.s) - float(np.sum(np.log(np.diag(self.L0)))))
 
     @property
     def cov(self):
-        """The Gaussian component's covariance ``C``."""
+        """The Gaussian component's covariance ``C`` (in ``v``)."""
         return self.L @ self.L.T
 
-    def draw(self, comp_u, z, chi2):
-        """Proposals from fixed random numbers: ``comp_u`` uniforms (n,), ``z`` normals
-        (n, d), ``chi2`` chi-square(nu) variates (n,)."""
+    def to_v(self, U):
+        """Proposal coordinates ``v`` of internal points ``U`` (n, d) (a new array)."""
+        V = np.array(U, dtype=float, ndmin=2)
+        if self.log_mask.any():
+            with np.errstate(divide="ignore", invalid="ignore"):
+                V[:, self.log_mask] = np.log(V[:, self.log_mask])
+        return V
+
+    def to_u(self, V):
+        """Internal points of proposal coordinates ``V`` (n, d), in place."""
+        if self.log_mask.any():
+            with np.errstate(over="ignore"):
+                V[:, self.log_mask] = np.exp(V[:, self.log_mask])
+        return V
+
+    def draw_v(self, comp_u, z, chi2):
+        """Proposals in ``v`` from fixed random numbers: ``comp_u`` uniforms (n,), ``z``
+        normals (n, d), ``chi2`` chi-square(nu) variates (n,)."""
         tail = comp_u < self.w
         scale = self.s * np.sqrt(self.nu / np.maximum(chi2, 1e-300))
-        out = self.mu + z @ self.L.T
+        if self.shear is None:
+            out = self.mu + z @ self.Lg.T
+        else:
+            out = self.shear.inverse(self.shear.mean + z @ self.Lg.T)
         if tail.any():
             out[tail] = self.mu0 + (z[tail] @ self.L0.T) * scale[tail, None]
         return out
 
-    def log_density(self, U):
-        """Log-density at the rows of ``U`` (n, d)."""
+    def draw(self, comp_u, z, chi2):
+        """Proposals in ``u`` (:meth:`draw_v` mapped back)."""
+        return self.to_u(self.draw_v(comp_u, z, chi2))
+
+    def log_jacobian(self, U):
+        """``log |dv/du|`` at the rows of ``U`` (n,)."""
         U = np.atleast_2d(U)
-        r = solve_triangular(self.L, (U - self.mu).T, lower=True)
+        if not self.log_mask.any():
+            return np.zeros(U.shape[0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return -np.sum(np.log(U[:, self.log_mask]), axis=1)
+
+    def log_density(self, U):
+        """Log-density of ``u`` at the rows of ``U`` (n, d)."""
+        U = np.atleast_2d(U)
+        V = self.to_v(U)
+        if self.shear is None:
+            r = self._Lg_inv @ (V - self.mu).T
+        else:
+            r = self._Lg_inv @ (self.shear.forward(V) - self.shear.mean).T
         ln = self._cn - 0.5 * np.einsum("ij,ij->j", r, r)
-        if self.w <= 0:
-            return ln
-        r0 = solve_triangular(self.L0, (U - self.mu0).T, lower=True)
-        m0 = np.einsum("ij,ij->j", r0, r0)
-        lt = self._ct - 0.5 * (self.nu + self.d) * np.log1p(m0 / (self.nu * self.s ** 2))
-        return np.logaddexp(math.log1p(-self.w) + ln, math.log(self.w) + lt)
+        if self.w > 0:
+            r0 = self._L0_inv @ (V - self.mu0).T
+            m0 = np.einsum("ij,ij->j", r0, r0)
+            lt = self._ct - 0.5 * (self.nu + self.d) * np.log1p(m0 / (self.nu * self.s ** 2))
+            ln = np.logaddexp(math.log1p(-self.w) + ln, math.log(self.w) + lt)
+        return ln + self.log_jacobian(U)
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,6 +277,7 @@ class IMHState:
     mu: np.ndarray | None = None
     cov: np.ndarray | None = None
     adapted: bool = False
+    shear_rows: int = 0
     checks: list = field(default_factory=list)
     converged: bool = False
     done: bool = False
@@ -223,8 +308,7 @@ def _start(task: IMHTask, post: Posterior) -> IMHState:
     nc = post.n_channels
     _, _, cap, _, _ = _layout(K, task.n_tune, task.n_draws, task.settings)
     st = IMHState.empty(K, d, nc, cap, np.random.Generator(np.random.PCG64(task.seed)))
-    st.mu = np.array(task.mu, dtype=float)
-    st.cov = np.array(task.cov, dtype=float)
+    st.mu, st.cov = _laplace_v(task, log_mask(task.space, task.settings))
     prop = _proposal(st, task)
     rest, ss, ok = post.evaluate_batch(task.starts)
     if not np.all(ok) or not np.all(rest > NEG_INF):
@@ -261,30 +345,35 @@ def _generation(st: IMHState, post: Posterior, prop: MixtureProposal, m: int,
     gibbs = post.model.update_sigma
     arr = post.model.arrays()
     gam = rng.standard_gamma(arr["shape"], size=(n, post.n_channels))
-    Y = prop.draw(comp, z, chi2)
+    V = prop.draw_v(comp, z, chi2)
     n_rw = min(rw_steps, m)
-    rw = None
     if n_rw:
-        # the first n_rw rows of each chain's generation are random-walk steps from its
-        # state at the start of the generation (known now: they come first)
+        # the first n_rw rows of each chain's generation are random-walk steps (symmetric in
+        # the proposal coordinates v) from its state at the start of the generation (known
+        # now: they come first)
         rw = np.zeros(n, dtype=bool)
         for k in range(K):
             rw[k * m:k * m + n_rw] = True
-        Y[rw] = (np.repeat(st.x, m, axis=0)[rw]
+        V[rw] = (prop.to_v(np.repeat(st.x, m, axis=0)[rw])
                  + rw_scale * (z[rw] @ prop.L.T))
+    Y = prop.to_u(V)
     lq = prop.log_density(Y)
+    # a random walk symmetric in v has the Hastings ratio |du/dv|(y) / |du/dv|(x)
+    ljac_y = -prop.log_jacobian(Y) if n_rw else None
     rest, ss, inb = post.evaluate_batch(Y)
     n0s20 = arr["n0s20"]
     i0 = st.i
     for k in range(K):
         x, r, s, inv, lp, lqx = st.x[k], st.rest[k], st.ss[k], st.inv_s2[k], st.lp[k], st.logq[k]
+        ljac_x = -float(prop.log_jacobian(x)[0]) if n_rw else 0.0
         nacc = 0
         for j in range(m):
             q = k * m + j
             acc = 0
             if rest[q] > NEG_INF:
                 lpy = rest[q] - 0.5 * float(ss[q] @ inv)
-                ratio = (lpy - lp) if j < n_rw else (lpy - lp) + (lqx - lq[q])
+                ratio = ((lpy - lp) + (ljac_y[q] - ljac_x) if j < n_rw
+                         else (lpy - lp) + (lqx - lq[q]))
                 if logu[q] <= ratio:
                     x, r, s, lp, lqx = Y[q], rest[q], ss[q], lpy, lq[q]
                     acc = 1
@@ -307,34 +396,86 @@ def _generation(st: IMHState, post: Posterior, prop: MixtureProposal, m: int,
 
 def _adapt(st: IMHState, task: IMHTask, upto: int):
     """Refit the Gaussian component to every row so far (all chains pooled, start rows
-    excluded), merged with the Laplace mean/covariance carrying ``adapt_weight`` draws."""
+    excluded), merged with the Laplace mean/covariance carrying ``adapt_weight`` draws; in
+    the proposal coordinates ``v`` (:func:`log_mask`)."""
     d = st.x.shape[1]
+    mask = log_mask(task.space, task.settings)
     X = st.chain[:, 1:upto].reshape(-1, d)
+    if mask.any():
+        X = X.copy()
+        X[:, mask] = np.log(X[:, mask])
     n = X.shape[0]
     w0 = 20 * d if task.settings.adapt_weight is None else task.settings.adapt_weight
     if n >= 2:
+        mu0, cov0 = _laplace_v(task, mask)
         mean = X.mean(axis=0)
         S = np.cov(X.T)
-        mu = (w0 * task.mu + n * mean) / (w0 + n)
-        cov = (w0 * task.cov + (n - 1) * S) / (w0 + n - 1)
+        mu = (w0 * mu0 + n * mean) / (w0 + n)
+        cov = (w0 * cov0 + (n - 1) * S) / (w0 + n - 1)
         try:
             np.linalg.cholesky(cov)
             st.mu, st.cov = mu, cov
+            st.shear_rows = upto
         except np.linalg.LinAlgError:
             pass
     st.adapted = True
     return _proposal(st, task)
 
 
+def log_mask(space: ParameterSpace, settings: IMHSettings) -> np.ndarray:
+    """Coordinates proposed on the log scale: with ``settings.log_proposal``, those with a
+    positive lower bound that the space does not already sample on the log scale."""
+    if not settings.log_proposal:
+        return np.zeros(space.dim, dtype=bool)
+    kinds = np.array(space.kinds)
+    return (kinds != "log") & (np.asarray(space.u_lower) > 0)
+
+
+def _laplace_v(task: IMHTask, mask):
+    """The Laplace mean and covariance in the proposal coordinates (the covariance of
+    ``log u`` by the delta method, ``C_ij / (mu_i mu_j)`` on the log coordinates)."""
+    mu = np.array(task.mu, dtype=float)
+    cov = np.array(task.cov, dtype=float)
+    if mask.any():
+        g = np.where(mask, 1.0 / np.where(mask, mu, 1.0), 1.0)
+        cov = cov * np.outer(g, g)
+        mu[mask] = np.log(mu[mask])
+    return mu, cov
+
+
 def _proposal(st, task):
-    return MixtureProposal(st.mu, st.cov, task.settings, task.mu, task.cov)
+    mask = log_mask(task.space, task.settings)
+    mu0, cov0 = _laplace_v(task, mask)
+    return MixtureProposal(st.mu, st.cov, task.settings, mu0, cov0, log_mask=mask,
+                           shear=_shear(st, task, mask))
+
+
+def _shear(st, task, mask):
+    """The quadratic shear of the Gaussian component (:mod:`hydrolab.mcmc.shear`), fitted
+    to the rows ``1 .. st.shear_rows`` of every chain (the same rows as the last refit of
+    ``mu``/``C``, so a resumed run rebuilds the same one); None without enough rows."""
+    if not task.settings.shear or st.shear_rows <= 1:
+        return None
+    d = st.x.shape[1]
+    m, p = default_sizes(d)
+    X = st.chain[:, 1:st.shear_rows].reshape(-1, d)
+    if m < 1 or X.shape[0] < ROWS_PER_COEF * n_features(p):
+        return None
+    if mask.any():
+        X = X.copy()
+        X[:, mask] = np.log(X[:, mask])
+    try:
+        return QuadraticShear(st.mu, st.cov, X, m, p)
+    except np.linalg.LinAlgError:
+        return None
 
 
 # ----------------------------------------------------------------------- checkpoint
 def _save(path, st: IMHState, fingerprint):
     i = st.i
     meta = {"format": STATE_FORMAT, "fingerprint": fingerprint, "i": i,
-            "adapted": st.adapted, "checks": st.checks, "converged": st.converged,
+            "adapted": st.adapted, "shear_rows": st.shear_rows, "checks": st.checks,
+            "converged": st.converged,
             "done": st.done, "rng": st.rng.bit_generator.state}
     ckpt.write_npz_atomic(path, keep_previous=True, arrays={
         "meta": np.array(json.dumps(meta)), "chain": st.chain[:, :i],
@@ -367,6 +508,7 @@ def _load(path, task: IMHTask, post: Posterior):
     st.n_evals = arrays["n_evals"].astype(np.int64)
     st.n_accept = arrays["n_accept"].astype(np.int64)
     st.adapted = bool(meta["adapted"])
+    st.shear_rows = int(meta.get("shear_rows", 0))
     st.checks = meta["checks"]
     st.converged = bool(meta["converged"])
     st.done = bool(meta["done"])
@@ -374,6 +516,16 @@ def _load(path, task: IMHTask, post: Posterior):
 
 
 # ------------------------------------------------------------------------------ run
+def _streak(checks, s: IMHSettings) -> int:
+    """How many of the latest convergence checks in a row met both targets."""
+    n = 0
+    for _, mr, me in reversed(checks):
+        if not (mr <= s.rhat_target and me >= s.ess_target):
+            break
+        n += 1
+    return n
+
+
 def _resume_or_start(task: IMHTask, post: Posterior, path) -> IMHState:
     """The state in the checkpoint ``path`` when resuming (a damaged latest generation falls
     back to the previous one, or the run restarts from its seed: the same draws, reported by
@@ -424,7 +576,7 @@ def run_imh(task: IMHTask) -> dict:
                 mr, me, _, _ = diagnostics(st.chain[:, tune_rows:st.i])
                 st.checks.append([int(kept), mr, me])
                 ok = mr <= s.rhat_target and me >= s.ess_target
-                if ok and s.stop_on_convergence:
+                if ok and s.stop_on_convergence and _streak(st.checks, s) >= s.confirm_checks:
                     st.converged, st.done = True, True
                 elif st.i >= cap:
                     st.converged, st.done = ok, True

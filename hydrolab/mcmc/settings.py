@@ -185,6 +185,19 @@ class IMHSettings:
         The proposal is ``(1 - w) N(mu, C) + w t_df(mu, tail_scale^2 C)``: a Gaussian fitted
         to the posterior plus a heavy-tailed defensive component, so that the importance
         ratio target/proposal stays bounded in the tails (Hesterberg 1995).
+    gauss_scale : float, default 1.15
+        The Gaussian component's covariance is ``gauss_scale^2`` times the fitted one (> 1:
+        over-dispersed, so that target/proposal stays bounded where the posterior is heavier
+        than Gaussian, at the cost of some acceptance). 1.15 measured against 1 on the
+        benchmark identification (with the shear, 3 seeds): largest quantile difference from
+        a long AM run 3.4 against 3.6 Monte-Carlo standard errors, 95 % quantiles below AM's
+        in 21 against 25 of 36, worst ESS per 1000 evaluations 65 against 50.
+    shear : bool, default True
+        Fit the Gaussian component in quadratically sheared coordinates
+        (:mod:`hydrolab.mcmc.shear`): the ``d // 4`` tightest whitened directions minus a
+        quadratic in the ``d // 2`` widest, refit at every adaptation once there are 10
+        rows per coefficient. A "banana" proposal that follows narrow curved ridges; measured
+        in :mod:`hydrolab.mcmc.imh` (why the shear).
     adapt_weight : int, optional
         Weight, in draws, of the initial (Laplace) mean and covariance when they are merged
         with the pooled warm-up draws at the end of the warm-up; default ``20 d``.
@@ -195,6 +208,13 @@ class IMHSettings:
         deterministic-scan composition of two valid kernels. The local steps let a chain
         leave a point where target/proposal is large (curved or truncated posteriors).
     rw_scale : float, default 1
+    log_proposal : bool, default False
+        Propose every coordinate with a positive lower bound (a positive physical quantity)
+        on the log scale: the mixture is Gaussian/t in ``log u`` there, i.e. log-normal in
+        ``u`` (its density carries the Jacobian ``1/u``; random-walk steps are symmetric in
+        ``log u`` and carry the Hastings ratio ``prod y/x``). A posterior skewed to the
+        right, or a ridge along which only a product ``u_i u_j`` is identified (the valve's
+        ``cs k``), is closer to Gaussian in these coordinates. The target is unchanged.
     adapt_continuously : bool, default True
         Also refit the Gaussian component at every convergence check (diminishing
         adaptation: each refit uses every row so far, so the change shrinks as ``1/n``; the
@@ -209,7 +229,10 @@ class IMHSettings:
     min_draws : int, default 128
         Kept rows per chain before the first check.
     stop_on_convergence : bool, default True
-        Stop at the first check that meets both targets; else run ``n_draws`` rows.
+        Stop at the first check that meets both targets (the ``confirm_checks``-th such
+        check in a row); else run ``n_draws`` rows.
+    confirm_checks : int, default 1
+        Consecutive convergence checks that must meet both targets before the run stops.
 
     References
     ----------
@@ -232,12 +255,16 @@ class IMHSettings:
     adapt_weight: int | None = None
     rw_steps: int = 0
     rw_scale: float = 1.0
+    log_proposal: bool = False
+    gauss_scale: float = 1.15
+    shear: bool = True
     adapt_continuously: bool = True
     rhat_target: float = 1.01
     ess_target: float = 400.0
     check_every: int = 64
     min_draws: int = 128
     stop_on_convergence: bool = True
+    confirm_checks: int = 1
 
     def __post_init__(self):
         check_int("lanes", self.lanes, minimum=1)
@@ -254,15 +281,20 @@ class IMHSettings:
             check_int("adapt_weight", self.adapt_weight, minimum=0)
         check_int("check_every", self.check_every, minimum=1)
         check_int("min_draws", self.min_draws, minimum=1)
+        check_int("confirm_checks", self.confirm_checks, minimum=1)
         check_int("rw_steps", self.rw_steps, minimum=0)
         if self.rw_steps > 1:
             raise ParameterError("rw_steps must be 0 or 1 (a random-walk step is proposed from "
                                  "the state at the start of the generation, so only the first "
                                  f"step of a generation can be one), got {self.rw_steps}")
+        if not (math.isfinite(self.gauss_scale) and self.gauss_scale > 0):
+            raise ParameterError(f"gauss_scale must be > 0, got {self.gauss_scale!r}")
         if not (math.isfinite(self.rw_scale) and self.rw_scale > 0):
             raise ParameterError(f"rw_scale must be > 0, got {self.rw_scale!r}")
         object.__setattr__(self, "stop_on_convergence", bool(self.stop_on_convergence))
         object.__setattr__(self, "adapt_continuously", bool(self.adapt_continuously))
+        object.__setattr__(self, "log_proposal", bool(self.log_proposal))
+        object.__setattr__(self, "shear", bool(self.shear))
 
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""

@@ -5,6 +5,7 @@ bit-identical resume after an interruption and after SIGKILL."""
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -155,3 +156,159 @@ def test_sigkill_and_resume_is_bit_identical(tmp_path, sigkill_midway, checkpoin
     sigkill_midway([sys.executable, HERE / "_kill_run.py", ck, "imh"], ready, path=[HERE])
     assert not checkpoint_meta(ck / "run.npz")["done"]
     same_imh(_kill_run.run_imh(ck, slow=False, resume=True), ref)
+
+
+class LogNormalRidgeSS:
+    """``-2 log pi`` of a log-normal ridge and a log-normal as two "sums of squares"
+    (sigma2 = 1): with ``a = (log t1 + log t2) / 2 ~ N(0, S_A^2)`` (the product ``t1 t2``
+    tightly identified), ``b = (log t1 - log t2) / 2 ~ N(0, S_B^2)`` and
+    ``log t3 ~ N(0, S_C^2)``, the density of ``(t1, t2, t3)`` is
+    ``phi(a) phi(b) phi(log t3) / (2 t1 t2 t3)``: a hyperbola-shaped ridge on the natural
+    scale, straight in ``log``, and a right-skewed third parameter. Closed form:
+    ``log t1, log t2 ~ N(0, S_A^2 + S_B^2)``, ``log t3 ~ N(0, S_C^2)``."""
+
+    S_A, S_B, S_C = 0.02, 0.25, 0.3
+
+    def __call__(self, theta):
+        l1, l2, l3 = np.log(theta)
+        a, b = 0.5 * (l1 + l2), 0.5 * (l1 - l2)
+        # + 60 keeps the second channel >= 0 inside the bounds (t >= 1e-4)
+        return np.array([(a / self.S_A) ** 2 + (b / self.S_B) ** 2 + (l3 / self.S_C) ** 2,
+                         2.0 * (l1 + l2 + l3) + 60.0])
+
+
+def _ridge(settings, seed=3, n_draws=20000):
+    inner = LogNormalRidgeSS()
+    model = SumOfSquaresModel(inner, n_obs=(1, 1), sigma2=(1.0, 1.0), update_sigma=False,
+                              channel_names=("a", "b"), ss_batch=BatchSS(inner))
+    space = ParameterSpace(names=("t1", "t2", "t3"), x0=[1.0] * 3, lower=[1e-4] * 3,
+                           upper=[1e4] * 3, transform=("scale",) * 3, scale=[1.0] * 3)
+    # the Laplace fit at the mode (natural scale: the curvature there)
+    r = LogNormalRidgeSS
+    cov = np.diag([r.S_A ** 2 + r.S_B ** 2] * 2 + [r.S_C ** 2])
+    cov[0, 1] = cov[1, 0] = r.S_A ** 2 - r.S_B ** 2
+    lap = LaplaceInit(theta=np.ones(3), cov=cov, cov_natural=cov, sigma2=None, n_evals=0,
+                      success=True, message="test")
+    starts = np.exp(0.3 * np.array([[1.0, -1.0, 1.0], [-1.0, 1.0, -1.0], [0.5, -0.5, -1.0],
+                                    [-0.5, 0.5, 1.0]]))
+    return sample(model, space, sampler="imh", n_draws=n_draws, n_tune=65, n_chains=4,
+                  seed=seed, init_cov=lap, initial_points=starts, settings=settings,
+                  run=RunOptions(progress=False))
+
+
+@pytest.mark.parametrize("lanes", [32, 4])
+def test_log_proposal_exact_on_a_lognormal_ridge(lanes):
+    """The log-scale proposal samples the closed-form log-normal quantiles: with 32 lanes
+    (8 proposals per chain and generation, the first a random-walk step) mostly through the
+    independence proposal and its Jacobian ``1/u``; with 4 lanes every step is a random-walk
+    step (symmetric in ``log u``), which needs the Hastings ratio ``prod y/x``. The log scale
+    straightens the ridge: far more independence proposals are accepted than on the natural
+    scale."""
+    import arviz as az
+    from scipy.stats import norm
+
+    res = _ridge(IMHSettings(log_proposal=True, ess_target=1500, rw_steps=1, lanes=lanes))
+    assert res.success
+    r = LogNormalRidgeSS
+    for i, sd in enumerate((math.hypot(r.S_A, r.S_B),) * 2 + (r.S_C,)):
+        x = res.posterior[..., i]
+        for q in (0.05, 0.5, 0.95):
+            exact = math.exp(sd * norm.ppf(q))
+            se = float(az.mcse(x, method="quantile", prob=q))
+            # 5 Monte-Carlo standard errors: a false alarm over these 9 checks has p ~ 5e-6,
+            # while a missing Jacobian 1/u in the proposal density, or a missing Hastings
+            # ratio of the random-walk step, shifts the quantiles of t3 by ~S_C^2 = 9 %
+            # (dozens of standard errors at ESS 1500)
+            assert abs(np.quantile(x, q) - exact) < 5 * se, (i, q)
+    # the product: log t1 + log t2 ~ N(0, (2 S_A)^2)
+    a = np.log(res.posterior[..., :2]).sum(axis=-1)
+    assert abs(a.std() / (2 * r.S_A) - 1) < 0.06
+    if lanes == 32:
+        # the same run with the proposal on the natural scale (fixed length, for its
+        # acceptance rate); measured (seed 3): 0.72 against 0.31
+        lin = _ridge(IMHSettings(rw_steps=1, stop_on_convergence=False), n_draws=1024)
+        acc_log = res.dr_stage[:, res.n_tune:].mean()
+        acc_lin = lin.dr_stage[:, lin.n_tune:].mean()
+        assert acc_log > 0.62 and acc_lin < 0.45, (acc_log, acc_lin)
+
+
+class NarrowBananaSS:
+    """``-2 log pi`` of a narrow curved ridge in 4-D (sigma2 = 1): ``y1 ~ N(0, 1)``,
+    ``y2 = -B (y1^2 - 1) + S e`` with ``e ~ N(0, 1)``, ``y3, y4 ~ N(0, R^2)``. Closed form:
+    ``E y2 = 0``, ``Var y2 = 2 B^2 + S^2`` (the tightest direction, and curved)."""
+
+    B, S, R = 0.2, 0.1, 0.6
+
+    def __call__(self, y):
+        t = (y[1] + self.B * (y[0] ** 2 - 1.0)) / self.S
+        return np.array([y[0] ** 2 + t * t, (y[2] ** 2 + y[3] ** 2) / self.R ** 2])
+
+
+def _banana(settings, n_draws=20000, batch=None, run=None, seed=5):
+    inner = NarrowBananaSS()
+    model = SumOfSquaresModel(inner, n_obs=(1, 1), sigma2=(1.0, 1.0), update_sigma=False,
+                              channel_names=("a", "b"),
+                              ss_batch=BatchSS(inner) if batch is None else batch)
+    space = ParameterSpace(names=("y1", "y2", "y3", "y4"), x0=np.zeros(4), lower=[-20] * 4,
+                           upper=[20] * 4)
+    # the Laplace fit at the mode (y1 = 0, y2 = B): the curvature there
+    r = NarrowBananaSS
+    lap = LaplaceInit(theta=np.array([0.0, r.B, 0, 0]),
+                      cov=np.diag([1.0, r.S ** 2, r.R ** 2, r.R ** 2]),
+                      cov_natural=None, sigma2=None, n_evals=0, success=True, message="test")
+    starts = np.array([[1.0, 0, 1, -1], [-1.0, 0, -1, 1], [0.5, 0.2, 0, 0], [-0.5, 0.2, 0, 0]])
+    return sample(model, space, sampler="imh", n_draws=n_draws, n_tune=65, n_chains=4, seed=seed,
+                  init_cov=lap, initial_points=starts, settings=settings,
+                  run=run or RunOptions(progress=False))
+
+
+def test_shear_round_trip_and_unit_jacobian():
+    from hydrolab.mcmc.shear import QuadraticShear
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((2000, 4))
+    x[:, 1] = -0.3 * (x[:, 0] ** 2 - 1) + 0.1 * x[:, 1]
+    sh = QuadraticShear(x.mean(0), np.cov(x.T), x, 1, 3)
+    v = rng.standard_normal((5, 4))
+    assert np.allclose(sh.inverse(sh.forward(v)), v, atol=1e-12)
+    # |det d y'/d v| = |det W| at any point (central differences)
+    h = 1e-6
+    J = np.column_stack([(sh.forward(v[:1] + h * e) - sh.forward(v[:1] - h * e))[0] / (2 * h)
+                         for e in np.eye(4)])
+    assert math.isclose(math.log(abs(np.linalg.det(J))), sh.log_det, rel_tol=1e-6)
+    # the shear removes the curvature: the sheared tightest coordinate is ~ N(0, 0.1^2)
+    assert abs(sh.forward(x)[:, 0].std() * np.sqrt(np.linalg.eigvalsh(np.cov(x.T))[0])
+               / 0.1 - 1) < 0.1
+
+
+def test_sheared_proposal_exact_on_a_narrow_banana(checker):
+    """The sheared Gaussian proposal (the default) samples a narrow curved ridge to its
+    closed-form moments, where the plain Gaussian proposal fitted to the same kind of draws
+    stays far too narrow: its chains agree (they share the proposal) but miss the ridge's
+    arms. Measured Var y2 / exact over seeds 5, 6, 7 (8192 draws per chain): 0.99, 0.95,
+    0.86 with the shear, 0.54, 0.67, 0.28 without; at twice the curvature (B = 0.3) 0.76,
+    0.56, 0.52 against 0.24-0.28: the shear narrows the gap, a stronger curvature than a
+    quadratic fitted to the draws can follow still leaves a short run too narrow."""
+    r = NarrowBananaSS
+    exact = np.diag([1.0, 2 * r.B ** 2 + r.S ** 2, r.R ** 2, r.R ** 2])
+    # fixed length (checks rarely: they cost more than this cheap target)
+    fixed = dict(stop_on_convergence=False, check_every=2048)
+    res = _banana(IMHSettings(**fixed), n_draws=8192)
+    checker(res, np.zeros(4), exact, k=5.0, min_ess=1000)
+    plain = _banana(IMHSettings(shear=False, gauss_scale=1.0, **fixed), n_draws=8192)
+    assert plain.posterior[..., 1].var() < 0.75 * exact[1, 1]
+
+
+def test_sheared_run_resumes_bit_identical(tmp_path):
+    """The shear is not stored: a resumed run refits it from the same rows (the last
+    adaptation's), so the draws are the same bit for bit."""
+    st = IMHSettings(stop_on_convergence=False, check_every=64)
+    ref = _banana(st, n_draws=768)
+    n_gen = (ref.draws.shape[1] - 1) // 8
+    run = dict(progress=False, checkpoint_dir=tmp_path, checkpoint_interval=0.0)
+    with pytest.raises(KeyboardInterrupt):
+        _banana(st, n_draws=768, batch=CrashAfter(NarrowBananaSS(), 2 * n_gen // 3, batch=True),
+                run=RunOptions(**run))
+    meta = json.loads(str(np.load(tmp_path / "run.npz")["meta"][()]))
+    assert meta["shear_rows"] > 1 and not meta["done"]  # interrupted after a sheared refit
+    same_imh(_banana(st, n_draws=768, run=RunOptions(resume=True, **run)), ref)
