@@ -187,14 +187,17 @@ def load_reference(path):
 
 
 def save_reference(path, r, idata):
+    """Write the AM run's posterior group and figures (``r``) for :func:`load_reference`."""
     import json
+
+    import arviz as az
 
     from hydrolab.io.atomic import atomic_path
 
     post = idata.posterior.copy()
     post.attrs = {"bench_figures": json.dumps({k: v for k, v in r.items() if k != "cover"})}
     with atomic_path(path, ".nc") as tmp:
-        post.to_netcdf(str(tmp))
+        az.InferenceData(posterior=post).to_netcdf(str(tmp))
     print(f"AM reference written to {path}")
 
 
