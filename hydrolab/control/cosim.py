@@ -69,9 +69,14 @@ def perturbed(params: ServoParams, **factors) -> ServoParams:
 TRUTH_MISMATCH = {"Emax": 0.92, "cs": 1.06, "Fc": 1.1, "Fs": 0.9, "Li": 1.1, "sigma1": 1.08}
 
 
-#: hold times (s) of the scenarios' timed hand-overs (:class:`SearchSettings` ``hold``)
-#: [INFERRED: whole windows below the 4 s decision horizon, chosen before measuring]
-TIMED_HOLDS = (1.0, 2.0, 3.0)
+#: hold times (s) of the scenarios' timed hand-overs (:class:`SearchSettings` ``hold``):
+#: none. Measured with holds of (1, 2, 3) s (single-scenario runs, seeds 1-8): a timed
+#: hand-over is taken as soon as a candidate wins its window but loses the horizon, and so
+#: pre-empts the permanent hand-over of the same gains a round later (pressure seed 6:
+#: held 3.40-5.40 s, handed back to gains that fail at the 6 s pressure drop; switch/tuned
+#: 0.86 against 0.65 without holds, 0.98 against 0.66 in seed 8) [INFERRED: off until a
+#: hold can be turned into a commit]
+TIMED_HOLDS: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,8 @@ class Scenario:
         The linear controller's initial gains.
     switch : SwitchSettings
     search : SearchSettings
-        Default: :class:`SearchSettings` with timed hand-overs of :data:`TIMED_HOLDS`.
+        Default: :class:`SearchSettings` with timed hand-overs of :data:`TIMED_HOLDS`
+        (none).
     cost : CostSettings
     adversary : bool
         Replace the optimizer by the adversary of :func:`hydrolab.control.search.

@@ -12,7 +12,8 @@ Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sampl
 
 1. the proposal is *fresh*: the gains have not changed since its snapshot and the measured
    position is within ``state_tol`` of the predicted one;
-2. the minimum dwell time since the last switch or revert has passed;
+2. the minimum dwell time since the last switch, revert or restore has passed (a timed
+   hand-over's planned hand-back does not restart it);
 3. the gate (:func:`hydrolab.control.search.search_round`) found nothing against it —
    divergence, saturation share, pressure and stroke limits, baseline recovery, under every
    parameter draw;
@@ -111,7 +112,8 @@ class SwitchSettings:
     hysteresis : float
         η of ``J_c < (1 − η) J_ref``.
     dwell : float
-        Least time between two changes of the gains (switch or revert).
+        Least time between two decided changes of the gains (switch, revert, restore); a
+        timed hand-over's hand-back, decided with its hand-over, does not restart it.
     blend, revert_blend : float
         Blend time of a hand-over and of a revert.
     state_tol : float
@@ -441,13 +443,16 @@ class IntelligentSwitch:
         """No blend and no probation in progress: a snapshot now is stationary."""
         return self.probation is None and k - self._k_blend >= self._n_blend
 
-    def _change(self, k, new, n_blend):
+    def _change(self, k, new, n_blend, dwell=True):
+        """Blend to ``new`` from sample ``k``; ``dwell``: the minimum dwell time runs from
+        here (not at a timed hand-over's planned hand-back, see :meth:`_hand_back`)."""
         self._from = self.gains_at(k)
         self._to = np.array(new, dtype=float)
         self._k_blend = k
         self._n_blend = int(n_blend)
         self.version += 1
-        self.k_last_change = k
+        if dwell:
+            self.k_last_change = k
         self._tracks.clear()
 
     def _log(self, k, kind, old, new, pj, bj, rj, reason, source=""):
@@ -833,7 +838,10 @@ class IntelligentSwitch:
         self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
             float(pr.cum_c[-1]), s.ise_floor), "handback", self.model_version, k * self.dt))
         cur = self.gains_at(k)
-        self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt))
+        # the hand-back was decided with the hand-over (the gate predicted the whole
+        # schedule), so it does not restart the dwell time: that runs from the hand-over,
+        # and a re-check or a new hand-over may act as soon as the hold is over
+        self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt), dwell=False)
         self.probation = None
         self._log(k, "handback", cur, pr.trusted, float(pr.cum_c[-1]), float(pr.cum_b[-1]),
                   realised,

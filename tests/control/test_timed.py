@@ -128,7 +128,7 @@ def test_a_timed_handover_is_held_then_handed_back():
     assert np.array_equal(sw.trusted, safe)  # the baseline stays trusted, never committed
     assert np.allclose(sw.gains_at(5150 + 20), safe)
     assert sw.regions[-1].kind == "handback"
-    # the hand-back is a change of the gains: the dwell time runs from it
+    # the dwell time runs from the hand-over (0.6 s ago), not from the planned hand-back
     assert not sw.consider(5600, dataclasses.replace(p, version=sw.version), 0.5)
     assert "dwell" in sw.events[-1].reason
     # a timed hand-over that goes wrong on the real system is reverted like any other
@@ -136,6 +136,46 @@ def test_a_timed_handover_is_held_then_handed_back():
     assert sw2.consider(5000, p, 0.5)
     why = sw2.monitor(5010, 0.03, 0.5, 5e6, 5e6, False)  # 30 mm: beyond 2 x 1 mm + 10 mm
     assert why is not None and sw2.events[-1].kind == "revert"
+
+
+def _timed_proposal(theta):
+    return dataclasses.replace(_proposal(theta), holds=np.array([150]),
+                               Jh_t=np.array([[3e-6]]), Jt_hold=np.array([[0.5e-6]]),
+                               max_e_t=np.array([1e-3]), cum_c_t=np.linspace(0, 1.5e-6, 150),
+                               cum_b_t=np.linspace(0, 3e-6, 150))
+
+
+def test_a_hand_back_does_not_delay_a_restore():
+    """The hand-back was decided with its hand-over, so the dwell time runs from the
+    hand-over: 1.05 s after a timed hand-over from committed gains (held 0.15 s, so 0.9 s
+    after its hand-back) a round that predicts the initial baseline better restores it; were
+    the dwell restarted at the hand-back it would be refused."""
+    safe = (100.0, 5000.0, 1.0)
+    sw = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+    # a candidate that wins the window and the horizon is handed over and committed
+    p0 = dataclasses.replace(_proposal([150.0, 4000.0, 2.0]), Jh_c=np.array([3e-6]))
+    assert sw.consider(5000, p0, 0.5)
+    for k in range(5000, 5100):
+        assert sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False) is None
+    assert sw.events[-1].kind == "commit" and not np.array_equal(sw.trusted, safe)
+    # 1.2 s after the first hand-over, a timed one from the committed gains (held 0.15 s)
+    p = dataclasses.replace(_timed_proposal([60.0, 3000.0, 0.5]), version=sw.version,
+                            Jh_safe=np.array([5e-6]))
+    assert sw.consider(6200, p, 0.5)
+    for k in range(6200, 6350):
+        assert sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False) is None
+    assert sw.events[-1].kind == "handback" and sw.probation is None
+    # 0.9 s after the hand-back the round predicts the initial baseline better (1e-6 vs
+    # 4e-6 for the committed gains over the horizon): restored
+    q = dataclasses.replace(_proposal([60.0, 3000.0, 0.5]), version=sw.version,
+                            Jh_safe=np.array([1e-6]))
+    assert not sw.consider(7250, q, 0.5)
+    assert sw.events[-1].kind == "restore", sw.events[-1].reason
+    assert np.array_equal(sw.trusted, safe)
+    # the restore is a decided change: the dwell time runs from it again
+    q2 = dataclasses.replace(q, version=sw.version)
+    assert not sw.consider(7750, q2, 0.5)
+    assert "dwell" in sw.events[-1].reason
 
 
 def test_a_reference_step_widens_the_committed_gains_error_bound():
