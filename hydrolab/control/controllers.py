@@ -122,14 +122,11 @@ class ControllerSpec:
         return KINDS[self.kind][3]
 
     def pack(self) -> np.ndarray:
-        """Settings array of the compiled laws (``law.CS_*`` layout)."""
-        cs = np.zeros(law.N_SETTINGS)
-        cs[law.CS_UMAX] = self.u_max
-        cs[law.CS_TF] = self.derivative_filter
-        cs[law.CS_AW] = ANTIWINDUP[self.antiwindup]
-        cs[law.CS_TT] = self.tracking_time
-        cs[law.CS_DON] = 0.0 if self.derivative_on == "error" else 1.0
-        return cs
+        """Settings array of the compiled laws (layout :data:`hydrolab.control.law.CS`)."""
+        return law.CS.pack(u_max=self.u_max, derivative_filter=self.derivative_filter,
+                           antiwindup=ANTIWINDUP[self.antiwindup],
+                           tracking_time=self.tracking_time,
+                           derivative_on=0.0 if self.derivative_on == "error" else 1.0)
 
     def gains(self, *values, **named) -> Gains:
         """Build validated :class:`Gains` for this structure, by position or by name."""

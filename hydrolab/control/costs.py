@@ -115,15 +115,11 @@ class CostSettings:
         reference); the ITAE time origin is ``t0``.
         """
         ref = np.asarray(ref, dtype=float)
-        w = np.zeros(loop.N_WEIGHTS)
-        w[loop.W_ISE if self.criterion == "ise" else
-          loop.W_IAE if self.criterion == "iae" else loop.W_ITAE] = self.weight
-        w[loop.W_OS] = self.overshoot_weight
-        w[loop.W_SAT] = self.saturation_weight
-        w[loop.W_OSDIR] = float(np.sign(ref[n - 1] - ref[0]))
-        w[loop.W_RFINAL] = float(ref[n - 1])
-        w[loop.W_T0] = float(t0)
-        return w
+        criteria = {c: (self.weight if c == self.criterion else 0.0) for c in CRITERIA}
+        return loop.W.pack(**criteria, overshoot=self.overshoot_weight,
+                           saturation=self.saturation_weight,
+                           os_direction=float(np.sign(ref[n - 1] - ref[0])),
+                           r_final=float(ref[n - 1]), t0=float(t0))
 
     def evaluate(self, e, y, v, dt: float, u_max: float = 10.0, r=None, t0: float = 0.0) -> float:
         """The cost of logged signals (numpy): error ``e``, output ``y``, raw command ``v``,
