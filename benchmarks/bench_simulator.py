@@ -25,13 +25,13 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hydrolab.plant import kernels, lanes, model  # noqa: E402
-from hydrolab.plant.options import ModelOptions  # noqa: E402
-from hydrolab.plant.packs import SP  # noqa: E402
-from hydrolab.plant.params import ServoParams  # noqa: E402
-from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate, simulate_batch  # noqa: E402
-from tests.plant import profiles  # noqa: E402
-from tests.plant.reference import reference_trajectory  # noqa: E402
+from hydrolab.plant import kernels, lanes, model
+from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import RUN, SP, signals
+from hydrolab.plant.params import ServoParams
+from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate, simulate_batch
+from tests.plant import profiles
+from tests.plant.reference import reference_trajectory
 
 XP_TOL, P_TOL = 1e-6, 1e3
 DURATION = 5.0
@@ -120,36 +120,24 @@ def ladder(run, ref, rtols):
     return None, t, states
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="skip the plain-Python LSODA ladder")
-    ap.add_argument("--sets", type=int, default=256)
-    args = ap.parse_args(argv)
-    cores = os.cpu_count()
-    params = ServoParams()
-    u = profiles.standard()
-    x0 = profiles.loaded_state(params, xp=0.3)
-    P = params.to_vector()
-    O = kernels.pack_options(ModelOptions())
-    print(f"machine: {cores} cores; numba threads {nb.get_num_threads()}; profile 5 s @ 1 kHz")
-    t0 = time.perf_counter()
-    ref = reference_trajectory(u, params, x0, method="Radau", rtol=1e-10)
-    print(f"reference: scipy Radau rtol 1e-10, piecewise per sample: "
-          f"{time.perf_counter() - t0:.1f} s wall")
-    rows = []
-
+def time_hydrolab(u, params, x0, P, O, ref):
+    """Rows of :func:`simulate` and of its kernel alone (best of 200)."""
     simulate(u, params, x0=x0)  # compile (cached on disk after the first run)
     t_h, res = best_time(lambda: simulate(u, params, x0=x0), 200)
     ex, ep = errors(res.state, ref)
-    rows.append(("hydrolab simulate (exact valve + adaptive RK4)", "-", t_h, ex, ep))
-
     out = np.empty((u.size, 7))
     forces = np.empty(u.size)
     z = np.zeros(u.size)
-    t_k, _ = best_time(lambda: kernels.run_open_loop(x0, u, z, z, z, z, P, O, 1e-3, out,
-                                                      forces), 200)
-    rows.append(("hydrolab kernel alone (no argument checks)", "-", t_k, ex, ep))
+    sig, pl = signals(u, z, z, z, z), kernels.plant_pack(P, O, 1e-3)
+    t_k, _ = best_time(lambda: kernels.run_open_loop(x0, sig, pl, out, forces), 200)
+    return [("hydrolab simulate (exact valve + adaptive RK4)", "-", t_h, ex, ep),
+            ("hydrolab kernel alone (no argument checks)", "-", t_k, ex, ep)]
 
+
+def time_peers(u, params, x0, P, O, ref, quick):
+    """Rows of the peers, each at the loosest rtol of the ladder that meets the target, and
+    their times ``{"lsoda_numba", "lsoda_python", "cyrk"}`` (None when not run)."""
+    rows, times = [], {"lsoda_python": None, "cyrk": None}
     rtols = [10.0**-k for k in range(3, 12)]
     numba_rhs(0.0, x0, 0.0, P, O)
 
@@ -157,66 +145,71 @@ def main(argv=None):
         return best_time(lambda: lsoda_piecewise(lambda t, y, uk: numba_rhs(t, y, uk, P, O),
                                                  u, x0, rtol), 1)
 
-    r, t_ln, st = ladder(run_lsoda_numba, ref, rtols)
-    ex, ep = errors(st, ref)
-    rows.append(("scipy LSODA, numba RHS", r, t_ln, ex, ep))
-
-    if not args.quick:
+    r, times["lsoda_numba"], st = ladder(run_lsoda_numba, ref, rtols)
+    rows.append(("scipy LSODA, numba RHS", r, times["lsoda_numba"], *errors(st, ref)))
+    if not quick:
         rhs_py = make_python_rhs(params)
-        r, t_lp, st = ladder(lambda rtol: best_time(
+        r, times["lsoda_python"], st = ladder(lambda rtol: best_time(
             lambda: lsoda_piecewise(rhs_py, u, x0, rtol), 1), ref, rtols)
-        ex, ep = errors(st, ref)
-        rows.append(("scipy LSODA, plain-Python RHS", r, t_lp, ex, ep))
-    else:
-        t_lp = None
-
+        rows.append(("scipy LSODA, plain-Python RHS", r, times["lsoda_python"],
+                     *errors(st, ref)))
     try:
         run_cy = cyrk_runner()
         run_cy(u[:3], x0, P, O, 1e-6, 1e-6 * SCALE, 1e-3)
-        r, t_cy, st = ladder(lambda rtol: best_time(
+        r, times["cyrk"], st = ladder(lambda rtol: best_time(
             lambda: run_cy(u, x0, P, O, rtol, rtol * SCALE, 1e-3), 3), ref, rtols)
-        ex, ep = errors(st, ref)
-        rows.append(("CyRK nbsolve_ivp RK45 (numba), restarted per sample", r, t_cy, ex, ep))
+        rows.append(("CyRK nbsolve_ivp RK45 (numba), restarted per sample", r, times["cyrk"],
+                     *errors(st, ref)))
     except ImportError:
-        t_cy = None
         print("CyRK not installed: pip install -r benchmarks/requirements.txt")
+    return rows, times
 
+
+def print_single(rows, times):
+    """The table of single-trajectory rows and the ratios to :func:`simulate`."""
     print(f"\n{'integrator':<54}{'rtol':>8}{'wall (s)':>11}{'x real time':>13}"
           f"{'xp err (m)':>12}{'p err (Pa)':>12}")
     for name, rtol, t, ex, ep in rows:
         rt = "-" if rtol in ("-", None) else f"{rtol:.0e}"
         flag = "" if (ex <= XP_TOL and ep <= P_TOL) else "  (misses the target)"
         print(f"{name:<54}{rt:>8}{t:>11.5f}{DURATION / t:>13.0f}{ex:>12.2e}{ep:>12.1f}{flag}")
+    t_h = rows[0][2]
     print("\nratios (wall time of the peer / hydrolab simulate):")
-    print(f"  vs scipy LSODA numba RHS    {t_ln / t_h:10.0f}x")
-    if t_lp is not None:
-        print(f"  vs scipy LSODA plain Python {t_lp / t_h:10.0f}x   (target >= 1000x)")
-    if t_cy is not None:
-        print(f"  vs CyRK nbsolve_ivp         {t_cy / t_h:10.1f}x   (target >= 10x)")
+    print(f"  vs scipy LSODA numba RHS    {times['lsoda_numba'] / t_h:10.0f}x")
+    if times["lsoda_python"] is not None:
+        print(f"  vs scipy LSODA plain Python {times['lsoda_python'] / t_h:10.0f}x"
+              "   (target >= 1000x)")
+    if times["cyrk"] is not None:
+        print(f"  vs CyRK nbsolve_ivp         {times['cyrk'] / t_h:10.1f}x   (target >= 10x)")
     print(f"  hydrolab real-time factor   {DURATION / t_h:10.0f}x   (target >= 5000x, one core)")
 
+
+def batch_sets(params, nsets):
+    """``nsets`` parameter vectors around ``params`` (six parameters within ±10 %, seed 0)."""
     rng = np.random.default_rng(0)
-    PP = np.tile(P, (args.sets, 1))
-    names = list(params.to_dict())
+    PP = np.tile(params.to_vector(), (nsets, 1))
     for name in ("cs", "Fc", "Fs", "Li", "a1", "zeta"):
-        PP[:, names.index(name)] *= rng.uniform(0.9, 1.1, args.sets)
-    b = simulate_batch(u, PP, x0=x0)
-    same = all(np.array_equal(b.states[j], simulate(u, ServoParams.from_vector(PP[j]), x0=x0)
-                              .state) for j in (0, args.sets // 2, args.sets - 1))
+        PP[:, SP._fields.index(name)] *= rng.uniform(0.9, 1.1, nsets)
+    return PP
+
+
+def time_batch(u, x0, PP):
+    """Best wall times of :func:`simulate_batch` and of the one-set-per-thread kernel per
+    thread count (alternated: a single pass right after the single-trajectory timings measured
+    up to 30 % low on this shared machine), and the last batch result."""
+    nsets = PP.shape[0]
     O = kernels.pack_options(ModelOptions(), None, DEFAULT_SUBSTEP_FACTOR)
-    n = u.size
-    z = np.zeros(n)
-    X0 = np.tile(x0, (args.sets, 1))
-    bufs = (np.empty((args.sets, n, 7)), np.empty((args.sets, n)),
-            *(np.zeros(args.sets, dtype=np.int64) for _ in range(4)))
+    z = np.zeros(u.size)
+    sig, plants = signals(u, z, z, z, z), kernels.plant_packs(PP, O, 1e-3)
+    X0 = np.tile(x0, (nsets, 1))
+    bufs = (np.empty((nsets, u.size, 7)), np.empty((nsets, u.size)),
+            np.zeros((nsets, RUN.size), dtype=np.int64))
 
     def per_set():  # the one-set-per-thread path (used for the four-edge leakage or contact)
-        kernels.run_batch(X0, u, z, z, z, z, PP, O, 1e-3, *bufs)
+        kernels.run_batch(X0, sig, plants, *bufs)
 
     per_set()
-    results, results_ps = {}, {}
-    # alternate the thread counts and keep the best of each: a single pass right after the
-    # single-trajectory timings measured up to 30 % low on this shared machine
+    results, results_ps, b = {}, {}, None
     counts = sorted({1, nb.config.NUMBA_NUM_THREADS})
     for threads in counts * 2:
         nb.set_num_threads(threads)
@@ -224,18 +217,51 @@ def main(argv=None):
         results[threads] = min(t_b, results.get(threads, np.inf))
         t_p, _ = best_time(per_set, 3)
         results_ps[threads] = min(t_p, results_ps.get(threads, np.inf))
+    return results, results_ps, b
+
+
+def print_batch(results, results_ps, b, nsets, same):
+    """The batch lines: simulated seconds per second per thread count and the speed-up."""
     print(f"simulate_batch rows equal simulate() bit for bit (3 sets checked): {same}")
-    for threads in counts:
+    for threads in sorted(results):
         t_b, t_p = results[threads], results_ps[threads]
-        print(f"simulate_batch {args.sets} sets, {threads} thread(s): {t_b:.3f} s wall, "
-              f"{args.sets * DURATION / t_b:,.0f} simulated s per s, all ok: {bool(b.ok.all())}"
-              f"   [one set per thread: {args.sets * DURATION / t_p:,.0f}; vectorised blocks "
+        print(f"simulate_batch {nsets} sets, {threads} thread(s): {t_b:.3f} s wall, "
+              f"{nsets * DURATION / t_b:,.0f} simulated s per s, all ok: {bool(b.ok.all())}"
+              f"   [one set per thread: {nsets * DURATION / t_p:,.0f}; vectorised blocks "
               f"of {lanes.LANES}: {t_p / t_b:.2f}x faster]")
     if len(results) > 1:
         t1, tn = results[1], results[max(results)]
         print(f"  speed-up all cores / one core: {t1 / tn:.2f}x; "
-              f"{args.sets * DURATION / tn:,.0f} simulated s per s on {max(results)} cores "
+              f"{nsets * DURATION / tn:,.0f} simulated s per s on {max(results)} cores "
               f"(target >= 20,000 on 2 cores)")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="skip the plain-Python LSODA ladder")
+    ap.add_argument("--sets", type=int, default=256)
+    args = ap.parse_args(argv)
+    params = ServoParams()
+    u = profiles.standard()
+    x0 = profiles.loaded_state(params, xp=0.3)
+    P = params.to_vector()
+    O = kernels.pack_options(ModelOptions())
+    print(f"machine: {os.cpu_count()} cores; numba threads {nb.get_num_threads()}; "
+          "profile 5 s @ 1 kHz")
+    t0 = time.perf_counter()
+    ref = reference_trajectory(u, params, x0, method="Radau", rtol=1e-10)
+    print(f"reference: scipy Radau rtol 1e-10, piecewise per sample: "
+          f"{time.perf_counter() - t0:.1f} s wall")
+    rows = time_hydrolab(u, params, x0, P, O, ref)
+    peer_rows, times = time_peers(u, params, x0, P, O, ref, args.quick)
+    print_single(rows + peer_rows, times)
+
+    PP = batch_sets(params, args.sets)
+    b = simulate_batch(u, PP, x0=x0)
+    same = all(np.array_equal(b.states[j], simulate(u, ServoParams.from_vector(PP[j]), x0=x0)
+                              .state) for j in (0, args.sets // 2, args.sets - 1))
+    print_batch(*time_batch(u, x0, PP), args.sets, same)
+
 
 if __name__ == "__main__":
     main()

@@ -46,6 +46,7 @@ from hydrolab.ident.priors import PriorSet
 from hydrolab.plant import kernels
 from hydrolab.plant.model import STATE_NAMES
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import signals
 from hydrolab.plant.params import PARAM_NAMES, ServoParams
 from hydrolab.plant.replay import initial_state_from
 from hydrolab.plant.simulate import DEFAULT_SUBSTEP_FACTOR, simulate_batch
@@ -147,7 +148,10 @@ class HydraulicLikelihood:
                 self._dps.append(np.zeros(e.n))
                 self._dpt.append(np.zeros(e.n))
             self._rows.append(0 if self.estimate_x0 else 1)
-        self._zeros = [np.zeros(e.n) for e in experiments]
+        z = [np.zeros(e.n) for e in experiments]
+        #: per-sample signals of each experiment (rows :data:`hydrolab.plant.packs.SIG`)
+        self._sig = [signals(e.u, self._dps[i], self._dpt[i], z[i], z[i])
+                     for i, e in enumerate(experiments)]
         self._obs = [[np.ascontiguousarray(e.observed[c][r:]) for c in self.channels]
                      for e, r in zip(experiments, self._rows, strict=True)]
         self._cidx = [_CHANNEL_INDEX[c] for c in self.channels]
@@ -247,10 +251,8 @@ class HydraulicLikelihood:
         ex = self.experiments[e]
         out = np.empty((ex.n, 7))
         forces = np.empty(ex.n)
-        z = self._zeros[e]
-        status = kernels.run_open_loop(self.x0_for(theta, e), ex.u, self._dps[e], self._dpt[e],
-                                       z, z, self.params_for(theta, e), self._O, ex.dt, out,
-                                       forces)[0]
+        pl = kernels.plant_pack(self.params_for(theta, e), self._O, ex.dt)
+        status = kernels.run_open_loop(self.x0_for(theta, e), self._sig[e], pl, out, forces)[0]
         return out if status == kernels.STATUS_OK else None
 
     def simulate(self, theta) -> list:

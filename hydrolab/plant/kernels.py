@@ -35,7 +35,18 @@ import numba as nb
 import numpy as np
 
 from hydrolab.plant import vmath as vm
-from hydrolab.plant.packs import N_CACHE, N_OPTIONS, N_PARAMS, OPT, PL, SP, VC
+from hydrolab.plant.packs import (
+    N_CACHE,
+    N_OPTIONS,
+    N_PARAMS,
+    N_PLANT,
+    OPT,
+    PL,
+    RUN,
+    SIG,
+    SP,
+    VC,
+)
 from hydrolab.plant.packs import pack_options as pack_options  # re-exported: pk.pack_options
 from hydrolab.plant.packs import unpack_contact as unpack_contact
 
@@ -219,11 +230,13 @@ def rk4_substep(y, e, de, target, phi, hs, env, P, o, s, O, general):
 
 
 @_jit_inline
-def stiffness(xp, p1, p2, us_now, target, ps, pt, P, o, s, bmax, wh, lam, c, h):
+def stiffness(xp, p1, p2, us_now, target, ps, pt, P, o, s, rule):
     """Whether one RK4 sub-step suffices for the coming sample (decided without square roots),
     and the terms ``t`` of the bound for :func:`substep_count` (:func:`substeps_needed`).
-    ``bmax``, ``wh`` from the valve cache, ``lam`` the laminar band, ``c`` the sub-step factor.
+    ``rule = (bmax, wh, lam, c, h)``: ``bmax``, ``wh`` from the valve cache, ``lam`` the laminar
+    band, ``c`` the sub-step factor, ``h`` the sample period. Parameters read as in :func:`rhs`.
     Shared by :func:`substeps_needed` and :func:`hydrolab.plant.lanes.step_lanes`."""
+    bmax, wh, lam, c, h = rule
     usmax = vm.fmax(abs(us_now), abs(target)) * 1.25 + 1e-3
     v01 = P[o + s * SP.v01]
     v02 = P[o + s * SP.v02]
@@ -274,8 +287,8 @@ def substeps_needed(x, target, ps, pt, m, P, O, h, cache):
     sub-step is decided without square roots. A spool zero crossing inside the sample adds
     to this count (:func:`crossing_substeps`).
     """
-    one, t = stiffness(x[0], x[2], x[3], x[4], target, ps, pt, vm.data_ptr(P), 0, 1,
-                       cache[VC.bmax], cache[VC.wh], O[OPT.dp_lam], O[OPT.substep_factor], h)
+    rule = (cache[VC.bmax], cache[VC.wh], O[OPT.dp_lam], O[OPT.substep_factor], h)
+    one, t = stiffness(x[0], x[2], x[3], x[4], target, ps, pt, vm.data_ptr(P), 0, 1, rule)
     if one:
         return 1
     n = int(math.ceil(substep_count(t)))
@@ -398,6 +411,25 @@ def plant_pack(P, O, h) -> np.ndarray:
                    h=h)
 
 
+@_jit
+def plant_packs(PP, O, h):
+    """The plant packs (rows, layout :data:`~hydrolab.plant.packs.PL`) of the parameter sets
+    ``PP`` (nsets, N_PARAMS) under options ``O`` at sample period ``h``: each row
+    :func:`plant_pack` of its set (compiled: one Python call for a whole batch)."""
+    nsets = PP.shape[0]
+    pls = np.empty((nsets, N_PLANT))
+    for j in range(nsets):
+        cache = valve_cache(PP[j], h)
+        for q in range(N_PARAMS):
+            pls[j, PL.P + q] = PP[j, q]
+        for q in range(N_OPTIONS):
+            pls[j, PL.O + q] = O[q]
+        for q in range(N_CACHE):
+            pls[j, PL.cache + q] = cache[q]
+        pls[j, PL.h] = h
+    return pls
+
+
 @_jit_inline
 def plant_views(pl):
     """``(P, O, h, cache)`` of the plant pack ``pl`` (layout :data:`~hydrolab.plant.packs.PL`),
@@ -441,17 +473,20 @@ def at_stop(x, P):
 
 
 @_jit
-def run_open_loop(x0, u, dps, dpt, dm, fext, P, O, h, out, forces):
+def run_open_loop(x0, sig, pl, out, forces):
     """Integrate one trajectory; ``out[k]`` is the state at sample ``k`` (``out[0] = x0``).
 
-    ``u`` (V) and ``fext`` (N) are per-sample arrays held over each sample; ``dps``, ``dpt``
-    (Pa) and ``dm`` (kg) are per-sample offsets added to the parameter set's ``ps``, ``pt``,
-    ``m`` (schedules such as a supply-pressure step). ``forces[k]`` gets the contact force at
-    sample ``k``. Returns ``(status, k_fail, substeps, stop_samples)``.
+    ``sig`` holds the per-sample signals (rows :data:`~hydrolab.plant.packs.SIG`), each held
+    over its sample: the command ``u`` (V), the force ``fext`` (N) and the offsets ``dps``,
+    ``dpt`` (Pa), ``dm`` (kg) added to the parameter set's ``ps``, ``pt``, ``m`` (schedules such
+    as a supply-pressure step). ``pl`` is the plant pack (:func:`plant_pack`). ``forces[k]``
+    gets the contact force at sample ``k``. Returns ``(status, k_fail, substeps,
+    stop_samples)`` (the slots of :data:`~hydrolab.plant.packs.RUN`).
     """
     n = out.shape[0]
     x = x0.copy()
-    cache = valve_cache(P, h)
+    P, O, h, cache = plant_views(pl)
+    u, dps, dpt, dm, fext = sig[SIG.u], sig[SIG.dps], sig[SIG.dpt], sig[SIG.dm], sig[SIG.fext]
     out[0, :] = x
     forces[0] = contact_force(x[0], x[1], O)
     total = 0
@@ -480,21 +515,21 @@ def run_open_loop(x0, u, dps, dpt, dm, fext, P, O, h, out, forces):
 
 
 @nb.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
-def run_batch(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps, stops):
-    """Integrate one trajectory per row of ``PP`` (parameter sets) in parallel over sets,
-    each exactly as :func:`run_open_loop` (so a batch row equals the single run bit for bit).
+def run_batch(X0, sig, plants, out, forces, res):
+    """Integrate one trajectory per row of ``plants`` (plant packs, :func:`plant_packs`) in
+    parallel over sets, each exactly as :func:`run_open_loop` (so a batch row equals the single
+    run bit for bit), all driven by the signals ``sig``.
 
     The general batch path (any options); :func:`hydrolab.plant.lanes.run_batch_lanes`, 2.3-2.7x
     faster per set, covers the default leakage model without contact.
 
-    ``X0`` (nsets, 7) initial states; ``out`` (nsets, n, 7); ``forces`` (nsets, n);
-    ``status``/``kfail``/``substeps``/``stops`` (nsets,) per-set results.
+    ``X0`` (nsets, 7) initial states; ``out`` (nsets, n, 7); ``forces`` (nsets, n); ``res``
+    (nsets, RUN.size) ``int64``, per-set outcomes (layout :data:`~hydrolab.plant.packs.RUN`).
     """
-    nsets = PP.shape[0]
+    nsets = plants.shape[0]
     for j in nb.prange(nsets):
-        s, kf, tot, st = run_open_loop(X0[j], u, dps, dpt, dm, fext, PP[j], O, h, out[j],
-                                       forces[j])
-        status[j] = s
-        kfail[j] = kf
-        substeps[j] = tot
-        stops[j] = st
+        s, kf, tot, st = run_open_loop(X0[j], sig, plants[j], out[j], forces[j])
+        res[j, RUN.status] = s
+        res[j, RUN.k_fail] = kf
+        res[j, RUN.substeps] = tot
+        res[j, RUN.stops] = st

@@ -44,7 +44,7 @@ import numpy as np
 from hydrolab._layout import layout
 from hydrolab.plant import kernels as K
 from hydrolab.plant import vmath as vm
-from hydrolab.plant.packs import N_CACHE, N_PARAMS, OPT, SP, VC
+from hydrolab.plant.packs import N_CACHE, N_OPTIONS, N_PARAMS, OPT, PL, RUN, SIG, SP, VC
 
 #: Sets per block. 16 = four AVX2 vectors of 4 doubles. Measured on one core, 256 sets x 5 s:
 #: 14,900 simulated s per s at 16, 14,200 at 32, 4,760 at 8 (LLVM then keeps the loop scalar),
@@ -59,11 +59,14 @@ BLOCK_ROWS = BLOCK.size
 OUT_ROWS = OUT.size
 
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+_jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 
 
 @_jit
-def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub, O):
-    """One held sample for all lanes: :func:`hydrolab.plant.kernels.step_fast` per lane.
+def step_lanes(B, N, sig, k, O, h):
+    """One held sample (sample ``k`` of the signals ``sig``, rows
+    :data:`~hydrolab.plant.packs.SIG`) for all lanes: :func:`hydrolab.plant.kernels.step_fast`
+    per lane, under options ``O`` at sample period ``h``.
 
     ``B`` and ``N`` are flat row-major blocks: element ``(row, lane)`` at ``row * LANES +
     lane``. Reads the state and parameters from ``B`` (layout :data:`BLOCK`), writes the new
@@ -71,9 +74,22 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub, O):
     (:func:`~hydrolab.plant.kernels.stiffness`, raised to
     :data:`~hydrolab.plant.kernels.N_CROSS` at a spool zero crossing) to row ``OUT.need`` and a
     failure code (0, ``STATUS_NONFINITE``, ``STATUS_PRESSURE``) of the one-step result to row
-    ``OUT.code``. ``u`` is already clipped to ±U_MAX. ``O`` is only passed to type the
-    branches that ``general=False`` removes.
+    ``OUT.code``. The branches that ``general=False`` removes (four-edge leakage, contact) are
+    not read from ``O``.
     """
+    u = sig[SIG.u, k]
+    if u > K.U_MAX:
+        u = K.U_MAX
+    elif u < -K.U_MAX:
+        u = -K.U_MAX
+    dps = sig[SIG.dps, k]
+    dpt = sig[SIG.dpt, k]
+    dm = sig[SIG.dm, k]
+    fext = sig[SIG.fext, k]
+    lam = O[OPT.dp_lam]
+    p2sign = O[OPT.p2_sign]
+    subf = O[OPT.substep_factor]
+    maxsub = O[OPT.max_substeps]
     lam2 = lam * lam
     b = vm.data_ptr(B)
     o_ptr = vm.data_ptr(O)
@@ -93,8 +109,8 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub, O):
         de = B[5 * LANES + j]
         z = B[6 * LANES + j]
         # ---- kernels.substeps_needed and crossing_substeps, as masks
-        one, t = K.stiffness(xp, p1, p2, us_now, target, ps, pt, b, o, s,
-                             B[c0 + VC.bmax * LANES], B[c0 + VC.wh * LANES], lam, subf, h)
+        rule = (B[c0 + VC.bmax * LANES], B[c0 + VC.wh * LANES], lam, subf, h)
+        one, t = K.stiffness(xp, p1, p2, us_now, target, ps, pt, b, o, s, rule)
         us_end = target + (B[c0 + VC.b11 * LANES] * (us_now - target)
                            + B[c0 + VC.b12 * LANES] * de)
         cross = K.crosses(us_now, us_end)
@@ -123,109 +139,109 @@ def step_lanes(B, N, u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub, O):
                                             vm.select(bad_p, float(K.STATUS_PRESSURE), 0.0))
 
 
-@_jit
-def run_block(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps,
-              stops, j0, nreal):
-    """Integrate sets ``j0 .. j0+nreal-1`` (``nreal <= LANES``) in lock-step; the block's
-    other lanes repeat set ``j0`` and are never written. Arguments as
-    :func:`hydrolab.plant.kernels.run_batch`; results equal its, bit for bit."""
-    n = out.shape[1]
-    B = np.empty(BLOCK_ROWS * LANES)
-    N = np.empty(OUT_ROWS * LANES)
-    caches = np.empty((LANES, N_CACHE))
-    alive = np.zeros(LANES, dtype=np.bool_)
-    total = np.zeros(LANES, dtype=np.int64)
-    nstop = np.zeros(LANES, dtype=np.int64)
-    x = np.empty(7)
+@_jit_inline
+def load_block(B, X0, plants, out, forces, res, j0, nreal):
+    """Fill the input block ``B`` with the initial states, parameters and valve caches of sets
+    ``j0 .. j0+nreal-1`` (the block's other lanes repeat set ``j0``), and write each real set's
+    first output sample and its outcome so far (ok, no failure, no sub-step, the start at a
+    stop counted)."""
     for j in range(LANES):
         s = j0 + (j if j < nreal else 0)
-        caches[j, :] = K.valve_cache(PP[s], h)
         for q in range(7):
             B[q * LANES + j] = X0[s, q]
         for q in range(N_PARAMS):
-            B[(BLOCK.P + q) * LANES + j] = PP[s, q]
+            B[(BLOCK.P + q) * LANES + j] = plants[s, PL.P + q]
         for q in range(N_CACHE):
-            B[(BLOCK.c + q) * LANES + j] = caches[j, q]
+            B[(BLOCK.c + q) * LANES + j] = plants[s, PL.cache + q]
     for j in range(nreal):
         s = j0 + j
-        alive[j] = True
         for q in range(7):
             out[s, 0, q] = X0[s, q]
         forces[s, 0] = 0.0
-        nstop[j] = 1 if K.at_stop(X0[s], PP[s]) else 0
-    lam = O[OPT.dp_lam]
-    p2sign = O[OPT.p2_sign]
-    subf = O[OPT.substep_factor]
-    maxsub = O[OPT.max_substeps]
+        res[s, RUN.status] = K.STATUS_OK
+        res[s, RUN.k_fail] = -1
+        res[s, RUN.substeps] = 0
+        res[s, RUN.stops] = 1 if K.at_stop(X0[s], plants[s, PL.P:PL.P + N_PARAMS]) else 0
+
+
+@_jit_inline
+def settle_lane(B, N, x, j, s, k, sig, plants, out, forces, res):
+    """The scalar pass of lane ``j`` (set ``s``) after the vector step of sample ``k``: a
+    sample that needs more than one RK4 sub-step is redone from the saved state ``B`` with
+    :func:`~hydrolab.plant.kernels.step_multi` (``x`` (7,) scratch), exactly as
+    :func:`~hydrolab.plant.kernels.run_open_loop` does; then the new state is recorded, or a
+    failure ends the set. Returns whether the set is still alive."""
+    rn = N[OUT.need * LANES + j]
+    r = int(rn) if rn >= 1.0 else 1  # NaN (a non-finite state): as kernels' int(ceil)
+    if r > 1:  # a stiff sample: redo it with r sub-steps from the saved state
+        for q in range(7):
+            x[q] = B[q * LANES + j]
+        P, O, h, cache = K.plant_views(plants[s])
+        r = K.step_multi(x, sig[SIG.u, k], P[SP.ps] + sig[SIG.dps, k],
+                         P[SP.pt] + sig[SIG.dpt, k], P[SP.m] + sig[SIG.dm, k],
+                         sig[SIG.fext, k], P, O, h, cache, r)
+        for q in range(7):
+            N[q * LANES + j] = x[q]
+    elif N[OUT.code * LANES + j] != 0.0:
+        r = -int(N[OUT.code * LANES + j])
+    if r < 0:
+        res[s, RUN.status] = -r
+        res[s, RUN.k_fail] = k + 1
+        out[s, k + 1:, :] = np.nan
+        forces[s, k + 1:] = np.nan
+        for q in range(7):  # keep the dead lane's arithmetic finite
+            N[q * LANES + j] = B[q * LANES + j]
+        return False
+    res[s, RUN.substeps] += r
+    for q in range(7):
+        out[s, k + 1, q] = N[q * LANES + j]
+    forces[s, k + 1] = 0.0
+    xp_new = N[0 * LANES + j]
+    if (xp_new <= 0.0 or xp_new >= plants[s, PL.P + SP.L]) and N[1 * LANES + j] == 0.0:
+        res[s, RUN.stops] += 1
+    return True
+
+
+@_jit
+def run_block(X0, sig, plants, out, forces, res, j0, nreal):
+    """Integrate sets ``j0 .. j0+nreal-1`` (``nreal <= LANES``) in lock-step; the block's
+    other lanes repeat set ``j0`` and are never written. Arguments as
+    :func:`hydrolab.plant.kernels.run_batch` (every set shares the options and the sample
+    period of ``plants[j0]``); results equal its, bit for bit."""
+    n = out.shape[1]
+    B = np.empty(BLOCK_ROWS * LANES)
+    N = np.empty(OUT_ROWS * LANES)
+    x = np.empty(7)
+    load_block(B, X0, plants, out, forces, res, j0, nreal)
+    alive = np.zeros(LANES, dtype=np.bool_)
+    alive[:nreal] = True
+    O = plants[j0, PL.O:PL.O + N_OPTIONS]
+    h = plants[j0, PL.h]
     n_alive = nreal
     for k in range(n - 1):
         if n_alive == 0:
             break
-        uk = u[k]
-        if uk > K.U_MAX:
-            uk = K.U_MAX
-        elif uk < -K.U_MAX:
-            uk = -K.U_MAX
-        step_lanes(B, N, uk, dps[k], dpt[k], dm[k], fext[k], h, lam, p2sign, subf, maxsub,
-                   O)
+        step_lanes(B, N, sig, k, O, h)
         for j in range(nreal):
-            if not alive[j]:
-                continue
-            s = j0 + j
-            rn = N[OUT.need * LANES + j]
-            r = int(rn) if rn >= 1.0 else 1  # NaN (a non-finite state): as kernels' int(ceil)
-            if r > 1:  # a stiff sample: redo it with r sub-steps from the saved state
-                for q in range(7):
-                    x[q] = B[q * LANES + j]
-                r = K.step_multi(x, u[k], PP[s, SP.ps] + dps[k], PP[s, SP.pt] + dpt[k],
-                                 PP[s, SP.m] + dm[k], fext[k], PP[s], O, h, caches[j], r)
-                for q in range(7):
-                    N[q * LANES + j] = x[q]
-            elif N[OUT.code * LANES + j] != 0.0:
-                r = -int(N[OUT.code * LANES + j])
-            if r < 0:
-                status[s] = -r
-                kfail[s] = k + 1
-                substeps[s] = total[j]
-                stops[s] = nstop[j]
-                out[s, k + 1:, :] = np.nan
-                forces[s, k + 1:] = np.nan
+            if alive[j] and not settle_lane(B, N, x, j, j0 + j, k, sig, plants, out, forces,
+                                            res):
                 alive[j] = False
                 n_alive -= 1
-                for q in range(7):  # keep the dead lane's arithmetic finite
-                    N[q * LANES + j] = B[q * LANES + j]
-                continue
-            total[j] += r
-            for q in range(7):
-                out[s, k + 1, q] = N[q * LANES + j]
-            forces[s, k + 1] = 0.0
-            xp_new = N[0 * LANES + j]
-            if (xp_new <= 0.0 or xp_new >= PP[s, SP.L]) and N[1 * LANES + j] == 0.0:
-                nstop[j] += 1
         for q in range(7):
             for j in range(LANES):
                 B[q * LANES + j] = N[q * LANES + j]
-    for j in range(nreal):
-        if alive[j]:
-            s = j0 + j
-            status[s] = K.STATUS_OK
-            kfail[s] = -1
-            substeps[s] = total[j]
-            stops[s] = nstop[j]
 
 
 @nb.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
-def run_batch_lanes(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail,
-                    substeps, stops):
+def run_batch_lanes(X0, sig, plants, out, forces, res):
     """:func:`hydrolab.plant.kernels.run_batch` in blocks of :data:`LANES` sets, the blocks in
     parallel (numba prange). Same arguments and results."""
-    nsets = PP.shape[0]
+    nsets = plants.shape[0]
     nblocks = (nsets + LANES - 1) // LANES
     for b in nb.prange(nblocks):
         j0 = b * LANES
         nreal = min(LANES, nsets - j0)
-        run_block(X0, u, dps, dpt, dm, fext, PP, O, h, out, forces, status, kfail, substeps,
-                  stops, j0, nreal)
+        run_block(X0, sig, plants, out, forces, res, j0, nreal)
 
 
 def supports(O) -> bool:

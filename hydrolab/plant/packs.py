@@ -16,7 +16,10 @@ gets its slot here without an edit.
 * :data:`VC` — the per-parameter-set valve cache of :func:`hydrolab.plant.kernels.valve_cache`.
 * :data:`PL` — the plant pack the workflow kernels (closed loop, teleoperation) take: ``P``,
   ``O``, the valve cache and the sample period in one array
-  (:func:`hydrolab.plant.kernels.plant_pack`, :func:`hydrolab.plant.kernels.plant_views`).
+  (:func:`hydrolab.plant.kernels.plant_pack`, :func:`hydrolab.plant.kernels.plant_views`); a
+  batch of parameter sets is a matrix of such rows (:func:`hydrolab.plant.kernels.plant_packs`).
+* :data:`SIG` — the per-sample signals of an open-loop run, one row each (:func:`signals`).
+* :data:`RUN` — the outcome of an open-loop run (status, failing sample, sub-steps, stops).
 
 Numba's disk cache is keyed on each module's own source: after a layout changes (a field
 added or moved) run ``make clean-cache`` so that no compiled kernel keeps the old offsets.
@@ -94,6 +97,16 @@ N_CACHE = VC.size
 #: Slots of the plant pack ``pl`` (:func:`hydrolab.plant.kernels.plant_pack`): the parameter
 #: vector, the options, the valve cache of ``P`` at ``h`` and the sample period ``h`` (s).
 PL = layout("PlantPack", (("P", N_PARAMS), ("O", N_OPTIONS), ("cache", N_CACHE), "h"))
+N_PLANT = PL.size
+#: Rows of the per-sample signal array ``sig`` of the open-loop kernels (:func:`signals`; one
+#: column per sample, each held over its sample): the valve command ``u`` (V), the offsets of
+#: the supply and tank pressure (Pa) and of the moving mass (kg) from the parameter set's own
+#: ``ps``, ``pt``, ``m``, and the external force on the piston (N).
+SIG = layout("PlantSignals", ("u", "dps", "dpt", "dm", "fext"))
+#: Slots of the outcome of one open-loop run (a row of an ``int64`` array in the batch
+#: kernels): status (0 ok, 1 non-finite, 2 pressure), failing sample (-1 when ok), RK4
+#: sub-steps taken, samples at an end stop.
+RUN = layout("RunOutcome", ("status", "k_fail", "substeps", "stops"))
 
 _C0 = OPT.contact_x_c
 _NC = len(fields(ContactModel))
@@ -122,3 +135,16 @@ def unpack_contact(O) -> tuple | None:
     if O[OPT.contact] == 0.0:
         return None
     return tuple(float(v) for v in O[_C0:_C0 + _NC])
+
+
+def signals(u, dps, dpt, dm, fext) -> np.ndarray:
+    """The per-sample signal array (rows :data:`SIG`, one column per sample) of the open-loop
+    kernels: command ``u`` (V), offsets ``dps``, ``dpt`` (Pa) and ``dm`` (kg), force ``fext``
+    (N), each an array of one value per sample."""
+    sig = np.empty((SIG.size, len(u)))
+    sig[SIG.u] = u
+    sig[SIG.dps] = dps
+    sig[SIG.dpt] = dpt
+    sig[SIG.dm] = dm
+    sig[SIG.fext] = fext
+    return sig

@@ -18,6 +18,7 @@ from hydrolab.errors import ParameterError, SimulationError
 from hydrolab.plant import kernels, lanes
 from hydrolab.plant.model import STATE_NAMES, equilibrium_state
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import RUN, signals
 from hydrolab.plant.params import PARAM_NAMES, ServoParams
 
 #: RK4 sub-step factor c of ``n_sub = ceil(dt·λ/c)``: chosen so that the default call meets
@@ -346,11 +347,11 @@ def simulate(  # noqa: PLR0913
     if not (isinstance(substep_factor, (int, float)) and 0 < substep_factor <= 2.5):
         raise ParameterError(f"substep_factor must be in (0, 2.5], got {substep_factor!r}")
     O = kernels.pack_options(options, _check_contact(contact), substep_factor)
-    P = params.to_vector()
+    pl = kernels.plant_pack(params.to_vector(), O, dt)
     out = np.empty((n, 7))
     forces = np.empty(n)
     status, kfail, total, stops = kernels.run_open_loop(
-        x, u, dps, dpt, dm, fext, P, O, dt, out, forces
+        x, signals(u, dps, dpt, dm, fext), pl, out, forces
     )
     if status != kernels.STATUS_OK and raise_on_failure:
         raise SimulationError(_failure_message(status, kfail, dt, t0))
@@ -456,12 +457,11 @@ def simulate_batch(u, params, *, dt: float = 1e-3, x0=None, ps=None, pt=None, ma
     O = kernels.pack_options(options, _check_contact(contact), substep_factor)
     out = np.empty((nsets, n, 7))
     forces = np.empty((nsets, n))
-    status = np.zeros(nsets, dtype=np.int64)
-    kfail = np.full(nsets, -1, dtype=np.int64)
-    sub = np.zeros(nsets, dtype=np.int64)
-    stops = np.zeros(nsets, dtype=np.int64)
+    res = np.zeros((nsets, RUN.size), dtype=np.int64)
     run = lanes.run_batch_lanes if lanes.worthwhile(O, nsets) else kernels.run_batch
-    run(X0, u, dps, dpt, dm, fext, PP, O, dt, out, forces, status, kfail, sub, stops)
+    run(X0, signals(u, dps, dpt, dm, fext), kernels.plant_packs(PP, O, dt), out, forces, res)
     t = t0 + dt * np.arange(n)
-    return BatchResult(t=t, u=u, states=out, F=forces, status=status, k_fail=kfail,
-                       substeps=sub, stop_samples=stops)
+    outcome = {name: np.ascontiguousarray(res[:, i]) for name, i in RUN._asdict().items()}
+    return BatchResult(t=t, u=u, states=out, F=forces, status=outcome["status"],
+                       k_fail=outcome["k_fail"], substeps=outcome["substeps"],
+                       stop_samples=outcome["stops"])

@@ -17,6 +17,7 @@ from hydrolab import simulate, simulate_batch
 from hydrolab.plant import kernels, lanes, model
 from hydrolab.plant import vmath as vm
 from hydrolab.plant.options import ModelOptions
+from hydrolab.plant.packs import RUN, signals
 from hydrolab.plant.params import ServoParams
 
 P0 = ServoParams()
@@ -80,30 +81,28 @@ def test_sqrt_is_bitwise_ieee():
     np.testing.assert_array_equal(out, np.sqrt(x))
 
 
-def _single(u, P, x0, O, dps=None, dpt=None, dm=None, fext=None, h=1e-3):
+def _signals(u, dps=None, dpt=None, dm=None, fext=None):
+    z = np.zeros(u.size)
+    return signals(u, *(z if a is None else a for a in (dps, dpt, dm, fext)))
+
+
+def _single(u, P, x0, O, h=1e-3, **sched):
     n = u.size
-    z = np.zeros(n)
     out = np.empty((n, 7))
     forces = np.empty(n)
-    res = kernels.run_open_loop(x0.copy(), u, z if dps is None else dps, z if dpt is None
-                                else dpt, z if dm is None else dm, z if fext is None else fext,
-                                P, O, h, out, forces)
+    res = kernels.run_open_loop(x0.copy(), _signals(u, **sched), kernels.plant_pack(P, O, h),
+                                out, forces)
     return out, forces, res
 
 
-def _lanes(u, PP, X0, O, dps=None, dpt=None, dm=None, fext=None, h=1e-3):
+def _lanes(u, PP, X0, O, h=1e-3, **sched):
     nsets, n = PP.shape[0], u.size
-    z = np.zeros(n)
     out = np.empty((nsets, n, 7))
     forces = np.empty((nsets, n))
-    status = np.zeros(nsets, dtype=np.int64)
-    kfail = np.full(nsets, -1, dtype=np.int64)
-    sub = np.zeros(nsets, dtype=np.int64)
-    stops = np.zeros(nsets, dtype=np.int64)
-    lanes.run_batch_lanes(X0, u, z if dps is None else dps, z if dpt is None else dpt,
-                          z if dm is None else dm, z if fext is None else fext, PP, O, h, out,
-                          forces, status, kfail, sub, stops)
-    return out, forces, status, kfail, sub, stops
+    res = np.zeros((nsets, RUN.size), dtype=np.int64)
+    lanes.run_batch_lanes(X0, _signals(u, **sched), kernels.plant_packs(PP, O, h), out, forces,
+                          res)
+    return out, forces, *res.T
 
 
 def _assert_rows_equal_single(u, PP, X0, O, **sched):
