@@ -406,16 +406,18 @@ def step_sample(x, u, ps, pt, m, fext, P, O, h, cache):
 
 def plant_pack(P, O, h) -> np.ndarray:
     """The plant pack (layout :data:`~hydrolab.plant.packs.PL`) of parameter vector ``P``,
-    options ``O`` and sample period ``h`` (s), with the valve cache of ``P`` at ``h``."""
-    return PL.pack(P=P, O=O, cache=valve_cache(np.ascontiguousarray(P, dtype=np.float64), h),
-                   h=h)
+    options ``O`` and sample period ``h`` (s), with the valve cache of ``P`` at ``h``
+    (:func:`plant_packs` of one set: compiled, ~1 µs against ~3.5 µs for
+    :meth:`PL.pack <hydrolab._layout.layout>`, a share of every :func:`simulate` call)."""
+    return plant_packs(np.ascontiguousarray(P, dtype=np.float64).reshape(1, -1),
+                       np.ascontiguousarray(O, dtype=np.float64), float(h))[0]
 
 
 @_jit
 def plant_packs(PP, O, h):
     """The plant packs (rows, layout :data:`~hydrolab.plant.packs.PL`) of the parameter sets
-    ``PP`` (nsets, N_PARAMS) under options ``O`` at sample period ``h``: each row
-    :func:`plant_pack` of its set (compiled: one Python call for a whole batch)."""
+    ``PP`` (nsets, N_PARAMS) under options ``O`` at sample period ``h``: each row holds its
+    set, ``O``, the set's :func:`valve_cache` at ``h`` and ``h`` (one call for a batch)."""
     nsets = PP.shape[0]
     pls = np.empty((nsets, N_PLANT))
     for j in range(nsets):
@@ -437,6 +439,17 @@ def plant_views(pl):
     view made per sample costs ~10 % of a closed-loop window, measured."""
     return (pl[PL.P:PL.P + N_PARAMS], pl[PL.O:PL.O + N_OPTIONS], pl[PL.h],
             pl[PL.cache:PL.cache + N_CACHE])
+
+
+@_jit_inline
+def plant_copies(pl):
+    """:func:`plant_views` of the plant pack ``pl`` as fresh arrays, for a kernel that loops
+    over many samples and writes output arrays: the compiled loop then knows that its stores
+    do not touch the parameters, options and cache. Measured on the 5 s profile (one core,
+    2 cores shared): :func:`run_open_loop` 0.93 ms with the copies, 1.17-1.30 ms (+25 %) with
+    the views."""
+    P, O, h, cache = plant_views(pl)
+    return P.copy(), O.copy(), h, cache.copy()
 
 
 @_jit_inline
@@ -485,7 +498,7 @@ def run_open_loop(x0, sig, pl, out, forces):
     """
     n = out.shape[0]
     x = x0.copy()
-    P, O, h, cache = plant_views(pl)
+    P, O, h, cache = plant_copies(pl)
     u, dps, dpt, dm, fext = sig[SIG.u], sig[SIG.dps], sig[SIG.dpt], sig[SIG.dm], sig[SIG.fext]
     out[0, :] = x
     forces[0] = contact_force(x[0], x[1], O)

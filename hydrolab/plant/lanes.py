@@ -63,10 +63,11 @@ _jit_inline = nb.njit(cache=True, fastmath=False, error_model="numpy", inline="a
 
 
 @_jit
-def step_lanes(B, N, sig, k, O, h):
-    """One held sample (sample ``k`` of the signals ``sig``, rows
-    :data:`~hydrolab.plant.packs.SIG`) for all lanes: :func:`hydrolab.plant.kernels.step_fast`
-    per lane, under options ``O`` at sample period ``h``.
+def step_lanes(B, N, inp, O):
+    """One held sample for all lanes: :func:`hydrolab.plant.kernels.step_fast` per lane.
+    ``inp = (u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub)``: the sample's command
+    (already clipped to ±U_MAX), offsets and force (:func:`sample_inputs`), the sample period
+    and the options read once per block.
 
     ``B`` and ``N`` are flat row-major blocks: element ``(row, lane)`` at ``row * LANES +
     lane``. Reads the state and parameters from ``B`` (layout :data:`BLOCK`), writes the new
@@ -77,19 +78,7 @@ def step_lanes(B, N, sig, k, O, h):
     ``OUT.code``. The branches that ``general=False`` removes (four-edge leakage, contact) are
     not read from ``O``.
     """
-    u = sig[SIG.u, k]
-    if u > K.U_MAX:
-        u = K.U_MAX
-    elif u < -K.U_MAX:
-        u = -K.U_MAX
-    dps = sig[SIG.dps, k]
-    dpt = sig[SIG.dpt, k]
-    dm = sig[SIG.dm, k]
-    fext = sig[SIG.fext, k]
-    lam = O[OPT.dp_lam]
-    p2sign = O[OPT.p2_sign]
-    subf = O[OPT.substep_factor]
-    maxsub = O[OPT.max_substeps]
+    u, dps, dpt, dm, fext, h, lam, p2sign, subf, maxsub = inp
     lam2 = lam * lam
     b = vm.data_ptr(B)
     o_ptr = vm.data_ptr(O)
@@ -140,6 +129,18 @@ def step_lanes(B, N, sig, k, O, h):
 
 
 @_jit_inline
+def sample_inputs(sig, k, O, h):
+    """The argument ``inp`` of :func:`step_lanes` for sample ``k`` of the signals ``sig``."""
+    u = sig[SIG.u, k]
+    if u > K.U_MAX:
+        u = K.U_MAX
+    elif u < -K.U_MAX:
+        u = -K.U_MAX
+    return (u, sig[SIG.dps, k], sig[SIG.dpt, k], sig[SIG.dm, k], sig[SIG.fext, k], h,
+            O[OPT.dp_lam], O[OPT.p2_sign], O[OPT.substep_factor], O[OPT.max_substeps])
+
+
+@_jit_inline
 def load_block(B, X0, plants, out, forces, res, j0, nreal):
     """Fill the input block ``B`` with the initial states, parameters and valve caches of sets
     ``j0 .. j0+nreal-1`` (the block's other lanes repeat set ``j0``), and write each real set's
@@ -165,41 +166,31 @@ def load_block(B, X0, plants, out, forces, res, j0, nreal):
 
 
 @_jit_inline
-def settle_lane(B, N, x, j, s, k, sig, plants, out, forces, res):
-    """The scalar pass of lane ``j`` (set ``s``) after the vector step of sample ``k``: a
-    sample that needs more than one RK4 sub-step is redone from the saved state ``B`` with
-    :func:`~hydrolab.plant.kernels.step_multi` (``x`` (7,) scratch), exactly as
-    :func:`~hydrolab.plant.kernels.run_open_loop` does; then the new state is recorded, or a
-    failure ends the set. Returns whether the set is still alive."""
-    rn = N[OUT.need * LANES + j]
-    r = int(rn) if rn >= 1.0 else 1  # NaN (a non-finite state): as kernels' int(ceil)
-    if r > 1:  # a stiff sample: redo it with r sub-steps from the saved state
-        for q in range(7):
-            x[q] = B[q * LANES + j]
-        P, O, h, cache = K.plant_views(plants[s])
-        r = K.step_multi(x, sig[SIG.u, k], P[SP.ps] + sig[SIG.dps, k],
-                         P[SP.pt] + sig[SIG.dpt, k], P[SP.m] + sig[SIG.dm, k],
-                         sig[SIG.fext, k], P, O, h, cache, r)
-        for q in range(7):
-            N[q * LANES + j] = x[q]
-    elif N[OUT.code * LANES + j] != 0.0:
-        r = -int(N[OUT.code * LANES + j])
-    if r < 0:
-        res[s, RUN.status] = -r
-        res[s, RUN.k_fail] = k + 1
-        out[s, k + 1:, :] = np.nan
-        forces[s, k + 1:] = np.nan
-        for q in range(7):  # keep the dead lane's arithmetic finite
-            N[q * LANES + j] = B[q * LANES + j]
-        return False
-    res[s, RUN.substeps] += r
+def redo_lane(B, N, x, j, k, sig, pl, r):
+    """Redo the sample ``k`` of lane ``j`` with ``r`` RK4 sub-steps from the saved state ``B``
+    (:func:`~hydrolab.plant.kernels.step_multi`, ``x`` (7,) scratch, ``pl`` the set's plant
+    pack), exactly as :func:`~hydrolab.plant.kernels.run_open_loop` does; the new state goes
+    to ``N``. Returns step_multi's result (the rare path of the scalar pass)."""
     for q in range(7):
-        out[s, k + 1, q] = N[q * LANES + j]
-    forces[s, k + 1] = 0.0
-    xp_new = N[0 * LANES + j]
-    if (xp_new <= 0.0 or xp_new >= plants[s, PL.P + SP.L]) and N[1 * LANES + j] == 0.0:
-        res[s, RUN.stops] += 1
-    return True
+        x[q] = B[q * LANES + j]
+    P, O, h, cache = K.plant_views(pl)
+    r = K.step_multi(x, sig[SIG.u, k], P[SP.ps] + sig[SIG.dps, k], P[SP.pt] + sig[SIG.dpt, k],
+                     P[SP.m] + sig[SIG.dm, k], sig[SIG.fext, k], P, O, h, cache, r)
+    for q in range(7):
+        N[q * LANES + j] = x[q]
+    return r
+
+
+@_jit_inline
+def fail_lane(B, N, j, s, k, r, out, forces, res):
+    """End set ``s`` (lane ``j``) failed at sample ``k + 1`` with status ``-r``: its outcome,
+    NaN output from there on, and a finite state kept in the dead lane."""
+    res[s, RUN.status] = -r
+    res[s, RUN.k_fail] = k + 1
+    out[s, k + 1:, :] = np.nan
+    forces[s, k + 1:] = np.nan
+    for q in range(7):  # keep the dead lane's arithmetic finite
+        N[q * LANES + j] = B[q * LANES + j]
 
 
 @_jit
@@ -207,7 +198,11 @@ def run_block(X0, sig, plants, out, forces, res, j0, nreal):
     """Integrate sets ``j0 .. j0+nreal-1`` (``nreal <= LANES``) in lock-step; the block's
     other lanes repeat set ``j0`` and are never written. Arguments as
     :func:`hydrolab.plant.kernels.run_batch` (every set shares the options and the sample
-    period of ``plants[j0]``); results equal its, bit for bit."""
+    period of ``plants[j0]``); results equal its, bit for bit.
+
+    After each vector step (:func:`step_lanes`) a scalar pass per set: a sample that needs more
+    than one RK4 sub-step is redone (:func:`redo_lane`), a failure ends the set
+    (:func:`fail_lane`), else the new state is recorded."""
     n = out.shape[1]
     B = np.empty(BLOCK_ROWS * LANES)
     N = np.empty(OUT_ROWS * LANES)
@@ -221,12 +216,29 @@ def run_block(X0, sig, plants, out, forces, res, j0, nreal):
     for k in range(n - 1):
         if n_alive == 0:
             break
-        step_lanes(B, N, sig, k, O, h)
+        step_lanes(B, N, sample_inputs(sig, k, O, h), O)
         for j in range(nreal):
-            if alive[j] and not settle_lane(B, N, x, j, j0 + j, k, sig, plants, out, forces,
-                                            res):
+            if not alive[j]:
+                continue
+            s = j0 + j
+            rn = N[OUT.need * LANES + j]
+            r = int(rn) if rn >= 1.0 else 1  # NaN (a non-finite state): as kernels' int(ceil)
+            if r > 1:  # a stiff sample
+                r = redo_lane(B, N, x, j, k, sig, plants[s], r)
+            elif N[OUT.code * LANES + j] != 0.0:
+                r = -int(N[OUT.code * LANES + j])
+            if r < 0:
+                fail_lane(B, N, j, s, k, r, out, forces, res)
                 alive[j] = False
                 n_alive -= 1
+                continue
+            res[s, RUN.substeps] += r
+            for q in range(7):
+                out[s, k + 1, q] = N[q * LANES + j]
+            forces[s, k + 1] = 0.0
+            xp_new = N[0 * LANES + j]
+            if (xp_new <= 0.0 or xp_new >= plants[s, PL.P + SP.L]) and N[1 * LANES + j] == 0.0:
+                res[s, RUN.stops] += 1
         for q in range(7):
             for j in range(LANES):
                 B[q * LANES + j] = N[q * LANES + j]
