@@ -101,7 +101,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.special import gammaln
+from scipy.special import gammaln, logsumexp
 
 from hydrolab.errors import CheckpointWarning, ParameterError
 from hydrolab.mcmc import checkpoint as ckpt
@@ -113,6 +113,11 @@ from hydrolab.mcmc.space import ParameterSpace
 
 NEG_INF = -math.inf
 STATE_FORMAT = 1
+#: Changes of the sheared/plain choice allowed in a run (:func:`_choose_shear`): after
+#: them the choice stays, so the adaptation diminishes whatever the held-out scores do
+#: [INFERRED: 4 covers the sequences measured on the benchmark problems, where the
+#: choice settles after 0-3 changes].
+MAX_CHOICE_CHANGES = 4
 
 
 class MixtureProposal:
@@ -278,6 +283,9 @@ class IMHState:
     cov: np.ndarray | None = None
     adapted: bool = False
     shear_rows: int = 0
+    use_shear: bool = False
+    choice_changes: int = 0
+    choices: list = field(default_factory=list)
     checks: list = field(default_factory=list)
     converged: bool = False
     done: bool = False
@@ -397,29 +405,122 @@ def _generation(st: IMHState, post: Posterior, prop: MixtureProposal, m: int,
 def _adapt(st: IMHState, task: IMHTask, upto: int):
     """Refit the Gaussian component to every row so far (all chains pooled, start rows
     excluded), merged with the Laplace mean/covariance carrying ``adapt_weight`` draws; in
-    the proposal coordinates ``v`` (:func:`log_mask`)."""
-    d = st.x.shape[1]
+    the proposal coordinates ``v`` (:func:`log_mask`). With ``shear``, also decide whether
+    the component is sheared (:func:`_choose_shear`)."""
     mask = log_mask(task.space, task.settings)
-    X = st.chain[:, 1:upto].reshape(-1, d)
-    if mask.any():
-        X = X.copy()
-        X[:, mask] = np.log(X[:, mask])
-    n = X.shape[0]
-    w0 = 20 * d if task.settings.adapt_weight is None else task.settings.adapt_weight
-    if n >= 2:
-        mu0, cov0 = _laplace_v(task, mask)
-        mean = X.mean(axis=0)
-        S = np.cov(X.T)
-        mu = (w0 * mu0 + n * mean) / (w0 + n)
-        cov = (w0 * cov0 + (n - 1) * S) / (w0 + n - 1)
+    X = _rows_v(st.chain[:, 1:upto], mask)
+    if X.shape[0] >= 2:
+        mu, cov = _merge_laplace(task, mask, X)
         try:
             np.linalg.cholesky(cov)
             st.mu, st.cov = mu, cov
             st.shear_rows = upto
         except np.linalg.LinAlgError:
             pass
+    if task.settings.shear and st.shear_rows > 1:
+        if task.settings.shear_select:
+            _choose_shear(st, task, st.shear_rows, mask)
+        else:
+            st.use_shear = True
     st.adapted = True
     return _proposal(st, task)
+
+
+def _rows_v(rows, mask):
+    """Rows ``(..., d)`` of internal points as a ``(n, d)`` array in the proposal coordinates."""
+    X = np.asarray(rows, dtype=float).reshape(-1, rows.shape[-1])
+    if mask.any():
+        X = X.copy()
+        X[:, mask] = np.log(X[:, mask])
+    return X
+
+
+def _merge_laplace(task: IMHTask, mask, X):
+    """Mean and covariance of the rows ``X`` (in ``v``) merged with the Laplace fit carrying
+    ``adapt_weight`` draws (default ``20 d``)."""
+    n, d = X.shape
+    w0 = 20 * d if task.settings.adapt_weight is None else task.settings.adapt_weight
+    mu0, cov0 = _laplace_v(task, mask)
+    mu = (w0 * mu0 + n * X.mean(axis=0)) / (w0 + n)
+    cov = (w0 * cov0 + (n - 1) * np.cov(X.T)) / (w0 + n - 1)
+    return mu, cov
+
+
+def holding_spread(log_w) -> float:
+    """``log(mean(w) mean(1/w))`` of importance weights ``w = pi/q`` given as ``log_w`` at
+    draws of ``pi`` (any normalisation: the value does not depend on it).
+
+    With ``q`` normalised and inside the support, ``E_pi[1/w] = 1`` and ``E_pi[w] =
+    1 + chi^2(pi || q)``: an independence sampler holds a point of normalised weight ``w``
+    for about ``w`` rows (its acceptance probability from there is about ``1/w`` when ``w``
+    is large), so ``E_pi[w]`` is its mean holding time, and its spectral gap is
+    ``1/sup w`` (Mengersen & Tweedie 1996; Liu 1996). For log-normal weights the value is
+    ``Var log w``; unlike the variance it counts the heavy upper tail of ``w`` in full.
+    """
+    lw = np.asarray(log_w, dtype=float)
+    lw = lw - lw.mean()
+    n = lw.size
+    return float(logsumexp(lw) + logsumexp(-lw) - 2.0 * math.log(n))
+
+
+def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
+    """Choose the sheared or the plain Gaussian component by :func:`holding_spread` on
+    held-out rows (the choice is stored in ``st.use_shear``; ``st.choices`` records it).
+
+    Both candidates are fitted as the sampler fits them (:func:`_merge_laplace`, then the
+    shear) to the rows ``1 .. upto`` of half the chains (even-numbered, then odd-numbered)
+    and scored on the later rows ``upto // 2 .. upto`` of the other half, against the
+    log-posterior the rows already carry (at the pooled mean error variances): no model
+    evaluation. With one chain, fitted on the first half of its rows and scored on the
+    second. The shear is taken when its score is the lower; the choice changes at most
+    ``MAX_CHOICE_CHANGES`` times in a run, so that the adaptation settles.
+    """
+    K, _, d = st.chain.shape
+    lp = _rows_log_post(st, upto)
+    if K >= 2:
+        folds = [([k for k in range(K) if k % 2 == f], [k for k in range(K) if k % 2 != f])
+                 for f in (0, 1)]
+        splits = [(st.chain[a, 1:upto], st.chain[b, upto // 2:upto], lp[b, upto // 2:upto])
+                  for a, b in folds]
+    else:
+        mid = max(2, upto // 2)
+        splits = [(st.chain[:, 1:mid], st.chain[:, mid:upto], lp[:, mid:upto])]
+    mu0, cov0 = _laplace_v(task, mask)
+    score = {}
+    for sheared in (False, True):
+        vals = []
+        for fit_rows, ev_rows, ev_lp in splits:
+            X = _rows_v(fit_rows, mask)
+            if X.shape[0] < 2 or ev_lp.size < 2:
+                return
+            mu, cov = _merge_laplace(task, mask, X)
+            sh = _fit_shear(mu, cov, X) if sheared else None
+            if sheared and sh is None:
+                return  # too few rows in a half to fit the shear: keep the choice
+            try:
+                q = MixtureProposal(mu, cov, task.settings, mu0, cov0, log_mask=mask,
+                                    shear=sh)
+            except np.linalg.LinAlgError:
+                return
+            E = ev_rows.reshape(-1, d)
+            vals.append(holding_spread(ev_lp.ravel() - q.log_density(E)))
+        score[sheared] = float(np.mean(vals))
+    want = score[True] < score[False]
+    if want != st.use_shear and st.choice_changes < MAX_CHOICE_CHANGES:
+        st.use_shear = want
+        st.choice_changes += 1
+    st.choices.append([int(upto), score[False], score[True], bool(st.use_shear)])
+
+
+def _rows_log_post(st: IMHState, upto: int):
+    """The log-posterior of the rows ``0 .. upto`` (K, upto) at one set of error variances
+    (the inverse variances averaged over those rows): the rows store it at each row's own
+    Gibbs draw, ``lp = rest - SS . inv_s2 / 2``."""
+    inv = 1.0 / st.s2_chain[:, :upto]
+    ss = st.ss_chain[:, :upto]
+    rest = st.lp_chain[:, :upto] + 0.5 * np.einsum("knc,knc->kn", ss, inv)
+    inv_bar = inv[:, 1:].reshape(-1, inv.shape[-1]).mean(axis=0)
+    return rest - 0.5 * ss @ inv_bar
 
 
 def log_mask(space: ParameterSpace, settings: IMHSettings) -> np.ndarray:
@@ -453,19 +554,22 @@ def _proposal(st, task):
 def _shear(st, task, mask):
     """The quadratic shear of the Gaussian component (:mod:`hydrolab.mcmc.shear`), fitted
     to the rows ``1 .. st.shear_rows`` of every chain (the same rows as the last refit of
-    ``mu``/``C``, so a resumed run rebuilds the same one); None without enough rows."""
-    if not task.settings.shear or st.shear_rows <= 1:
+    ``mu``/``C``, so a resumed run rebuilds the same one) when the last adaptation chose it
+    (``st.use_shear``); None otherwise or without enough rows."""
+    if not task.settings.shear or not st.use_shear or st.shear_rows <= 1:
         return None
-    d = st.x.shape[1]
+    return _fit_shear(st.mu, st.cov, _rows_v(st.chain[:, 1:st.shear_rows], mask))
+
+
+def _fit_shear(mu, cov, X):
+    """:class:`~hydrolab.mcmc.shear.QuadraticShear` of the rows ``X`` (in ``v``) whitened by
+    ``mu``, ``cov``; None with fewer than ``ROWS_PER_COEF`` rows per coefficient."""
+    n, d = X.shape
     m, p = default_sizes(d)
-    X = st.chain[:, 1:st.shear_rows].reshape(-1, d)
-    if m < 1 or X.shape[0] < ROWS_PER_COEF * n_features(p):
+    if m < 1 or n < ROWS_PER_COEF * n_features(p):
         return None
-    if mask.any():
-        X = X.copy()
-        X[:, mask] = np.log(X[:, mask])
     try:
-        return QuadraticShear(st.mu, st.cov, X, m, p)
+        return QuadraticShear(mu, cov, X, m, p)
     except np.linalg.LinAlgError:
         return None
 
@@ -474,7 +578,8 @@ def _shear(st, task, mask):
 def _save(path, st: IMHState, fingerprint):
     i = st.i
     meta = {"format": STATE_FORMAT, "fingerprint": fingerprint, "i": i,
-            "adapted": st.adapted, "shear_rows": st.shear_rows, "checks": st.checks,
+            "adapted": st.adapted, "shear_rows": st.shear_rows, "use_shear": st.use_shear,
+            "choice_changes": st.choice_changes, "choices": st.choices, "checks": st.checks,
             "converged": st.converged,
             "done": st.done, "rng": st.rng.bit_generator.state}
     ckpt.write_npz_atomic(path, keep_previous=True, arrays={
@@ -509,6 +614,11 @@ def _load(path, task: IMHTask, post: Posterior):
     st.n_accept = arrays["n_accept"].astype(np.int64)
     st.adapted = bool(meta["adapted"])
     st.shear_rows = int(meta.get("shear_rows", 0))
+    # a checkpoint written before the sheared/plain choice existed used the shear whenever
+    # it could be fitted
+    st.use_shear = bool(meta.get("use_shear", task.settings.shear))
+    st.choice_changes = int(meta.get("choice_changes", 0))
+    st.choices = meta.get("choices", [])
     st.checks = meta["checks"]
     st.converged = bool(meta["converged"])
     st.done = bool(meta["done"])
@@ -597,4 +707,5 @@ def run_imh(task: IMHTask) -> dict:
             "n_accept": st.n_accept.copy(), "n_evals": st.n_evals.copy(),
             "cov": st.cov.copy(), "mu": st.mu.copy(), "tune_rows": tune_rows,
             "checks": list(st.checks), "converged": st.converged,
+            "shear_choices": list(st.choices),
             "elapsed": time.perf_counter() - t0, "per_generation": m}

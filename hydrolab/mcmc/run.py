@@ -463,7 +463,8 @@ def _sample_imh(req: SampleRequest, settings: IMHSettings) -> MCMCResult:
         out = run_imh(task)
     conv = bool(out["converged"])
     info = req.info(ss, settings, init_desc, checks=out["checks"], converged=conv,
-                    per_generation=out["per_generation"], proposal_mean=out["mu"].tolist())
+                    per_generation=out["per_generation"], proposal_mean=out["mu"].tolist(),
+                    shear_choices=out["shear_choices"])
     K = req.n_chains
     return MCMCResult(
         names=space.names, draws=out["draws"], n_tune=int(out["tune_rows"]), lp=out["lp"],

@@ -258,6 +258,7 @@ class IMHSettings:
     log_proposal: bool = False
     gauss_scale: float = 1.15
     shear: bool = True
+    shear_select: bool = True
     adapt_continuously: bool = True
     rhat_target: float = 1.01
     ess_target: float = 400.0
@@ -295,6 +296,7 @@ class IMHSettings:
         object.__setattr__(self, "adapt_continuously", bool(self.adapt_continuously))
         object.__setattr__(self, "log_proposal", bool(self.log_proposal))
         object.__setattr__(self, "shear", bool(self.shear))
+        object.__setattr__(self, "shear_select", bool(self.shear_select))
 
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""
