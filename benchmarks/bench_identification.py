@@ -135,11 +135,14 @@ def run_one(sampler, seed, args, draws=None, tune=None):
 
 
 def _line(r):
+    """One run's figures; the truth's coverage only where it was computed (a reference
+    stored by ``--save-reference`` does not keep it)."""
+    cover = (f"  truth in 99 % interval {sum(r['cover'].values())}/{len(r['cover'])}"
+             if r.get("cover") else "")
     return (f"{r['sampler']:>5} seed {r['seed']:>5}: {r['draws']:>6} draws/chain  wall "
             f"{r['wall']:7.1f} s  max R-hat {r['max_rhat']:.4f}  min bulk ESS "
             f"{r['min_ess']:6.0f} ({r['worst']})  {r['evals']:>7} evaluations  min ESS/1k ev "
-            f"{r['ess_per_1k']:7.2f}  truth in 99 % interval {sum(r['cover'].values())}/"
-            f"{len(r['cover'])}")
+            f"{r['ess_per_1k']:7.2f}{cover}")
 
 
 def compare(new, ref):
@@ -195,7 +198,8 @@ def save_reference(path, r, idata):
     from hydrolab.io.atomic import atomic_path
 
     post = idata.posterior.copy()
-    post.attrs = {"bench_figures": json.dumps({k: v for k, v in r.items() if k != "cover"})}
+    figs = dict(r, cover={n: bool(c) for n, c in r["cover"].items()})
+    post.attrs = {"bench_figures": json.dumps(figs)}
     with atomic_path(path, ".nc") as tmp:
         az.InferenceData(posterior=post).to_netcdf(str(tmp))
     print(f"AM reference written to {path}")
@@ -213,7 +217,7 @@ def end_to_end(args):
     ref = None
     if args.reference_file:
         r, post = load_reference(args.reference_file)
-        print(_line(dict(r, cover={})) + f"  (stored: {args.reference_file})", flush=True)
+        print(_line(r) + f"  (stored: {args.reference_file})", flush=True)
         ref = (r, post)
     elif args.only in ("all", "reference"):
         for sampler in args.reference:

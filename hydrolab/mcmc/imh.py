@@ -118,6 +118,12 @@ STATE_FORMAT = 1
 #: [INFERRED: 4 covers the sequences measured on the benchmark problems, where the
 #: choice settles after 0-3 changes].
 MAX_CHOICE_CHANGES = 4
+#: Relative margin by which the sheared component's held-out score must beat the plain one's
+#: before the shear is taken (it is dropped again only when the plain one scores lower)
+#: [INFERRED: on a Gaussian target in 4-D the two scores differ by up to 6 % on noise
+#: alone; where the shear helps (a narrow banana, the thesis-scale identification) it
+#: lowers the score by 20-90 %].
+SHEAR_MARGIN = 0.1
 
 
 class MixtureProposal:
@@ -472,7 +478,8 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
     and scored on the later rows ``upto // 2 .. upto`` of the other half, against the
     log-posterior the rows already carry (at the pooled mean error variances): no model
     evaluation. With one chain, fitted on the first half of its rows and scored on the
-    second. The shear is taken when its score is the lower; the choice changes at most
+    second. The shear is taken when its score is lower than the plain one's by the margin
+    ``SHEAR_MARGIN`` and kept until the plain one's is the lower; the choice changes at most
     ``MAX_CHOICE_CHANGES`` times in a run, so that the adaptation settles.
     """
     K, _, d = st.chain.shape
@@ -505,7 +512,10 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
             E = ev_rows.reshape(-1, d)
             vals.append(holding_spread(ev_lp.ravel() - q.log_density(E)))
         score[sheared] = float(np.mean(vals))
-    want = score[True] < score[False]
+    if st.use_shear:
+        want = score[True] <= score[False]
+    else:
+        want = score[True] < (1.0 - SHEAR_MARGIN) * score[False]
     if want != st.use_shear and st.choice_changes < MAX_CHOICE_CHANGES:
         st.use_shear = want
         st.choice_changes += 1

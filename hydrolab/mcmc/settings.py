@@ -193,11 +193,18 @@ class IMHSettings:
         a long AM run 3.4 against 3.6 Monte-Carlo standard errors, 95 % quantiles below AM's
         in 21 against 25 of 36, worst ESS per 1000 evaluations 65 against 50.
     shear : bool, default True
-        Fit the Gaussian component in quadratically sheared coordinates
+        Allow the Gaussian component in quadratically sheared coordinates
         (:mod:`hydrolab.mcmc.shear`): the ``d // 4`` tightest whitened directions minus a
-        quadratic in the ``d // 2`` widest, refit at every adaptation once there are 10
-        rows per coefficient. A "banana" proposal that follows narrow curved ridges; measured
-        in :mod:`hydrolab.mcmc.imh` (why the shear).
+        quadratic in the ``d // 2`` widest, fitted at an adaptation once there are 10 rows
+        per coefficient. A "banana" proposal that follows narrow curved ridges; measured in
+        :mod:`hydrolab.mcmc.imh` (why the shear, and when).
+    shear_select : bool, default True
+        At each adaptation, take the sheared component only when it beats the plain one on
+        held-out rows (the chains' halves cross-fitted; score ``log(E w E 1/w)`` of the
+        weights ``w = pi/q`` at the stored log-posteriors, no model evaluation), by a 10 %
+        margin; at most 4 changes of the choice in a run [INFERRED, measured in
+        :mod:`hydrolab.mcmc.imh`]. False: the shear whenever it can be fitted (the
+        behaviour before the choice existed).
     adapt_weight : int, optional
         Weight, in draws, of the initial (Laplace) mean and covariance when they are merged
         with the pooled warm-up draws at the end of the warm-up; default ``20 d``.

@@ -244,15 +244,21 @@ class NarrowBananaSS:
         return np.array([y[0] ** 2 + t * t, (y[2] ** 2 + y[3] ** 2) / self.R ** 2])
 
 
-def _banana(settings, n_draws=20000, batch=None, run=None, seed=5):
-    inner = NarrowBananaSS()
+class GaussianSS(NarrowBananaSS):
+    """The same target without the curvature: Gaussian, ``Var y2 = S^2``."""
+
+    B = 0.0
+
+
+def _banana(settings, n_draws=20000, batch=None, run=None, seed=5, target=None):
+    inner = NarrowBananaSS() if target is None else target
     model = SumOfSquaresModel(inner, n_obs=(1, 1), sigma2=(1.0, 1.0), update_sigma=False,
                               channel_names=("a", "b"),
                               ss_batch=BatchSS(inner) if batch is None else batch)
     space = ParameterSpace(names=("y1", "y2", "y3", "y4"), x0=np.zeros(4), lower=[-20] * 4,
                            upper=[20] * 4)
     # the Laplace fit at the mode (y1 = 0, y2 = B): the curvature there
-    r = NarrowBananaSS
+    r = type(inner)
     lap = LaplaceInit(theta=np.array([0.0, r.B, 0, 0]),
                       cov=np.diag([1.0, r.S ** 2, r.R ** 2, r.R ** 2]),
                       cov_natural=None, sigma2=None, n_evals=0, success=True, message="test")
@@ -282,26 +288,35 @@ def test_shear_round_trip_and_unit_jacobian():
 
 
 def test_sheared_proposal_exact_on_a_narrow_banana(checker):
-    """The sheared Gaussian proposal (the default) samples a narrow curved ridge to its
-    closed-form moments, where the plain Gaussian proposal fitted to the same kind of draws
-    stays far too narrow: its chains agree (they share the proposal) but miss the ridge's
-    arms. Measured Var y2 / exact over seeds 5, 6, 7 (8192 draws per chain): 0.99, 0.95,
-    0.86 with the shear, 0.54, 0.67, 0.28 without; at twice the curvature (B = 0.3) 0.76,
-    0.56, 0.52 against 0.24-0.28: the shear narrows the gap, a stronger curvature than a
-    quadratic fitted to the draws can follow still leaves a short run too narrow."""
+    """The default proposal takes the shear on a narrow curved ridge (its held-out score
+    beats the plain Gaussian's) and samples it to its closed-form moments, where the plain
+    Gaussian proposal fitted to the same kind of draws stays far too narrow: its chains
+    agree (they share the proposal) but miss the ridge's arms. Measured Var y2 / exact over
+    seeds 5, 6, 7 (8192 draws per chain): 0.92, 1.10, 0.90 with the choice (the shear from
+    the second refit on), 0.54, 0.67, 0.28 without the shear; at twice the curvature
+    (B = 0.3) the shear measured 0.76, 0.56, 0.52 against 0.24-0.28: a stronger curvature
+    than a quadratic fitted to the draws can follow still leaves a short run too narrow.
+    On the same target without its curvature (a Gaussian) the plain component is kept."""
     r = NarrowBananaSS
     exact = np.diag([1.0, 2 * r.B ** 2 + r.S ** 2, r.R ** 2, r.R ** 2])
     # fixed length (checks rarely: they cost more than this cheap target)
     fixed = dict(stop_on_convergence=False, check_every=2048)
     res = _banana(IMHSettings(**fixed), n_draws=8192)
     checker(res, np.zeros(4), exact, k=5.0, min_ess=1000)
+    choices = res.info["shear_choices"]
+    assert choices[-1][3] is True and choices[-1][1] > 5 * choices[-1][2], choices
     plain = _banana(IMHSettings(shear=False, gauss_scale=1.0, **fixed), n_draws=8192)
     assert plain.posterior[..., 1].var() < 0.75 * exact[1, 1]
+    flat = _banana(IMHSettings(stop_on_convergence=False, check_every=512), n_draws=2048,
+                   target=GaussianSS())
+    assert flat.info["shear_choices"] and not any(c[3] for c in flat.info["shear_choices"])
+    checker(flat, np.zeros(4), np.diag([1.0, r.S ** 2, r.R ** 2, r.R ** 2]), k=5.0,
+            min_ess=500)
 
 
 def test_sheared_run_resumes_bit_identical(tmp_path):
-    """The shear is not stored: a resumed run refits it from the same rows (the last
-    adaptation's), so the draws are the same bit for bit."""
+    """The shear is not stored, only the choice to use it: a resumed run refits it from the
+    same rows (the last adaptation's), so the draws are the same bit for bit."""
     st = IMHSettings(stop_on_convergence=False, check_every=64)
     ref = _banana(st, n_draws=768)
     n_gen = (ref.draws.shape[1] - 1) // 8
@@ -310,5 +325,6 @@ def test_sheared_run_resumes_bit_identical(tmp_path):
         _banana(st, n_draws=768, batch=CrashAfter(NarrowBananaSS(), 2 * n_gen // 3, batch=True),
                 run=RunOptions(**run))
     meta = json.loads(str(np.load(tmp_path / "run.npz")["meta"][()]))
-    assert meta["shear_rows"] > 1 and not meta["done"]  # interrupted after a sheared refit
+    # interrupted after a refit that took the shear
+    assert meta["shear_rows"] > 1 and meta["use_shear"] and not meta["done"]
     same_imh(_banana(st, n_draws=768, run=RunOptions(resume=True, **run)), ref)
