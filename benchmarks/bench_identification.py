@@ -34,6 +34,14 @@ q05 below in 12 of 36; wall 236 / 164 / 153 s at that load (about 1.6x the evalu
 the 33 s runs above). ``--reference-file`` with a file written by ``--save-reference``
 compares imh variants with one stored AM run during development.
 
+2026-12-16, session 20 (2 cores shared, load about 6), the sheared/plain choice by held-out
+score (hydrolab.mcmc.imh, "the choice"), ``--only new --reference-file`` against the same AM
+run: seeds 1, 2, 3 converged after 2048 / 2048 / 2496 draws per chain, 8073 / 8128 / 9817
+evaluations, max R-hat 1.0073 / 1.0085 / 1.0100, min bulk ESS 724 / 600 / 686 (vs), 89.7 /
+73.9 / 69.9 per 1000 evaluations (11.7x AM's 5.96); largest |quantile difference| 1.84 /
+3.54 / 2.94 MC standard errors, q05 below AM's in 14 of 36, q95 in 22 of 36 (p = 0.24);
+wall 107 / 125 / 87 s at that load.
+
 SBC (``--sbc 20``, 2 s logs): datasets 0-2, 2 cores at load ~7-10 (about five times the
 machine's capacity asked for): 28/36 90 % intervals covered, 3 of them converged after
 4160-4864 draws per chain (the third hit the 5000 cap at R-hat 1.0146), ~200 s per dataset at
@@ -108,6 +116,24 @@ def _imh_settings(args):
     return IMHSettings(**json.loads(extra)) if extra else None
 
 
+def proposal_note(idata):
+    """How an ``imh`` run's proposal ended: sheared or plain Gaussian component, the row of
+    the last change and the number of changes (``hydrolab.mcmc.imh``, the choice); empty
+    for the other samplers."""
+    import json
+
+    ch = json.loads(idata.posterior.attrs.get("info", "{}")).get("shear_choices")
+    if not ch:
+        return ""
+    use, n, row = False, 0, 0  # a run starts with the plain component
+    for upto, _, _, now in ch:
+        if now != use:
+            use, n, row = now, n + 1, upto
+    if not n:
+        return "proposal plain throughout"
+    return f"proposal {'sheared' if use else 'plain'} from row {row} ({n} change(s))"
+
+
 def run_one(sampler, seed, args, draws=None, tune=None):
     """One end-to-end identification; returns its figures and the InferenceData."""
     tr, logs, pri = _problem()
@@ -130,7 +156,7 @@ def run_one(sampler, seed, args, draws=None, tune=None):
             "x0_ess": x0_ess, "phys_ess": phys_ess,
             "ess_per_1k": 1000.0 * worst["ess_bulk"] / total_evals(idata),
             "draws": int(idata.posterior.sizes["draw"]),
-            "converged": prov["convergence"]["converged"],
+            "converged": prov["convergence"]["converged"], "proposal": proposal_note(idata),
             "cover": {n: interval_contains(idata, n, getattr(tr, n), 0.99) for n in FREE}}, idata
 
 
@@ -142,7 +168,8 @@ def _line(r):
     return (f"{r['sampler']:>5} seed {r['seed']:>5}: {r['draws']:>6} draws/chain  wall "
             f"{r['wall']:7.1f} s  max R-hat {r['max_rhat']:.4f}  min bulk ESS "
             f"{r['min_ess']:6.0f} ({r['worst']})  {r['evals']:>7} evaluations  min ESS/1k ev "
-            f"{r['ess_per_1k']:7.2f}{cover}")
+            f"{r['ess_per_1k']:7.2f}{cover}"
+            + (f"  {r['proposal']}" if r.get("proposal") else ""))
 
 
 def compare(new, ref):
@@ -355,7 +382,7 @@ def sbc(n_datasets, args):
         dev = float(np.sum((lik(_truth_vector(lik, tr, logs))
                             - lik(np.array(prov["fit"]["theta"]))) / s2))
         print(f"  dataset {j}: {got}/{len(FREE)} covered (missed: {', '.join(missed) or '-'}), "
-              f"D = {dev:.1f}, {prov['convergence']['message']}, "
+              f"D = {dev:.1f}, {prov['convergence']['message']}, {proposal_note(idata)}, "
               f"{time.perf_counter() - t0:.0f} s so far; ranks "
               f"{' '.join(f'{u:.3f}' for u in ranks[-len(FREE):])}", flush=True)
     lo, hi = binom.ppf(0.005, n_int, 0.9), binom.ppf(0.995, n_int, 0.9)

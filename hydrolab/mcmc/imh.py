@@ -18,9 +18,10 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    ``C0`` the least-squares fit and its Laplace covariance; the heavy-tailed component
    (weight ``w``) keeps ``pi/q`` bounded in the tails (defensive mixture, Hesterberg 1995).
    ``G`` is the adapted Gaussian ``N(mu, c^2 C)`` (``c = gauss_scale``, slightly
-   over-dispersed), with ``shear`` (default) taken in the coordinates of a quadratic shear
-   fitted to the draws (:mod:`hydrolab.mcmc.shear`): a "banana" Gaussian that follows the
-   narrow curved ridges of the posterior. With ``log_proposal`` the mixture is defined on
+   over-dispersed), with ``shear`` (default) taken, when the last adaptation chose it
+   (step 3, the choice), in the coordinates of a quadratic shear fitted to the draws
+   (:mod:`hydrolab.mcmc.shear`): a "banana" Gaussian that follows the narrow curved ridges
+   of the posterior. With ``log_proposal`` the mixture is defined on
    the logarithm of the positive coordinates (log-normal there, Jacobian in its density).
 2. Each generation draws ``K M`` proposals (a fixed amount of random numbers per proposal),
    evaluates the in-bounds ones in one call of the model's ``ss_batch`` (out-of-bounds ones
@@ -38,7 +39,8 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    benchmark problem (12 physical + 12 initial-state parameters): adapting once only, 3 of
    12 short runs had a chain stuck for hundreds of rows (the friction parameters' posterior is
    skewed and truncated by the Fc bound, so a Gaussian fitted once is too light somewhere);
-   with the refits, 0 of 6. The shear is refit at the same points, to the same rows.
+   with the refits, 0 of 6. The shear is refit at the same points, to the same rows, and
+   used or not as the held-out choice below decides.
 
    Why the shear and the over-dispersion (measured on the same problem against a long AM
    run, 4 x 60 000 draws): the plain Gaussian, fitted to the posterior, is far too light
@@ -56,6 +58,36 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    or more); the log scale for
    all twelve physical parameters (k 4.7: the friction ridges are sums, which the log
    bends).
+
+   The choice between the sheared and the plain component [INFERRED; ``shear_select``]. The
+   shear that fixes the thesis-scale tails stalled the 2 s SBC posteriors of
+   ``benchmarks/bench_identification.py --sbc``: 18 of 20 runs at the 5000-draw cap. Measured
+   on SBC datasets 1 and 16 (stored draws, no model evaluation): with the shear the
+   acceptance rate was 0.097 / 0.139 with rejection runs of up to 81-98 rows (cap, R-hat
+   1.014 / 1.027), with the plain component 0.278 / 0.307 (converged after 4864 / 3968
+   draws). Fitting both components on two chains of the plain run and scoring them on the
+   other two, the shear is worse at every row count (sd of ``log pi/q`` 1.80 against 1.06 at
+   2048 rows per chain; 1.23 against 1.05 and 1.21 against 1.13 with every row), although
+   in-sample it looks as good: it overfits. Its ``d/4`` quadratics of 91 coefficients each
+   are fitted to rows that an independence chain repeats (acceptance 0.1-0.3), and the 2 s
+   posterior's curvature is too small for the fit to pay for its noise. Not the cause: the
+   chains do not fit different shears (one pooled fit), and ``gauss_scale = 1.15`` lowers
+   the plain component's held-out spread there (2.69 against 3.15 at the warm-up fit).
+   So each adaptation scores both candidates, fitted as the sampler fits them to the rows of
+   half the chains, on the later rows of the other half with the log-posterior the rows
+   carry (:func:`holding_spread`: ``log(E w E 1/w)``, ``w = pi/q``, i.e.
+   ``log(1 + chi^2(pi || q))``, the log of an independence chain's mean holding time) and
+   takes the shear when it scores 10 % lower (:data:`SHEAR_MARGIN`), at most
+   :data:`MAX_CHOICE_CHANGES` changes per run. The score, not the spread of ``log w``,
+   because the thesis-scale gain is in the upper tail of the weights: on a sheared
+   thesis-scale run (seed 1) the sd of ``log pi/q`` was 1.27 plain against 1.24 sheared at
+   the end, the score 2.8 against 2.0 (7.0 against 3.2-3.5 at 1024-1792 rows per chain);
+   on SBC datasets 1 / 16 the score was 1.21 / 1.35 plain against 1.65 / 1.50 sheared, and
+   the shear never scored lower. With the choice (three benchmark seeds against the same AM
+   run): 2048 / 2048 / 2496 draws per chain, 8073 / 8128 / 9817 evaluations (the shear
+   alone: 10767 / 13783 / 14247), largest quantile difference 1.84 / 3.54 / 2.94 Monte-Carlo
+   standard errors, q95 below AM's in 22 of 36, worst ESS per 1000 evaluations 69.9 (11.7x
+   AM's).
 4. Every ``check_every`` kept rows the rank-normalised split R-hat and the bulk ESS of every
    parameter are computed (Vehtari et al. 2021); the run stops as soon as both targets hold
    (``stop_on_convergence``; at ``confirm_checks`` consecutive checks), or at ``n_draws``

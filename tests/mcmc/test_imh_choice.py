@@ -9,8 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hydrolab.mcmc import IMHSettings, ParameterSpace
-from hydrolab.mcmc import imh
+from hydrolab.mcmc import IMHSettings, ParameterSpace, imh
 
 
 def test_holding_spread_closed_form():
