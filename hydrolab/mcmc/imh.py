@@ -156,6 +156,11 @@ MAX_CHOICE_CHANGES = 4
 #: alone; where the shear helps (a narrow banana, the thesis-scale identification) it
 #: lowers the score by 20-90 %].
 SHEAR_MARGIN = 0.1
+#: The choice is revisited when the rows per chain have grown by this factor since it was
+#: last made (a geometric schedule: a handful of choices per run, each on clearly more
+#: data; scoring both candidates costs two shear fits, 0.4-1.8 s at 1000-5000 rows per
+#: chain with 24 parameters on a loaded 2-core machine) [INFERRED].
+CHOICE_GROWTH = 1.25
 
 
 class MixtureProposal:
@@ -323,6 +328,7 @@ class IMHState:
     shear_rows: int = 0
     use_shear: bool = False
     choice_changes: int = 0
+    choice_rows: int = 0
     choices: list = field(default_factory=list)
     checks: list = field(default_factory=list)
     converged: bool = False
@@ -457,7 +463,8 @@ def _adapt(st: IMHState, task: IMHTask, upto: int):
             pass
     if task.settings.shear and st.shear_rows > 1:
         if task.settings.shear_select:
-            _choose_shear(st, task, st.shear_rows, mask)
+            if st.shear_rows >= CHOICE_GROWTH * st.choice_rows:
+                _choose_shear(st, task, st.shear_rows, mask)
         else:
             st.use_shear = True
     st.adapted = True
@@ -512,7 +519,9 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
     evaluation. With one chain, fitted on the first half of its rows and scored on the
     second. The shear is taken when its score is lower than the plain one's by the margin
     ``SHEAR_MARGIN`` and kept until the plain one's is the lower; the choice changes at most
-    ``MAX_CHOICE_CHANGES`` times in a run, so that the adaptation settles.
+    ``MAX_CHOICE_CHANGES`` times in a run, so that the adaptation settles. The caller makes
+    it at the adaptations where the rows have grown by ``CHOICE_GROWTH`` since the last one
+    (``st.choice_rows``).
     """
     K, _, d = st.chain.shape
     lp = _rows_log_post(st, upto)
@@ -551,6 +560,7 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
     if want != st.use_shear and st.choice_changes < MAX_CHOICE_CHANGES:
         st.use_shear = want
         st.choice_changes += 1
+    st.choice_rows = int(upto)
     st.choices.append([int(upto), score[False], score[True], bool(st.use_shear)])
 
 
@@ -621,7 +631,8 @@ def _save(path, st: IMHState, fingerprint):
     i = st.i
     meta = {"format": STATE_FORMAT, "fingerprint": fingerprint, "i": i,
             "adapted": st.adapted, "shear_rows": st.shear_rows, "use_shear": st.use_shear,
-            "choice_changes": st.choice_changes, "choices": st.choices, "checks": st.checks,
+            "choice_changes": st.choice_changes, "choice_rows": st.choice_rows,
+            "choices": st.choices, "checks": st.checks,
             "converged": st.converged,
             "done": st.done, "rng": st.rng.bit_generator.state}
     ckpt.write_npz_atomic(path, keep_previous=True, arrays={
@@ -660,6 +671,7 @@ def _load(path, task: IMHTask, post: Posterior):
     # it could be fitted
     st.use_shear = bool(meta.get("use_shear", task.settings.shear))
     st.choice_changes = int(meta.get("choice_changes", 0))
+    st.choice_rows = int(meta.get("choice_rows", 0))
     st.choices = meta.get("choices", [])
     st.checks = meta["checks"]
     st.converged = bool(meta["converged"])
