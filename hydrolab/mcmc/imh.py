@@ -73,12 +73,14 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    posterior's curvature is too small for the fit to pay for its noise. Not the cause: the
    chains do not fit different shears (one pooled fit), and ``gauss_scale = 1.15`` lowers
    the plain component's held-out spread there (2.69 against 3.15 at the warm-up fit).
-   So each adaptation scores both candidates, fitted as the sampler fits them to the rows of
+   So the adaptations at which the rows per chain have grown by :data:`CHOICE_GROWTH` since
+   the last choice score both candidates, fitted as the sampler fits them to the rows of
    half the chains, on the later rows of the other half with the log-posterior the rows
    carry (:func:`holding_spread`: ``log(E w E 1/w)``, ``w = pi/q``, i.e.
    ``log(1 + chi^2(pi || q))``, the log of an independence chain's mean holding time) and
    takes the shear when it scores 10 % lower (:data:`SHEAR_MARGIN`), at most
-   :data:`MAX_CHOICE_CHANGES` changes per run. The score, not the spread of ``log w``,
+   :data:`MAX_CHOICE_CHANGES` changes per run (between choices the chosen component is
+   refit at every adaptation, as before). The score, not the spread of ``log w``,
    because the thesis-scale gain is in the upper tail of the weights: on a sheared
    thesis-scale run (seed 1) the sd of ``log pi/q`` was 1.27 plain against 1.24 sheared at
    the end, the score 2.8 against 2.0 (7.0 against 3.2-3.5 at 1024-1792 rows per chain);

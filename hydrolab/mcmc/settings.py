@@ -199,10 +199,11 @@ class IMHSettings:
         per coefficient. A "banana" proposal that follows narrow curved ridges; measured in
         :mod:`hydrolab.mcmc.imh` (why the shear, and when).
     shear_select : bool, default True
-        At each adaptation, take the sheared component only when it beats the plain one on
-        held-out rows (the chains' halves cross-fitted; score ``log(E w E 1/w)`` of the
-        weights ``w = pi/q`` at the stored log-posteriors, no model evaluation), by a 10 %
-        margin; at most 4 changes of the choice in a run [INFERRED, measured in
+        Take the sheared component only when it beats the plain one on held-out rows (the
+        chains' halves cross-fitted; score ``log(E w E 1/w)`` of the weights ``w = pi/q``
+        at the stored log-posteriors, no model evaluation) by a 10 % margin, the choice
+        revisited whenever the rows have grown by 1.25x, with at most 4 changes in a run
+        [INFERRED, measured in
         :mod:`hydrolab.mcmc.imh`]. False: the shear whenever it can be fitted (the
         behaviour before the choice existed).
     adapt_weight : int, optional
