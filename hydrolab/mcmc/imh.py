@@ -78,7 +78,7 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    half the chains, on the later rows of the other half with the log-posterior the rows
    carry (:func:`holding_spread`: ``log(E w E 1/w)``, ``w = pi/q``, i.e.
    ``log(1 + chi^2(pi || q))``, the log of an independence chain's mean holding time) and
-   takes the shear when it scores 10 % lower (:data:`SHEAR_MARGIN`), at most
+   changes to the other candidate when it scores 10 % lower (:data:`SHEAR_MARGIN`), at most
    :data:`MAX_CHOICE_CHANGES` changes per run (between choices the chosen component is
    refit at every adaptation, as before). The score, not the spread of ``log w``,
    because the thesis-scale gain is in the upper tail of the weights: on a sheared
@@ -152,11 +152,11 @@ STATE_FORMAT = 1
 #: [INFERRED: 4 covers the sequences measured on the benchmark problems, where the
 #: choice settles after 0-3 changes].
 MAX_CHOICE_CHANGES = 4
-#: Relative margin by which the sheared component's held-out score must beat the plain one's
-#: before the shear is taken (it is dropped again only when the plain one scores lower)
-#: [INFERRED: on a Gaussian target in 4-D the two scores differ by up to 6 % on noise
-#: alone; where the shear helps (a narrow banana, the thesis-scale identification) it
-#: lowers the score by 20-90 %].
+#: Relative margin by which a candidate's held-out score must beat the one in use before the
+#: choice changes (either way) [INFERRED: on a Gaussian target in 4-D the two scores differ
+#: by up to 6 % on noise alone; where the shear helps (a narrow banana, the thesis-scale
+#: identification) it lowers the score by 20-90 %; on the thesis-scale draws the plain
+#: component came within 4 % of the shear late in a run].
 SHEAR_MARGIN = 0.1
 #: The choice is revisited when the rows per chain have grown by this factor since it was
 #: last made (a geometric schedule: a handful of choices per run, each on clearly more
@@ -519,8 +519,8 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
     and scored on the later rows ``upto // 2 .. upto`` of the other half, against the
     log-posterior the rows already carry (at the pooled mean error variances): no model
     evaluation. With one chain, fitted on the first half of its rows and scored on the
-    second. The shear is taken when its score is lower than the plain one's by the margin
-    ``SHEAR_MARGIN`` and kept until the plain one's is the lower; the choice changes at most
+    second. The choice changes when the other candidate's score is lower than that of the
+    one in use by the relative margin ``SHEAR_MARGIN`` (a run starts plain); it changes at most
     ``MAX_CHOICE_CHANGES`` times in a run, so that the adaptation settles. The caller makes
     it at the adaptations where the rows have grown by ``CHOICE_GROWTH`` since the last one
     (``st.choice_rows``).
@@ -555,8 +555,9 @@ def _choose_shear(st: IMHState, task: IMHTask, upto: int, mask):
             E = ev_rows.reshape(-1, d)
             vals.append(holding_spread(ev_lp.ravel() - q.log_density(E)))
         score[sheared] = float(np.mean(vals))
+    # change only when the other candidate scores lower by the margin (hysteresis)
     if st.use_shear:
-        want = score[True] <= score[False]
+        want = not score[False] < (1.0 - SHEAR_MARGIN) * score[True]
     else:
         want = score[True] < (1.0 - SHEAR_MARGIN) * score[False]
     if want != st.use_shear and st.choice_changes < MAX_CHOICE_CHANGES:

@@ -201,7 +201,8 @@ class IMHSettings:
     shear_select : bool, default True
         Take the sheared component only when it beats the plain one on held-out rows (the
         chains' halves cross-fitted; score ``log(E w E 1/w)`` of the weights ``w = pi/q``
-        at the stored log-posteriors, no model evaluation) by a 10 % margin, the choice
+        at the stored log-posteriors, no model evaluation) by a 10 % margin (and drop it
+        when the plain one wins by the same margin), the choice
         revisited whenever the rows have grown by 1.25x, with at most 4 changes in a run
         [INFERRED, measured in
         :mod:`hydrolab.mcmc.imh`]. False: the shear whenever it can be fitted (the

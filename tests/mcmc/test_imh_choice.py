@@ -85,3 +85,15 @@ def test_choice_changes_are_capped():
     st.choice_changes = imh.MAX_CHOICE_CHANGES
     imh._choose_shear(st, _task(st, 4), draws.shape[1], np.zeros(4, dtype=bool))
     assert st.use_shear is False and st.choices[-1][1] > 5 * st.choices[-1][2]
+
+
+def test_choice_changes_only_by_the_margin():
+    """Hysteresis: on the Gaussian, where the two scores are within 3 % (above), a run
+    already using the shear keeps it; on the banana one using the shear keeps it too, and
+    one that started plain takes it."""
+    for B, start, want in ((0.0, True, True), (0.2, True, True), (0.2, False, True)):
+        draws, lp = _banana_draws(B, np.random.default_rng(4))
+        st = _state(draws, lp, 4)
+        st.use_shear = start
+        imh._choose_shear(st, _task(st, 4), draws.shape[1], np.zeros(4, dtype=bool))
+        assert st.use_shear is want and st.choice_changes == int(start != want), (B, start)
