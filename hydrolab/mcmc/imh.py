@@ -305,7 +305,10 @@ class IMHState:
     (``i`` filled); ``x``, ``rest``, ``ss``, ``inv_s2``, ``lp``, ``logq``: each chain's current
     point (internal), the non-likelihood log-density, sums of squares, inverse error variances,
     log-posterior and proposal log-density; ``mu``, ``cov``: the Gaussian component of the
-    proposal; ``checks``: ``[kept, max R-hat, min ESS]`` of each convergence check.
+    proposal; ``use_shear``, ``choice_changes``, ``choice_rows``, ``choices``: the sheared/plain
+    choice in use, how often it changed, the rows per chain when it was last made, and
+    ``[rows, plain score, sheared score, use_shear]`` of each (:func:`_choose_shear`);
+    ``checks``: ``[kept, max R-hat, min ESS]`` of each convergence check.
     """
 
     rng: np.random.Generator
