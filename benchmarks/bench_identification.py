@@ -34,13 +34,16 @@ q05 below in 12 of 36; wall 236 / 164 / 153 s at that load (about 1.6x the evalu
 the 33 s runs above). ``--reference-file`` with a file written by ``--save-reference``
 compares imh variants with one stored AM run during development.
 
-2026-12-16, session 20 (2 cores shared, load about 6), the sheared/plain choice by held-out
-score (hydrolab.mcmc.imh, "the choice"), ``--only new --reference-file`` against the same AM
-run: seeds 1, 2, 3 converged after 2048 / 2048 / 2496 draws per chain, 8073 / 8128 / 9817
-evaluations, max R-hat 1.0073 / 1.0085 / 1.0100, min bulk ESS 724 / 600 / 686 (vs), 89.7 /
-73.9 / 69.9 per 1000 evaluations (11.7x AM's 5.96); largest |quantile difference| 1.84 /
-3.54 / 2.94 MC standard errors, q05 below AM's in 14 of 36, q95 in 22 of 36 (p = 0.24);
-wall 107 / 125 / 87 s at that load.
+2026-12-16, session 20 (2 cores shared), the sheared/plain choice by held-out score
+(hydrolab.mcmc.imh, "the choice"), ``--only new --reference-file`` against the same AM run:
+seeds 1, 2, 3 kept the plain component throughout and converged after 2048 / 2048 / 2496
+draws per chain, 8073 / 8128 / 9817 evaluations, max R-hat 1.0073 / 1.0085 / 1.0100, min
+bulk ESS 724 / 600 / 686 (vs), 89.7 / 73.9 / 69.9 per 1000 evaluations (11.7x AM's 5.96);
+largest |quantile difference| 1.84 / 3.54 / 2.94 MC standard errors, q05 below AM's in 14
+of 36, q95 in 22 of 36 (p = 0.24); wall 56 / 43 / 30 s (median 42.7 s) at that load.
+``--sbc 20``: 205/240 90 % intervals cover (band [203, 227]), 3 runs at the cap, rank
+chi-square p = 0.25, 218064 evaluations, 680 s loaded (with the shear always: 199/240, 18 at
+the cap, p = 0.031, 303119 evaluations, 1029 s).
 
 SBC (``--sbc 20``, 2 s logs): datasets 0-2, 2 cores at load ~7-10 (about five times the
 machine's capacity asked for): 28/36 90 % intervals covered, 3 of them converged after

@@ -85,11 +85,22 @@ Algorithm (``K`` chains, ``M = lanes // K`` proposals per chain and generation):
    thesis-scale run (seed 1) the sd of ``log pi/q`` was 1.27 plain against 1.24 sheared at
    the end, the score 2.8 against 2.0 (7.0 against 3.2-3.5 at 1024-1792 rows per chain);
    on SBC datasets 1 / 16 the score was 1.21 / 1.35 plain against 1.65 / 1.50 sheared, and
-   the shear never scored lower. With the choice (three benchmark seeds against the same AM
-   run): 2048 / 2048 / 2496 draws per chain, 8073 / 8128 / 9817 evaluations (the shear
-   alone: 10767 / 13783 / 14247), largest quantile difference 1.84 / 3.54 / 2.94 Monte-Carlo
-   standard errors, q95 below AM's in 22 of 36, worst ESS per 1000 evaluations 69.9 (11.7x
-   AM's).
+   the shear never scored lower. Measured with the choice (2 cores, shared):
+
+   - ``--sbc 20``: 205 of 240 90 % intervals cover the truth (99 % band [203, 227]), 3 runs
+     at the 5000-draw cap (max R-hat 1.013-1.015), rank chi-square p = 0.25, 218 064
+     evaluations, 680 s loaded (the shear whenever it could be fitted: 199 / 240, 18 at the
+     cap, p = 0.031, 303 119 evaluations, 1029 s); 16 runs stayed plain throughout, 4 took
+     the shear at the first choice (513 rows per chain) and dropped it at the next (705);
+   - the thesis-scale benchmark, three seeds against the same AM run: plain throughout
+     (the shear did not win by the margin before convergence), 2048 / 2048 / 2496 draws per
+     chain, 8073 / 8128 / 9817 evaluations (the shear always: 10767 / 13783 / 14247),
+     largest quantile difference 1.84 / 3.54 / 2.94 Monte-Carlo standard errors (the plain
+     component at ``gauss_scale = 1`` measured 2.83 / 3.48 / 4.31), q95 below AM's in 22
+     of 36, worst ESS per 1000 evaluations 69.9 (11.7x AM's). So there the over-dispersion,
+     not the shear, keeps the tails: the shear stays for posteriors whose held-out score
+     it lowers by the margin (the narrow banana of the tests).
+
 4. Every ``check_every`` kept rows the rank-normalised split R-hat and the bulk ESS of every
    parameter are computed (Vehtari et al. 2021); the run stops as soon as both targets hold
    (``stop_on_convergence``; at ``confirm_checks`` consecutive checks), or at ``n_draws``
