@@ -46,8 +46,10 @@ floor; a misfit inflates it), else 1 (the stated noise). [INFERRED: our construc
 thesis gives no uncertainty for its matrices.]
 
 Automatic choice (:func:`choose_model`), by default an information criterion: the Bayesian evidence
-(marginal likelihood, :func:`log_evidence`) of each model the loadings identify, every unknown
-under the same drift prior σ_d (and load offsets under 1 % FS); taken simplest first, a model with
+(marginal likelihood, :func:`log_evidence`) of each model the loadings identify, every drift
+scale integrated out on the same grids (the gains of the structured models on the gain grid of
+``gauge-gain+element``; ``full`` under σ_d, load offsets without a tare under 1 % FS); taken
+simplest first, a model
 later in the order wins only with a log Bayes factor above 3 over the current choice ("strong"
 on the scale of Kass & Raftery 1995), above 5 ("very strong") when it has more unknowns than the
 session has equations — except against a model with as many unknowns (offsets counted), which
@@ -71,8 +73,14 @@ unknowns: it nests ``element`` (s_g → 0) and keeps the gain structure, and a c
 gauge-gain session (a log Bayes factor of 6 for the element residuals was seen on the Nano43)
 must not hand the fit to 36 free elements on a small Bayes factor (+0.3 there): ``element`` must
 beat it by the same factor 3.
-[INFERRED: the hierarchical model, its grids and its place in the order are ours.] Evidence
-penalises unknowns the data do not need, so 3 loadings under a gauge-gain drift choose
+The bars are guarded by the held-out loadings: an element model (:data:`CV_GUARDED`) with no
+more unknowns than the session has equations (``element`` from 6 loadings on) replaces the
+current choice on any positive log Bayes factor when its leave-one-loading-out error is also
+smaller — six loadings planned for an element drift were seen to fit ``gauge-gain+offset``
+nearly as well, below the bar, where it cost up to 4.7 % FS (figures in
+:func:`_choose_by_evidence`).
+[INFERRED: the hierarchical model, its grids, its place in the order and the guard are ours.]
+Evidence penalises unknowns the data do not need, so 3 loadings under a gauge-gain drift choose
 ``gauge-gain`` and 6 under element drift choose ``element`` or ``gauge-gain+element``. The
 alternative ``selection="cv"`` is leave-one-loading-out cross-validation: every model that can be
 fitted from ``n − 1`` loadings predicts the held-out loading; the score is the RMS prediction error
@@ -104,7 +112,8 @@ from hydrolab.calibration.hierarchical import (
 )
 from hydrolab.errors import ParameterError
 
-__all__ = ["DRIFT_MODELS", "EVIDENCE_ORDER", "HIERARCHICAL", "SCALED", "UnderdeterminedError",
+__all__ = ["DRIFT_MODELS", "EVIDENCE_ORDER", "HIERARCHICAL", "SCALED", "SCALED_EVIDENCE",
+           "CV_GUARDED", "UnderdeterminedError",
            "DriftProblem", "DriftFit", "prior_groups", "map_scales",
            "fit_drift",
            "has_offset", "choose_model", "log_evidence", "fit_with_choice", "ModelChoice",
@@ -124,6 +133,13 @@ HIERARCHICAL = ("gauge-gain+element",)
 #: element drift scale of ``element``, both scales of ``gauge-gain+element`` and, after a tare,
 #: the offset scale of ``gauge-gain+offset``.
 SCALED = ("gauge-gain+offset", "gauge-gain+element", "element")
+#: Models whose gain scale the evidence (not the fit) integrates out on ``GAIN_GRID_PCT``, as
+#: the scales of :data:`SCALED` are (:func:`log_evidence`).
+SCALED_EVIDENCE = ("gauge-gain", "axis-gain", "gauge-gain+offset")
+#: Models that may replace the current choice below their Bayes-factor bar when the held-out
+#: loadings agree (:func:`_choose_by_evidence`): the element models, whose drift reaches
+#: every element.
+CV_GUARDED = ("gauge-gain+element", "element", "full")
 
 
 class UnderdeterminedError(ParameterError):
@@ -524,19 +540,32 @@ def log_evidence(problem: DriftProblem, model: str, *,
     """Log marginal likelihood of a drift model (Bayesian evidence), up to a shared constant.
 
     In the weighted units of :meth:`DriftProblem.design` the equations are
-    ``y = X·θ + e``, ``e ~ N(0, I)``; with the prior ``θ ~ N(0, Λ)`` — every matrix unknown
-    ``σ_d = drift_prior_pct`` (relative gains and elements; the ``full`` model's additive
-    unknowns in units of each row's largest element), every load offset
-    ``offset_prior_pct_fs`` of full scale — ``y ~ N(0, I + X·Λ·Xᵀ)`` and
+    ``y = X·θ + e``, ``e ~ N(0, I)``; with the prior ``θ ~ N(0, Λ)`` —
+    ``y ~ N(0, I + X·Λ·Xᵀ)`` and
 
         log p(y | model) = −½·yᵀ(I + XΛXᵀ)⁻¹y − ½·log det(I + XΛXᵀ) − (6n/2)·log 2π.
 
-    A model with more unknowns spreads its prior over more data sets, so it wins only when the
-    data need it (MacKay 1992, "Bayesian interpolation").
+    Every drift scale is integrated out on the same grids (:data:`SCALED_EVIDENCE`): the gains
+    of ``gauge-gain``, ``axis-gain`` and ``gauge-gain+offset`` on the gain grid of the
+    hierarchical model (``GAIN_GRID_PCT``, log-uniform), as the element scale of ``element``
+    and both scales of ``gauge-gain+element`` are, and the post-tare offsets of
+    ``gauge-gain+offset`` on their grid; only the ``full`` model's additive unknowns keep the
+    stated ``σ_d = drift_prior_pct`` (in units of each row's largest element) and load offsets
+    without a tare ``offset_prior_pct_fs`` of full scale. A model with more unknowns spreads
+    its prior over more data sets, so it wins only when the data need it (MacKay 1992,
+    "Bayesian interpolation").
+
+    [INFERRED: before, the structured models took the stated σ_d (3 %) as a known scale while
+    ``element`` paid the Occam factor of not knowing its own; on 200 drifted copies of every
+    file of the corpus (two seeds, gauge-offset drift from 3 loadings) the consistent
+    integration lowered the worst case from 2.83 / 2.03 to 1.49 / 1.50 % FS (``axis-gain``
+    picked by chance on the Nano17), and left the gauge-gain and mixed scenarios' maxima
+    unchanged.]
     """
-    if prior_groups(problem, model, offset_prior_pct_fs) is not None:
-        return _hier_posterior(problem, model, offset_prior_pct_fs).log_evidence
     X, y, _ = problem.design(model)
+    groups = _evidence_groups(problem, model, offset_prior_pct_fs)
+    if groups is not None:
+        return marginalise_scales(X, y, *groups).log_evidence
     p = n_params(model)
     lam = np.full(X.shape[1], (problem.drift_prior_pct / 100) ** 2)
     lam[p:] = (offset_prior_pct_fs / 100) ** 2
@@ -544,6 +573,24 @@ def log_evidence(problem: DriftProblem, model: str, *,
     L = np.linalg.cholesky(S)
     a = np.linalg.solve(L, y)
     return float(-0.5 * a @ a - np.sum(np.log(np.diag(L))))
+
+
+def _evidence_groups(problem: DriftProblem, model: str, offset_prior_pct_fs: float = 1.0):
+    """The scale groups the evidence integrates out (:func:`log_evidence`): those of the fit
+    (:func:`prior_groups`) plus the gain scale of the models of :data:`SCALED_EVIDENCE`."""
+    groups = prior_groups(problem, model, offset_prior_pct_fs)
+    if model not in SCALED_EVIDENCE:
+        return groups
+    p = n_params(model)
+    if groups is None:
+        q = p + (6 if has_offset(model, problem.tare) else 0)
+        fixed = np.full(q, np.nan)
+        fixed[p:] = (offset_prior_pct_fs / 100) ** 2
+        groups = ({}, fixed)
+    g, fixed = groups
+    fixed = np.array(fixed, float)
+    fixed[:p] = np.nan
+    return {"gain": (np.arange(p), np.asarray(GAIN_GRID_PCT, float)), **g}, fixed
 
 
 def choose_model(problem: DriftProblem, candidates=DRIFT_MODELS, *,
@@ -667,10 +714,24 @@ def _identified_evidence(problem: DriftProblem, cands) -> dict:
 def _choose_by_evidence(problem: DriftProblem, cands, scores, zscale, *, strong: float,
                         very_strong: float) -> ModelChoice:
     """Simplest first, a model later in the order replaces the current choice only with a log
-    Bayes factor above its bar (module docstring)."""
+    Bayes factor above its bar (module docstring), or — the cross-validation guard — a model of
+    :data:`CV_GUARDED` with no more unknowns than the session has equations replaces it with
+    any positive log Bayes factor when its leave-one-loading-out error is also smaller.
+
+    [INFERRED: the guard. Six loadings planned for an element drift fit a structured model
+    (``gauge-gain+offset`` with its offsets at 0.7–2 % FS, ``gauge-gain``, ``axis-gain``)
+    about as well as the element models, whose larger evidence (log Bayes factor +1 to +2.6)
+    stayed below the bar, while the structured fit was off by 1.5–4.7 % FS on the envelope.
+    Two criteria that each favour the element model, the evidence and the held-out loadings,
+    are required together. On 200 copies of every file of the corpus (seeds 2015 and 3015,
+    element drift from 6 loadings) the worst case went 4.67 / 1.56 → 1.50 / 1.32 % FS and the
+    copies above 1 % FS 24 / 20 → 18 / 18 of 1400, against 17 / 16 for the element posterior
+    mean (the true model); with 3 loadings (18 equations, fewer than the 36 element unknowns)
+    it never applies, so the gauge-gain, gauge-offset and mixed sessions keep their choice.]
+    """
     n = problem.n
     evid = _identified_evidence(problem, cands)
-    best = None
+    best, guarded = None, None
     for m in (c for c in EVIDENCE_ORDER if c in evid):
         if best is None:
             best = m
@@ -679,6 +740,11 @@ def _choose_by_evidence(problem: DriftProblem, cands, scores, zscale, *, strong:
         same = k_m == _n_unknowns(best, problem.tare) and m != "axis-gain"
         bar = 0.0 if same else very_strong if k_m > 6 * n else strong
         if evid[m] > evid[best] + bar:
+            best, guarded = m, None
+        elif (m in CV_GUARDED and k_m <= 6 * n and evid[m] > evid[best]
+              and isinstance(scores.get(m), float) and isinstance(scores.get(best), float)
+              and scores[m] < scores[best]):
+            guarded = (best, evid[m] - evid[best], scores[m], scores[best])
             best = m
     order = sorted(evid, key=evid.get, reverse=True)
     runner = next((m for m in order if m != best), None)
@@ -687,6 +753,10 @@ def _choose_by_evidence(problem: DriftProblem, cands, scores, zscale, *, strong:
         why += (f" (log Bayes factor {evid[best] - evid[runner]:+.3g} against {runner}; a "
                 f"model later in the order needs > {strong:g}, > {very_strong:g} with more "
                 f"unknowns than the {6 * n} equations)")
+    if guarded is not None:
+        why += (f"; below the bar against {guarded[0]} (log Bayes factor {guarded[1]:+.3g}) "
+                f"but also the smaller leave-one-loading-out error, {guarded[2]:.3g} against "
+                f"{guarded[3]:.3g} % FS RMS")
     return ModelChoice(best, scores, why, zscale, evid)
 
 

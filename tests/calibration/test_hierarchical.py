@@ -150,3 +150,32 @@ def test_more_loadings_do_not_hurt_the_synthetic_omega160():
                                   val, ranges=base.ranges).worst_pct_fs for k in (4, 5, 6)])
     m = np.mean(errs, axis=0)
     assert np.all(np.diff(m) <= 0.02 * m[:-1] + 0.01), m
+
+
+def test_structured_evidence_integrates_the_gain_scale_like_the_hierarchical_model():
+    """The evidence of gauge-gain, axis-gain and gauge-gain+offset averages the data-space
+    Gaussian evidence over the gain grid of the hierarchical model (log-uniform), as
+    ``element`` and ``gauge-gain+element`` do for their scales: computed here point by point
+    with the independent y-space formula (offsets on their grid for the tare'd offset model).
+    Tolerance: 1e-8 absolute on values of order 10², round-off of two Cholesky paths."""
+    from hydrolab.calibration.hierarchical import GAIN_GRID_PCT, OFFSET_GRID_PCT_FS
+
+    base = SensorModel.from_calfile(read_cal(ATI / "FT24092.cal"))
+    rng = np.random.default_rng(3)
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    true = drifted_copy(base, "gauge-offset", rng)
+    pr = drift_problem(base.matrix, scenario_session(true, fx[10:14], "gauge-offset", seed=rng),
+                       ranges=base.ranges, settings=ST)
+
+    def grid_mean(values):
+        v = np.asarray(values)
+        return v.max() + np.log(np.mean(np.exp(v - v.max())))
+
+    for model in ("gauge-gain", "axis-gain"):
+        X, y, _ = pr.design(model)
+        e = [_yspace_log_evidence(X, y, np.full(6, (g / 100) ** 2)) for g in GAIN_GRID_PCT]
+        assert abs(log_evidence(pr, model) - grid_mean(e)) < 1e-8
+    X, y, _ = pr.design("gauge-gain+offset")
+    e = [_yspace_log_evidence(X, y, np.r_[np.full(6, (g / 100) ** 2), np.full(6, (o / 100) ** 2)])
+         for g in GAIN_GRID_PCT for o in OFFSET_GRID_PCT_FS]
+    assert abs(log_evidence(pr, "gauge-gain+offset") - grid_mean(e)) < 1e-8

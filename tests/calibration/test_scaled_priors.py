@@ -123,12 +123,14 @@ def test_element_scale_is_learnt_not_stated():
 
 
 def test_the_evidence_bars_of_the_choice_rule(monkeypatch):
-    """The choice rule with given evidences: gauge-gain is tried first (the commonest drift);
-    axis-gain, with as many unknowns, must still beat it by a log Bayes factor above 3 (+2.5 is
-    not enough, +3.5 is); the 12-unknown gauge-gain+offset needs a log Bayes factor above 3
-    over the choice (+2.5 is not enough), and element (36 unknowns) beats it with +4;
-    gauge-gain+element, with more unknowns than the session's equations, needs more than 5;
-    element does not replace gauge-gain+element, earlier in the order, with +0.5."""
+    """The choice rule with given evidences and held-out errors: gauge-gain is tried first (the
+    commonest drift); axis-gain, with as many unknowns, must still beat it by a log Bayes
+    factor above 3 (+2.5 is not enough, +3.5 is); the 12-unknown gauge-gain+offset needs a log
+    Bayes factor above 3 over the choice (+2.5 is not enough), and element (36 unknowns) beats
+    it with +4; gauge-gain+element, with more unknowns than the session's equations, needs more
+    than 5; element does not replace gauge-gain+element, earlier in the order, with +0.5 —
+    unless its leave-one-loading-out error is also smaller (the cross-validation guard, which
+    never helps a model with more unknowns than the 36 equations, nor a structured one)."""
     from hydrolab.calibration import drift
 
     base = SensorModel.from_calfile(read_cal(ATI / "FT24092.cal"))
@@ -137,7 +139,12 @@ def test_the_evidence_bars_of_the_choice_rule(monkeypatch):
     pr = drift_problem(base.matrix, ses, ranges=base.ranges, settings=ST)
     fake = {"axis-gain": 0.0, "gauge-gain": 1.0, "gauge-gain+offset": 3.5,
             "gauge-gain+element": 2.0, "element": 5.0, "full": -50.0}
+    # held-out errors rising with the unknowns: the guard stays out of the bar checks
+    cv = {"axis-gain": 0.5, "gauge-gain": 0.5, "gauge-gain+offset": 0.6,
+          "gauge-gain+element": 0.7, "element": 0.8, "full": "needs 7 loadings"}
     monkeypatch.setattr(drift, "log_evidence", lambda problem, model, **kw: fake[model])
+    monkeypatch.setattr(drift, "_cross_validate",
+                        lambda problem, cands: ({m: cv[m] for m in cands}, {}))
     cands = ("axis-gain", "gauge-gain", "gauge-gain+offset")
     assert choose_model(pr, cands).model == "gauge-gain"
     fake["axis-gain"] = 3.5
@@ -154,3 +161,55 @@ def test_the_evidence_bars_of_the_choice_rule(monkeypatch):
     fake["gauge-gain+element"], fake["element"] = 6.5, 7.0
     assert choose_model(pr, cands + ("gauge-gain+element", "element")).model == \
         "gauge-gain+element"
+    # the guard: element +0.5 over gauge-gain+element with the smaller held-out error wins
+    cv["element"] = 0.65
+    ch = choose_model(pr, cands + ("gauge-gain+element", "element"))
+    assert ch.model == "element" and "leave-one-loading-out error" in ch.reason
+    # ... but not with a negative log Bayes factor, and never for a structured model
+    fake["element"] = 6.0
+    assert choose_model(pr, cands + ("gauge-gain+element", "element")).model == \
+        "gauge-gain+element"
+    fake.update({"gauge-gain+offset": 2.5, "gauge-gain+element": -9.0, "element": -9.0})
+    cv["gauge-gain+offset"] = 0.1
+    assert choose_model(pr, cands).model == "gauge-gain"
+    # gauge-gain+element with the smaller held-out error and +4.5 (< 5): 42 unknowns > 36
+    fake["gauge-gain+element"], cv["gauge-gain+element"] = 5.5, 0.05
+    assert choose_model(pr, cands + ("gauge-gain+element",)).model == "gauge-gain"
+
+
+def test_held_out_loadings_guard_the_evidence_against_a_structured_fit():
+    """Omega160, element drift 3 %, the 6 loadings planned for it, copy 29 of seed 2021 (the
+    stream of the 200-copy measurement in the evidence docstring). The structured
+    gauge-gain+offset fits the six loadings nearly as well as the element models (the element
+    model's log Bayes factor over it is positive but below the bar of 3), yet it is off by
+    1.8 % FS on the envelope; the old rule kept it. Element has both the larger evidence and
+    the smaller leave-one-loading-out error, so the guard takes it: auto then equals the
+    element posterior mean (least squares in the true model) and stays below 1 % FS
+    (0.52 measured)."""
+    from hydrolab.calibration.sensor import synthetic_omega160
+
+    base = synthetic_omega160(seed=0)
+    R = base.ranges
+    fx = unsaturated(base, standard_fixtures(R))
+    plan = fx[plan_loadings(prior_problem(base.matrix, R, ST), fx, 6, model="element",
+                            n_points=PLAN_POINTS)]
+    rng = np.random.default_rng(2021)
+    for _ in range(30):
+        vl = unsaturated(base, scale_into_envelope(random_design(300, seed=rng), R,
+                                                   fill=0.95).physical, scale=False)
+        true = drifted_copy(base, "element", rng)
+        val = true.session(vl, seed=rng)
+        ses = scenario_session(true, plan, "element", load_error_pct_fs=0.5, seed=rng)
+    pr = drift_problem(base.matrix, ses, ranges=R, settings=ST)
+    r = recalibrate(base.matrix, ses, ranges=R, settings=ST, predict=False)
+    ev, cv = r.choice.log_evidence, r.choice.scores
+    assert 0 < ev["element"] - ev["gauge-gain+offset"] < 3
+    assert cv["element"] < cv["gauge-gain+offset"]
+    assert r.model == "element" and "leave-one-loading-out error" in r.choice.reason
+
+    def worst(C):
+        return error_report(C, val, ranges=R).worst_pct_fs
+
+    assert worst(fit_drift(pr, "gauge-gain+offset").matrix) > 1.5
+    np.testing.assert_allclose(r.matrix, fit_drift(pr, "element").matrix, rtol=1e-12)
+    assert worst(r.matrix) < 1.0
