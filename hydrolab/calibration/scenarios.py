@@ -64,7 +64,14 @@ __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "rea
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
              "gauge-offset": ("gauge-gain+offset", 3), "mixed": ("gauge-gain+element", 3)}
-#: Envelope loads of the planning criterion (the I-optimal plans of each scenario).
+#: Envelope loads of the planning criterion (the I-optimal plans of each scenario). [INFERRED:
+#: the criterion is the worst predicted variance over these loads (minimax over the envelope,
+#: :func:`~hydrolab.calibration.nextload.plan_loadings`). Measured for the element scenario on
+#: 200 copies of every file, seeds 2015 and 3015, least squares in the true model: the average
+#: predicted variance over the envelope (per axis, relative to FS²) gave 8 / 13 copies above
+#: 1 % FS of 1400 against 20 / 19, but a larger worst case on the Nano43 (1.36 / 1.19 against
+#: 1.23 / 0.96), the Omega160 and the Gamma; fixtures at the compound limit (fill 1.0 instead of
+#: 0.95) gave 21 / 28 (Nano17 17 / 25 against 8 / 13). Neither was kept.]
 PLAN_POINTS = 300
 #: Methods compared in every scenario.
 METHODS = ("auto", "ccd", "ridge", "ls-true", "gauge-ls", "plain-ls")
