@@ -327,7 +327,7 @@ class CosimResult:
         Search rounds started.
     convergence : tuple of (float, ndarray)
         Time and best-cost history of every search round's proposal.
-    estimates : ndarray (n, 11)
+    estimates : ndarray (n, 13)
         The learned simulator's ``(t, values, std)`` every 0.1 s (:meth:`estimate`).
     gains0 : tuple
         The baseline gains the run started from.
@@ -345,7 +345,7 @@ class CosimResult:
     realtime: dict | None
     rounds: int
     convergence: tuple = ()
-    estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 11)))
+    estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 13)))
     gains0: tuple = ()
     options: ModelOptions = field(default_factory=ModelOptions)
     sensor_faults: tuple = ()

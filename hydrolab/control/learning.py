@@ -21,10 +21,21 @@ simulator in parallel with the real system (Figs. 3-4) but does not say how it i
   bristle never reaches its steady deflection ``g/σ0 ≈ 2 m`` and Fc enters only through the
   slow relaxation rate; it keeps the simulator's value (a friction increase shows up in
   ``kv`` and ``m`` instead).
-* ``cs`` by RLS on the two chamber flow balances (Eq. 6 and Eq. 9 rearranged):
-  ``A1 v + (V1/β1) ṗ1 + Li (p1 − p2) + l1 (p1 − pt) = cs φ1`` and
-  ``A2 v − (V2/β2) ṗ2 + Li (p1 − p2) − l2 (p2 − pt) = cs φ2``, with ``φ = us sign(Δp)
-  sqrt|Δp|`` across the open metering edge (Eq. 6), filtered alike.
+* ``cs`` and the effective bulk modulus (``Emax`` of Eq. 10) by one RLS on the two chamber
+  flow balances (Eq. 6 and Eq. 9 rearranged):
+  ``cs φ1 − κ V1 dG1/dt = A1 v + Li (p1 − p2) + l1 (p1 − pt)`` and
+  ``cs φ2 + κ V2 dG2/dt = A2 v + Li (p1 − p2) − l2 (p2 − pt)``, with ``φ = us sign(Δp)
+  sqrt|Δp|`` across the open metering edge (Eq. 6), ``G(p) = ∫ dp/β(p)`` the compressibility
+  potential of the simulator's Eq. 10 (so ``V dG/dt = (V/β) ṗ``; summed sample by sample
+  with β at the midpoint of the *measured* pressures) and ``κ = Emax_sim / Emax_real``
+  (Eq. 10 is proportional to Emax), all filtered alike. Taking β at the filtered pressures
+  instead biased the estimate by up to +7 % at the ramp's reversals (measured, seed 1), the
+  log law being curved where the pressures swing. The oil's stiffness sets the hydraulic
+  natural frequency: measured on the mass scenario (seed 2, from 7 s), the offline-tuned PID
+  rings at 8 Hz on the real plant after the mass step (1.9e-6 m² s over 2.5 s); the
+  simulator with the learned mass, kv and cs but its own Emax (8 % stiffer than the real
+  oil) predicts 0.26e-6 m² s there, with the real Emax 2.1e-6. So the gate saw no gain to be
+  had [INFERRED: the thesis identifies Emax offline only].
 
 Samples near a velocity reversal (|v| below ``v_min``) are skipped in the friction regression:
 there the bristle's pre-sliding dynamics (Eq. 4), which the steady friction law ignores,
@@ -52,7 +63,7 @@ from hydrolab.plant.model import bulk_modulus
 from hydrolab.plant.params import ServoParams
 
 #: the parameters the learner tracks, in the order of :attr:`PlantLearner.names`
-LEARNED = ("ps", "m", "Fc", "kv", "cs")
+LEARNED = ("ps", "m", "Fc", "kv", "cs", "Emax")
 #: smallest filtered orifice regressor |us sqrt(Δp)| used in the flow regression (V Pa^½):
 #: a closed spool carries no information on cs
 PHI_MIN = 20.0
@@ -70,6 +81,11 @@ class LearnerSettings:
         Corner of the state-variable filter (rad/s); default 60.
     memory : float
         Forgetting time constant of the RLS (s): ``λ = 1 − dt/memory``; default 1.
+    flow_memory : float
+        Forgetting time constant (s) of the flow-balance RLS (``cs`` and ``Emax``: the
+        valve's and the oil's properties, which drift slowly if at all); default 5 [INFERRED:
+        measured with 1 s, the Emax estimate swung ±7 % with the excitation of the chamber
+        pressures' rates (the quiet stretches of a ramp excite them little)].
     v_min : float
         Friction regression skips samples with |v| below this (m/s); default 0.02.
     v_eps : float
@@ -84,24 +100,26 @@ class LearnerSettings:
     enabled : bool
         ``False``: the simulator keeps its initial parameters (the ablation).
     used : tuple of str
-        The estimates the learned simulator takes over: default ``ps, m, kv, cs`` (all but
-        the unidentifiable ``Fc``).
+        The estimates the learned simulator takes over: default ``ps, m, kv, cs, Emax``
+        (all but the unidentifiable ``Fc``).
     """
 
     omega: float = 30.0
     memory: float = 1.0
+    flow_memory: float = 5.0
     v_min: float = 0.02
     v_eps: float = 0.005
     tau_ps: float = 0.02
     warmup: float = 0.5
     change_rel: float = 0.03
     enabled: bool = True
-    used: tuple = ("ps", "m", "kv", "cs")
+    used: tuple = ("ps", "m", "kv", "cs", "Emax")
 
     def __post_init__(self):
         if not set(self.used) <= set(LEARNED):
             raise ParameterError(f"LearnerSettings.used must be among {LEARNED}, got {self.used}")
-        for name in ("omega", "memory", "v_min", "v_eps", "tau_ps", "warmup", "change_rel"):
+        for name in ("omega", "memory", "flow_memory", "v_min", "v_eps", "tau_ps", "warmup",
+                     "change_rel"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v <= 0:
@@ -198,7 +216,7 @@ class _RLS:
 
 
 class PlantLearner:
-    """Streaming estimates of ``ps, m, Fc, kv, cs`` from the measured real signals.
+    """Streaming estimates of ``ps, m, Fc, kv, cs, Emax`` from the measured real signals.
 
     Parameters
     ----------
@@ -224,12 +242,15 @@ class PlantLearner:
         lam = 1.0 - self.dt / self.s.memory
         p = params
         self._mot = _RLS([p.m, max(p.kv, 10.0)], 1.0, lam)
-        self._flow = _RLS([p.cs], 1.0, lam)
+        # (cs, κ = Emax_sim / Emax_real), forgetting over ``flow_memory``
+        self._flow = _RLS([p.cs, 1.0], 1.0, 1.0 - self.dt / self.s.flow_memory)
         self._z = 0.0
         self._v = 0.0
         self._xp = 0.0
-        # filtered signals: xp, force, Fs-term, Fc-regressor, p1, p2, flow regressors (2), leaks
+        # filtered signals: xp, force, bristle, G1, p1, p2, flow regressors (2), G2
         self._f = _SVF(9, self.s.omega, self.dt)
+        self._G = [0.0, 0.0]
+        self._pp = None
         self.ps = p.ps
         self._ps_var = 0.0
         self.k = 0
@@ -241,16 +262,21 @@ class PlantLearner:
         """Current estimates in the order of :attr:`names`."""
         if not self.s.enabled or self.k * self.dt < self.s.warmup:
             p = self.p0
-            return np.array([self.ps if self.s.enabled else p.ps, p.m, p.Fc, p.kv, p.cs])
+            return np.array([self.ps if self.s.enabled else p.ps, p.m, p.Fc, p.kv, p.cs,
+                             p.Emax])
         m, kv = self._mot.theta
-        return np.array([self.ps, m, self.p0.Fc, kv, self._flow.theta[0]])
+        cs, kappa = self._flow.theta
+        return np.array([self.ps, m, self.p0.Fc, kv, cs, self.p0.Emax / max(kappa, 0.2)])
 
     def std(self) -> np.ndarray:
         """Standard errors of the estimates (0 before the warm-up)."""
         if not self.s.enabled or self.k * self.dt < self.s.warmup:
             return np.zeros(len(LEARNED))
-        sm = self._mot.std()
-        return np.array([math.sqrt(self._ps_var), sm[0], 0.0, sm[1], self._flow.std()[0]])
+        sm, sf = self._mot.std(), self._flow.std()
+        kappa = max(float(self._flow.theta[1]), 0.2)
+        # Emax = Emax_sim / κ: first-order propagation of κ's standard error
+        return np.array([math.sqrt(self._ps_var), sm[0], 0.0, sm[1], sf[0],
+                         self.p0.Emax * sf[1] / kappa**2])
 
     def params(self) -> ServoParams:
         """The simulator's parameters with the estimates in :attr:`used` (clipped to
@@ -258,13 +284,15 @@ class PlantLearner:
         v = dict(zip(LEARNED, self.values(), strict=True))
         p = self.p0
         lim = {"ps": (p.pt * 1.5, 5e7), "m": (0.2 * p.m, 5 * p.m), "Fc": (1e-3, 1e5),
-               "kv": (0.0, 1e5), "cs": (0.2 * p.cs, 5 * p.cs)}
+               "kv": (0.0, 1e5), "cs": (0.2 * p.cs, 5 * p.cs),
+               "Emax": (0.5 * p.Emax, 2.0 * p.Emax)}
         return p.replace(**{k: float(np.clip(v[k], *lim[k])) for k in self.s.used})
 
     def draws(self, n_sigma: float = 2.0) -> list[ServoParams]:
         """Two parameter sets ``n_sigma`` standard errors either side of the estimates, in the
-        direction that weakens the loop (less valve gain and pressure, more mass and
-        friction) and the opposite one: the model uncertainty the gate checks under."""
+        direction that weakens the loop (less valve gain, pressure and oil stiffness, more
+        mass and friction) and the opposite one: the model uncertainty the gate checks
+        under."""
         v, s = self.values(), self.std()
         s = s * np.array([n in self.s.used for n in LEARNED])
         if not np.any(s > 0):
@@ -272,12 +300,13 @@ class PlantLearner:
         p = self.p0
         out = []
         for sgn in (-1.0, 1.0):
-            w = v + sgn * n_sigma * s * np.array([1.0, -1.0, -1.0, -1.0, 1.0])
+            w = v + sgn * n_sigma * s * np.array([1.0, -1.0, -1.0, -1.0, 1.0, 1.0])
             new = {"ps": float(max(w[0], p.pt * 1.5)),
                    "m": float(np.clip(w[1], 0.5 * v[1], 2.0 * v[1])),
                    "Fc": float(np.clip(w[2], 0.25 * max(v[2], 1e-3), 4.0 * max(v[2], 1e-3))),
                    "kv": float(max(w[3], 0.0)),
-                   "cs": float(np.clip(w[4], 0.5 * v[4], 2.0 * v[4]))}
+                   "cs": float(np.clip(w[4], 0.5 * v[4], 2.0 * v[4])),
+                   "Emax": float(np.clip(w[5], 0.5 * v[5], 2.0 * v[5]))}
             out.append(self.params().replace(**{k: new[k] for k in self.s.used}))
         return out
 
@@ -314,7 +343,14 @@ class PlantLearner:
         dp2 = p2 - pt if us >= 0 else ps - p2
         phi1 = us * math.copysign(math.sqrt(abs(dp1)), dp1)
         phi2 = us * math.copysign(math.sqrt(abs(dp2)), dp2)
-        sig = np.array([xp, p1 * p.A1 - p2 * p.A2, bristle, 0.0, p1, p2, phi1, phi2, 0.0])
+        # compressibility potentials G(p) = ∫ dp / β(p) (Eq. 10), by the midpoint rule over each
+        # sample: (V/β) ṗ = V dG/dt, so β is taken at the real pressures, not the filtered ones
+        if self._pp is not None:
+            for i, (pn, po) in enumerate(((p1, self._pp[0]), (p2, self._pp[1]))):
+                self._G[i] += (pn - po) / float(bulk_modulus(0.5 * (pn + po), p))
+        self._pp = (p1, p2)
+        sig = np.array([xp, p1 * p.A1 - p2 * p.A2, bristle, self._G[0], p1, p2, phi1, phi2,
+                        self._G[1]])
         self._f.update(sig)
         if self.k * h < 0.5 * self.s.warmup:
             return
@@ -326,14 +362,12 @@ class PlantLearner:
             self._mot.update([acc, vel], float(y[1] - y[2] - p.sigma1 * vel))
         v1 = p.A1 * y[0] + p.v01
         v2 = p.A2 * (p.L - y[0]) + p.v02
-        b1 = float(bulk_modulus(y[4], p))
-        b2 = float(bulk_modulus(y[5], p))
         if abs(y[6]) > PHI_MIN:
             leaks1 = p.Li * (y[4] - y[5]) + p.l1 * (y[4] - pt)
-            self._flow.update([y[6]], p.A1 * vel + v1 / b1 * dy[4] + leaks1)
+            self._flow.update([y[6], -v1 * dy[3]], p.A1 * vel + leaks1)
         if abs(y[7]) > PHI_MIN:
             leaks2 = p.Li * (y[4] - y[5]) - p.l2 * (y[5] - pt)
-            self._flow.update([y[7]], p.A2 * vel - v2 / b2 * dy[5] + leaks2)
+            self._flow.update([y[7], v2 * dy[8]], p.A2 * vel + leaks2)
         now = self.values()
         use = np.array([n in self.s.used for n in LEARNED])
         if np.any((np.abs(now - self._at_version) > self.s.change_rel

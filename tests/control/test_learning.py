@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hydrolab.control import Controller, ControllerSpec, Reference, rest_state
-from hydrolab.control.cosim import perturbed
+from hydrolab.control.cosim import TRUTH_MISMATCH, perturbed
 from hydrolab.control.learning import LearnerSettings, PlantLearner
 from hydrolab.errors import ParameterError
 from hydrolab.plant.params import ServoParams
@@ -85,3 +85,42 @@ def test_mass_step_is_tracked_within_2_s():
     t, m = h[:, 0], h[:, 2]
     assert np.all(np.abs(m[(t > 1.0) & (t < 2.0)] / 210.0 - 1.0) < 0.05)
     assert np.all(np.abs(m[t >= 4.0] / 238.0 - 1.0) < 0.05)
+
+
+@pytest.mark.parametrize("factor", [0.92, 1.1])
+def test_bulk_modulus_converges_to_the_truth(factor):
+    # the real oil is 8 % softer (the scenarios' TRUTH_MISMATCH) or 10 % stiffer than the
+    # simulator believes; everything else matches. The flow-balance RLS must give the hidden
+    # Emax back: measured within 0.2 % from 1.5 s on (seeds 1-2; with β taken at the
+    # filtered pressures instead of the measured ones it was -1.3 % to +4.5 %), band 1 %;
+    # cs and m stay where they were (measured within 0.02 % and 1.2 %)
+    truth = perturbed(ServoParams(), Emax=factor)
+    h, learner = _run(ServoParams(), truth, T=4.0)
+    t, m, cs, emax = h[:, 0], h[:, 2], h[:, 5], h[:, 6]
+    late = t >= 1.5
+    assert np.all(np.abs(emax[late] / truth.Emax - 1.0) < 0.01)
+    assert np.all(np.abs(cs[late] / truth.cs - 1.0) < 0.01)
+    assert np.all(np.abs(m[late] / truth.m - 1.0) < 0.02)
+    assert learner.params().Emax == pytest.approx(h[-1, 6])
+    assert 0.0 < learner.std()[5] < 0.01 * truth.Emax
+
+
+def test_bulk_modulus_under_the_scenarios_mismatch_and_a_mass_step():
+    # the co-simulation's real system (TRUTH_MISMATCH: Emax, cs, Fc, Fs, Li, σ1 6-10 % off)
+    # on the mass scenario's ramp with its 210 -> 238 kg step at 6 s: the Emax estimate must
+    # stay near the hidden truth through the step and the reversals (measured within 1.4 %
+    # from 1 s on, seed 1; the simulator's own value is 8.7 % off), band 3 %
+    truth = perturbed(ServoParams(), **TRUTH_MISMATCH)
+    ref = Reference("ramp", rate=0.1, span=0.2)
+    tb = VirtualTestBed(truth, sensors=SensorModel(), seed=1,
+                        disturbances=(Disturbance("mass", 6.0, 238.0),))
+    meas = tb.reset(rest_state(truth, float(ref.sample(0.0))))
+    ctrl = Controller(ControllerSpec(), (68.6, 5810.0, 0.65))  # the scenario's tuned PID
+    learner = PlantLearner(ServoParams(), 1e-3)
+    out = []
+    for k in range(9000):
+        meas = tb.step(ctrl.step(float(ref.sample(k * 1e-3)), meas.xp))
+        learner.update(meas)
+        if k >= 1000 and k % 100 == 99:
+            out.append(learner.params().Emax / truth.Emax)
+    assert np.all(np.abs(np.array(out) - 1.0) < 0.03)
