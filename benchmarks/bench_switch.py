@@ -15,8 +15,7 @@ of the switch's gain is the check's.
 
 Printed per scenario: medians over the seeds of the four ISEs, switch/tuned (median of the
 per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), restores
-(``rst``: back to the offline-tuned controller on a re-check, median), hand-backs (``hb``:
-timed hand-overs that ended as planned, back to the gains they left, median), unsafe
+(``rst``: back to the offline-tuned controller on a re-check, median), unsafe
 hand-overs (applied gains that break the safety limits on the hidden truth, summed over the
 seeds), time to recover the pre-disturbance 1 s ISE, and the online estimate of the parameter
 the disturbance changes: its largest relative error from 2 s after the step to the end
@@ -92,7 +91,6 @@ def _run(name, seed, kind, gains):
         t_d = sc.disturbance_time
         T = r.t[-1]
         out.update(ho=r.count("switch"), rev=r.count("revert"), rst=r.count("restore"),
-                   hb=r.count("handback"),
                    unsafe=unsafe_handovers(r),
                    rec=(disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
                         else float("nan")),
@@ -109,7 +107,7 @@ def _table(rows, seeds, full):
              "worst = the largest"]
     hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
            f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
-           f"{'rst':>4}{'hb':>4}"
+           f"{'rst':>4}"
            f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
     lines.append(hdr)
     for name, m in rows:
@@ -119,7 +117,7 @@ def _table(rows, seeds, full):
         lines.append(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
                      f"{m['issue']:>10.3g}{m['ratio']:>9.2f}{m['worst']:>7.2f}"
                      f"{m['sw_issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{m['maxrev']:>7d}"
-                     f"{m['rst']:>4.0f}{m['hb']:>4.0f}"
+                     f"{m['rst']:>4.0f}"
                      f"{m['unsafe']:>7d}{m['rec']:>10.2f}{est_s:>8}")
     return lines
 
@@ -204,7 +202,6 @@ def main(argv=None):
             "ho": float(np.median([w["ho"] for w in sw])),
             "rev": float(np.median([w["rev"] for w in sw])),
             "rst": float(np.median([w["rst"] for w in sw])),
-            "hb": float(np.median([w["hb"] for w in sw])),
             "maxrev": int(max(w["rev"] for w in sw)),
             "unsafe": int(sum(w["unsafe"] for w in sw)),
             "rec": float(np.median([w["rec"] for w in sw])),

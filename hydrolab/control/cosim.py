@@ -69,16 +69,6 @@ def perturbed(params: ServoParams, **factors) -> ServoParams:
 TRUTH_MISMATCH = {"Emax": 0.92, "cs": 1.06, "Fc": 1.1, "Fs": 0.9, "Li": 1.1, "sigma1": 1.08}
 
 
-#: hold times (s) of the scenarios' timed hand-overs (:class:`SearchSettings` ``hold``):
-#: none. Measured with holds of (1, 2, 3) s (single-scenario runs, seeds 1-8): a timed
-#: hand-over is taken as soon as a candidate wins its window but loses the horizon, and so
-#: pre-empts the permanent hand-over of the same gains a round later (pressure seed 6:
-#: held 3.40-5.40 s, handed back to gains that fail at the 6 s pressure drop; switch/tuned
-#: 0.86 against 0.65 without holds, 0.98 against 0.66 in seed 8) [INFERRED: off until a
-#: hold can be turned into a commit]
-TIMED_HOLDS: tuple[float, ...] = ()
-
-
 @dataclass(frozen=True)
 class Scenario:
     """A co-simulation set-up.
@@ -102,8 +92,6 @@ class Scenario:
         The linear controller's initial gains.
     switch : SwitchSettings
     search : SearchSettings
-        Default: :class:`SearchSettings` with timed hand-overs of :data:`TIMED_HOLDS`
-        (none).
     cost : CostSettings
     adversary : bool
         Replace the optimizer by the adversary of :func:`hydrolab.control.search.
@@ -142,7 +130,7 @@ class Scenario:
     spec: ControllerSpec = field(default_factory=ControllerSpec)
     baseline: tuple | str = "tuned"
     switch: SwitchSettings = field(default_factory=SwitchSettings)
-    search: SearchSettings = field(default_factory=lambda: SearchSettings(hold=TIMED_HOLDS))
+    search: SearchSettings = field(default_factory=SearchSettings)
     cost: CostSettings = field(default_factory=CostSettings)
     adversary: bool = False
     seed: int = 0

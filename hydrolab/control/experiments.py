@@ -204,26 +204,24 @@ def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float =
     Returns
     -------
     dict
-        Totals ``handovers``, ``reverts``, ``commits``, ``handbacks`` (timed hand-overs
-        that ended as planned), ``refused``, ``unsafe``
+        Totals ``handovers``, ``reverts``, ``commits``, ``refused``, ``unsafe``
         (:func:`unsafe_handovers`), ``worse`` (hand-overs whose new gains do worse on the truth
         than the old ones over the probation window, :func:`~hydrolab.control.cosim.
         counterfactual`), ``unstable_runs`` (runs whose real piston left the stroke
-        ``[0, L]`` or diverged), ``realised_over_predicted`` (list over revert/commit/handback
+        ``[0, L]`` or diverged), ``realised_over_predicted`` (list over revert/commit
         events of realised / predicted ISE over the probation) and ``ise_ratio``
         (``{name: switch / fixed}``, realised ISE from
         ``t_from``).
     """
     from hydrolab.control.cosim import counterfactual
 
-    out = {"handovers": 0, "reverts": 0, "commits": 0, "handbacks": 0, "refused": 0,
+    out = {"handovers": 0, "reverts": 0, "commits": 0, "refused": 0,
            "unsafe": 0, "worse": 0,
            "unstable_runs": 0, "realised_over_predicted": [], "ise_ratio": {}}
     for name, r in runs.items():
         out["handovers"] += r.count("switch")
         out["reverts"] += r.count("revert")
         out["commits"] += r.count("commit")
-        out["handbacks"] += r.count("handback")
         out["refused"] += r.count("reject")
         out["unsafe"] += unsafe_handovers(r)
         for ho in r.handovers:
@@ -233,7 +231,7 @@ def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float =
         out["unstable_runs"] += int(not np.all(np.isfinite(xp)) or xp.min() < 0.0
                                     or xp.max() > r.scenario.truth.L)
         out["realised_over_predicted"] += [e.realised_ise / e.predicted_ise for e in r.events
-                                           if e.kind in ("revert", "commit", "handback")
+                                           if e.kind in ("revert", "commit")
                                            and e.predicted_ise > 0]
         if baselines and name in baselines:
             out["ise_ratio"][name] = (r.ise_between(t_from, 1e9)

@@ -138,17 +138,6 @@ class SearchSettings:
         chosen on: measured on the mass scenario's ramp, gains that won a quiet 1 s window
         between two reversals lost at the next reversal (the next 1 s ISE 1.5x the fixed
         controller's). Default 4 s: the ramp's period, two periods of the 0.5 Hz sine.
-    hold : tuple of float
-        Hold times (s) of *timed hand-overs* [INFERRED; default none here, the co-simulation
-        scenarios use (1, 2, 3) s]: when a candidate wins its window but loses the decision
-        horizon if kept, the gate also predicts, under every draw, the schedule "the
-        candidate for ``hold`` seconds, then back to the gains in use" over the horizon
-        (``Proposal.Jh_t``); the switch may hand the candidate over for the best such hold
-        and hand back at its end (the reference is known ahead, so the phase in which a
-        gain set is better is too). Measured on the mass scenario's ramp: after the mass
-        step, gains with a lower integral gain damp the 8 Hz oscillation of the quiet
-        stretch between two reversals but lose at the next reversal. Each hold must lie in
-        ``[window, horizon)``; with the horizon off (0) they are not used.
     """
 
     method: str = "bfpso"
@@ -162,7 +151,6 @@ class SearchSettings:
     refine: float = 2.0
     stable: bool = True
     horizon: float = 4.0
-    hold: tuple = ()
 
     def __post_init__(self):
         check_choice("SearchSettings.method", self.method, ("bfpso", "pso", "bfo"))
@@ -172,14 +160,6 @@ class SearchSettings:
         check_real("SearchSettings.window", self.window, low=0.01, low_open=True)
         check_real("SearchSettings.refine", self.refine, low=0, low_open=True)
         check_bool("SearchSettings.stable", self.stable)
-        if not isinstance(self.hold, tuple):
-            raise ParameterError(f"SearchSettings.hold must be a tuple of hold times (s), "
-                                 f"got {self.hold!r}")
-        for v in self.hold:
-            check_real("SearchSettings.hold", v, low=self.window)
-            if self.horizon > 0 and not v < self.horizon:
-                raise ParameterError(f"SearchSettings.hold: every hold time must be shorter "
-                                     f"than the horizon {self.horizon:g} s, got {v!r}")
 
 
 @dataclass
@@ -250,20 +230,6 @@ class Proposal:
     Jh_safe : ndarray (nd,)
         The same for the switch's initial baseline (``SearchRequest.theta_safe``, blended to
         from the gains in use); empty when it is the gains in use or the horizon is off.
-    holds : ndarray (nh,) of int
-        Hold lengths (samples) of the timed hand-overs predicted (``SearchSettings.hold``);
-        empty when none.
-    Jh_t : ndarray (nh, nd)
-        Predicted ISE over the decision horizon of "the candidate for ``holds[i]`` samples,
-        then the gains in use" under each draw (``inf`` where the held phase breaks a
-        limit).
-    Jt_hold : ndarray (nh, nd)
-        The held part of ``Jh_t`` (the candidate's samples; the rest runs the gains in use).
-    max_e_t : ndarray (nh,)
-        Predicted max |e| over each held phase (worst draw).
-    cum_c_t, cum_b_t : ndarray (max(holds),)
-        Nominal predicted cumulative ISE of the candidate and of the baseline over the
-        longest hold (the monitor's reference for a timed hand-over's probation).
     """
 
     round: int
@@ -287,12 +253,6 @@ class Proposal:
     Jh_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
     Jh_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
     Jh_safe: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    holds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    Jh_t: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    Jt_hold: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    max_e_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    cum_c_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    cum_b_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def safe(self) -> bool:
@@ -506,38 +466,6 @@ def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass):
     return Jh_c, Jh_b, Jh_safe
 
 
-def _timed(req, cand, theta, XH, CH, ref, ps, mass):
-    """Step 4b: the timed hand-overs (``SearchSettings.hold``) of a candidate the gate
-    passed: per hold ``D`` and draw, the candidate blended in and held for ``D`` samples,
-    then the gains in use for the rest of the decision horizon (the kernel's recovery
-    phase). Returns ``(holds, Jh_t, Jt_hold, max_e_t)``: (nh, nd) horizon ISE of the
-    schedule and its held part, and (nh,) the candidate's max |e| while held; a hold whose
-    run breaks a limit under some draw predicts ``inf``."""
-    spec, nd, gate = req.spec, req.PP.shape[0], req.gate
-    Hn = min(int(round(req.search.horizon / spec.dt)), ref.size)
-    holds = np.array([int(round(v / spec.dt)) for v in req.search.hold], dtype=int)
-    holds = holds[holds < Hn]
-    Jh_t = np.full((holds.size, nd), np.inf)
-    Jt_hold = np.full((holds.size, nd), np.inf)
-    max_e_t = np.zeros(holds.size)
-    ps_min = float(ps[:Hn].min())
-    for i, D in enumerate(holds):
-        for j in range(nd):
-            ev = SwarmEvaluator(spec, ref[:Hn], n=int(D), params=req.PP[j], x0=XH[j],
-                                c0=CH[j], theta_from=theta, n_blend=req.n_blend,
-                                theta_recovery=theta, n_recovery=Hn - int(D), ps=ps[:Hn],
-                                mass=mass[:Hn], options=req.options, cost=req.cost,
-                                contact=req.contact)
-            mc = ev.metrics(np.array([cand]))[0, 0]
-            max_e_t[i] = max(max_e_t[i], mc[loop.M_MAXE])
-            bad = gate.limits.violations(mc, ps_min, float(req.PP[j][SP.L])) or \
-                gate.limits.violations(mc, ps_min, float(req.PP[j][SP.L]), recovery=True)
-            if not bad:
-                Jh_t[i, j] = mc[loop.M_ISE] + mc[loop.M_RISE]
-                Jt_hold[i, j] = mc[loop.M_ISE]
-    return holds, Jh_t, Jt_hold, max_e_t
-
-
 def _lead(req, theta):
     """Step 1 of a round: the predicted plant and controller states at the hand-over under
     every draw, the gains in use run over the lead from the snapshot: ``(XH, CH)``."""
@@ -639,7 +567,7 @@ def _gate_draws(req, cand, theta, XH, CH, ref, ps, mass):
 
 
 def _nominal_traces(req, cand, theta, xh, ch, ref, ps, mass, n):
-    """Step 5: the nominal draw's predicted ``n`` samples (at least the window) for the
+    """Step 5: the nominal draw's predicted ``n`` samples (the window) for the
     monitor: cumulative ISE of the candidate and of the baseline, and the candidate's
     position ``(cum_c, cum_b, xs_c)``."""
     h = req.spec.dt
@@ -652,9 +580,8 @@ def _nominal_traces(req, cand, theta, xh, ch, ref, ps, mass, n):
 
 
 def search_round(req: SearchRequest) -> Proposal:
-    """Run one round: lead prediction, search (or adversary), gate, decision horizon, timed
-    hand-overs and the monitor's nominal traces (the named steps ``_lead`` ...
-    ``_nominal_traces``).
+    """Run one round: lead prediction, search (or adversary), gate, decision horizon and the
+    monitor's nominal traces (the named steps ``_lead`` ... ``_nominal_traces``).
     Deterministic in ``req.seed``.
 
     References
@@ -678,21 +605,12 @@ def search_round(req: SearchRequest) -> Proposal:
     reasons += r_
     # 4. the decision horizon: candidate, baseline and the initial baseline, every draw
     Jh_c, Jh_b, Jh_safe = _horizon(req, cand, theta, not reasons, XH, CH, ref, ps, mass)
-    #    and the timed hand-overs of a candidate that passed
-    holds, max_e_t = np.zeros(0, dtype=int), np.zeros(0)
-    Jh_t = Jt_hold = np.zeros((0, J_c.size))
-    if not reasons and Jh_c.size and req.search.hold:
-        holds, Jh_t, Jt_hold, max_e_t = _timed(req, cand, theta, XH, CH, ref, ps, mass)
-    # 5. nominal predicted trajectories for the monitor (window, or the longest hold)
+    # 5. nominal predicted trajectories for the monitor (the window)
     W = req.n_window
-    n_tr = max(W, int(holds.max())) if holds.size else W
-    cum_c, cum_b, xs_c = _nominal_traces(req, cand, theta, XH[0], CH[0], ref, ps, mass, n_tr)
+    cum_c, cum_b, xs_c = _nominal_traces(req, cand, theta, XH[0], CH[0], ref, ps, mass, W)
     return Proposal(round=req.round, k_snapshot=req.k_snapshot, k_handover=req.k_snapshot + L,
                     version=req.version, theta=cand, theta_base=theta.copy(), source=source,
                     claimed_cost=claimed, J_c=J_c, J_b=J_b, reasons=tuple(reasons),
                     x_handover=XH[0].copy(), cum_c=cum_c[:W].copy(), cum_b=cum_b[:W].copy(),
                     xs_c=xs_c[:W].copy(), max_e_c=max_e_c, nfev=nfev, best_fun=best_fun,
-                    Jh_c=Jh_c, Jh_b=Jh_b, Jh_safe=Jh_safe, holds=holds, Jh_t=Jh_t,
-                    Jt_hold=Jt_hold, max_e_t=max_e_t,
-                    cum_c_t=cum_c if holds.size else np.zeros(0),
-                    cum_b_t=cum_b if holds.size else np.zeros(0))
+                    Jh_c=Jh_c, Jh_b=Jh_b, Jh_safe=Jh_safe)

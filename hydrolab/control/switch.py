@@ -12,8 +12,7 @@ Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sampl
 
 1. the proposal is *fresh*: the gains have not changed since its snapshot and the measured
    position is within ``state_tol`` of the predicted one;
-2. the minimum dwell time since the last switch, revert or restore has passed (a timed
-   hand-over's planned hand-back does not restart it);
+2. the minimum dwell time since the last switch, revert or restore has passed;
 3. the gate (:func:`hydrolab.control.search.search_round`) found nothing against it —
    divergence, saturation share, pressure and stroke limits, baseline recovery, under every
    parameter draw;
@@ -30,18 +29,6 @@ Hand-over (:meth:`IntelligentSwitch.consider`, at the proposal's hand-over sampl
    (:attr:`IntelligentSwitch.model_version`): a revert is evidence against that region;
 5. then the gains blend from the old to the new over ``blend`` seconds (cosine ramp); the
    integral and derivative states hold their terms, so the transfer is bumpless.
-
-*Timed hand-over* [INFERRED]: a candidate that passes 1-4 in its window but, kept, loses the
-decision horizon may still be handed over *for a while*: when the proposal predicts
-(``Proposal.holds``, ``Jh_t``; :class:`~hydrolab.control.search.SearchSettings` ``hold``)
-that "the candidate for ``hold`` seconds, then back to the gains in use" beats the gains in
-use over the horizon by the hysteresis under every draw, after the same model-gap correction
-and uncertainty margin, the switch hands it over for the best such hold and hands back at its
-end (a ``handback`` event; the baseline stays trusted). The reference is known ahead, so the
-phase in which a gain set is the better one is known too (the thesis's simulator runs in
-parallel over the known reference): measured on the mass scenario, after the mass step a lower
-integral gain damps the 8 Hz oscillation of the quiet stretch of the ramp and loses at the
-next reversal.
 
 Monitor (:meth:`IntelligentSwitch.monitor`, every sample of the *probation* window that
 follows a hand-over): the candidate is reverted to the baseline at once (over
@@ -60,8 +47,7 @@ follows a hand-over): the candidate is reverted to the baseline at once (over
   baseline's predicted ISE over the same samples plus ``ise_floor``: the candidate is doing
   worse on the real system than the baseline is estimated to have done.
 
-A candidate that survives its probation window is *committed*: it becomes the baseline (a
-timed one is handed back instead: its probation is its hold, watched by the same rules). If
+A candidate that survives its probation window is *committed*: it becomes the baseline. If
 committed gains later fail (realised ISE far beyond their prediction, or a model that no longer
 predicts the loop under them), the switch falls back to the initial baseline, the Simplex
 safety controller.
@@ -96,7 +82,7 @@ FALLBACK_STALE = 4
 #: (:meth:`IntelligentSwitch._ref_jump`) [INFERRED: longer than a smoothed step's rise]
 JUMP_SPAN = 0.02
 EVENT_CODES = {"switch": 1, "revert": 2, "commit": 3, "reject": 4, "stale": 5, "late": 6,
-               "restore": 7, "handback": 8}
+               "restore": 7}
 
 
 @dataclass(frozen=True)
@@ -112,8 +98,7 @@ class SwitchSettings:
     hysteresis : float
         η of ``J_c < (1 − η) J_ref``.
     dwell : float
-        Least time between two decided changes of the gains (switch, revert, restore); a
-        timed hand-over's hand-back, decided with its hand-over, does not restart it.
+        Least time between two decided changes of the gains (switch, revert, restore).
     blend, revert_blend : float
         Blend time of a hand-over and of a revert.
     state_tol : float
@@ -236,7 +221,7 @@ class SwitchEvent:
     ----------
     t : float
         Time (s).
-    kind : {"switch", "revert", "commit", "reject", "stale", "late", "restore", "handback"}
+    kind : {"switch", "revert", "commit", "reject", "stale", "late", "restore"}
     old, new : tuple of float
         Gains before and after (for a refusal: in use, proposed).
     predicted_ise : float
@@ -296,13 +281,9 @@ class Probation:
         The baseline a revert returns to.
     cum_c, cum_b : ndarray
         Predicted cumulative ISE of the candidate and of the baseline over the probation
-        (the window; for a timed hand-over its hold): the monitor's references. Their
-        length is the probation's.
+        (the window): the monitor's references. Their length is the probation's.
     max_e : float
         Predicted max |e| of the candidate over the probation (worst draw).
-    timed : bool
-        A timed hand-over: at the end of the probation the gains go back to ``trusted``
-        (``handback``) instead of being committed.
     e2 : float
         Sum of the squared real errors since the hand-over (m²).
     emax : float
@@ -316,7 +297,6 @@ class Probation:
     cum_c: np.ndarray
     cum_b: np.ndarray
     max_e: float
-    timed: bool = False
     e2: float = 0.0
     emax: float = 0.0
 
@@ -331,7 +311,7 @@ class Region:
         The gains handed over.
     ratio : float
         Realised over predicted window ISE (a revert's at least 2).
-    kind : {"revert", "commit", "restore", "handback"}
+    kind : {"revert", "commit", "restore"}
     version : int
         :attr:`IntelligentSwitch.model_version` when it ended.
     t : float
@@ -443,16 +423,14 @@ class IntelligentSwitch:
         """No blend and no probation in progress: a snapshot now is stationary."""
         return self.probation is None and k - self._k_blend >= self._n_blend
 
-    def _change(self, k, new, n_blend, dwell=True):
-        """Blend to ``new`` from sample ``k``; ``dwell``: the minimum dwell time runs from
-        here (not at a timed hand-over's planned hand-back, see :meth:`_hand_back`)."""
+    def _change(self, k, new, n_blend):
+        """Blend to ``new`` from sample ``k``; the minimum dwell time runs from here."""
         self._from = self.gains_at(k)
         self._to = np.array(new, dtype=float)
         self._k_blend = k
         self._n_blend = int(n_blend)
         self.version += 1
-        if dwell:
-            self.k_last_change = k
+        self.k_last_change = k
         self._tracks.clear()
 
     def _log(self, k, kind, old, new, pj, bj, rj, reason, source=""):
@@ -500,32 +478,16 @@ class IntelligentSwitch:
             return False
         ref_j = bj if s.criterion == "predicted" else (rj if len(self._e2) == self.W else bj)
         why = self._refusal(prop, pj, ref_j)
-        hold = None
         if why is None and s.criterion == "predicted":
             why = self._horizon_refusal(prop)
-            if why is not None:
-                hold = self._timed_hold(prop)
-                if hold is not None:
-                    why = None
         if why is not None:
             return refuse("reject", why)
         old = cur.copy()
         self._change(k, prop.theta, round(s.blend / self.dt))
         msg = f"predicted ISE {pj:.3g} < {(1 - s.hysteresis):g} x {ref_j:.3g}"
-        if hold is None:
-            self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy(),
-                                       cum_c=prop.cum_c, cum_b=prop.cum_b,
-                                       max_e=float(prop.max_e_c))
-        else:
-            D = int(prop.holds[hold])
-            self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy(),
-                                       cum_c=prop.cum_c_t[:D], cum_b=prop.cum_b_t[:D],
-                                       max_e=max(float(prop.max_e_c),
-                                                 float(prop.max_e_t[hold])),
-                                       timed=True)
-            msg += (f"; timed: held {D * self.dt:g} s, then back to the gains in use "
-                    f"(horizon ISE {np.mean(prop.Jh_t[hold]):.3g} vs "
-                    f"{np.mean(prop.Jh_b):.3g} kept)")
+        self.probation = Probation(k0=k, prop=prop, old=old, trusted=self.trusted.copy(),
+                                   cum_c=prop.cum_c, cum_b=prop.cum_b,
+                                   max_e=float(prop.max_e_c))
         self._log(k, "switch", old, prop.theta, pj, bj, rj, msg, prop.source)
         self.handovers.append((k, prop))
         return True
@@ -570,7 +532,7 @@ class IntelligentSwitch:
 
     def _horizon_ratio(self, prop, Jh) -> np.ndarray:
         """Corrected candidate/baseline ratios of the predicted ISE over the decision horizon
-        under every draw (``Jh`` the candidate's or a timed schedule's)."""
+        under every draw (``Jh`` the candidate's)."""
         corr_c, corr_b, spread = self._corrections(prop.theta)
         return np.asarray(Jh, dtype=float) * corr_c * spread / (
             np.maximum(prop.Jh_b, 1e-30) * corr_b)
@@ -585,26 +547,6 @@ class IntelligentSwitch:
                         f"horizon under every draw after the correction (worst "
                         f"candidate/baseline {np.max(rat):.3g})")
         return None
-
-    def _timed_hold(self, prop) -> int | None:
-        """Index of the best timed hand-over of ``prop`` (``Proposal.holds``), or ``None``:
-        the schedule beats the gains in use over the decision horizon by the hysteresis
-        under every draw after the correction — the candidate's correction and uncertainty
-        margin on the held samples, the baseline's bias on the samples after the hand-back
-        (they run the gains in use); of those, the smallest corrected mean."""
-        Jh_t = np.asarray(getattr(prop, "Jh_t", np.zeros((0, 0))), dtype=float)
-        Jt_hold = np.asarray(getattr(prop, "Jt_hold", np.zeros((0, 0))), dtype=float)
-        corr_c, corr_b, spread = self._corrections(prop.theta)
-        Jb = np.maximum(prop.Jh_b, 1e-30) * corr_b
-        best, best_j = None, np.inf
-        for i in range(Jh_t.shape[0]):
-            if not (np.all(np.isfinite(Jh_t[i])) and np.all(np.isfinite(Jt_hold[i]))):
-                continue
-            Jc = Jt_hold[i] * corr_c * spread + (Jh_t[i] - Jt_hold[i]) * corr_b
-            j = float(np.mean(Jc))
-            if np.all(Jc / Jb < 1.0 - self.s.hysteresis) and j < best_j:
-                best, best_j = i, j
-        return best
 
     def _restore_due(self, prop) -> bool:
         """Committed gains are in use and the initial baseline is predicted better than them by
@@ -744,10 +686,7 @@ class IntelligentSwitch:
             self._revert(k, jj, realised, reason)
             return reason
         if j >= pr.cum_c.size - 1:
-            if pr.timed:
-                self._hand_back(k, realised)
-            else:
-                self._commit(k, realised)
+            self._commit(k, realised)
         return None
 
     def _ref_jump(self) -> float:
@@ -829,21 +768,3 @@ class IntelligentSwitch:
                   float(np.mean(prop.J_b)), realised,
                   f"probation passed (realised {realised:.3g}, predicted "
                   f"{prop.cum_c[-1]:.3g})", prop.source)
-
-    def _hand_back(self, k, realised):
-        """A timed hand-over's hold is over: back to the baseline it left (over
-        ``revert_blend``, as the gate simulated it); the baseline stays trusted."""
-        s, pr = self.s, self.probation
-        prop = pr.prop
-        self.regions.append(Region(prop.theta.copy(), max(realised, 1e-12) / max(
-            float(pr.cum_c[-1]), s.ise_floor), "handback", self.model_version, k * self.dt))
-        cur = self.gains_at(k)
-        # the hand-back was decided with the hand-over (the gate predicted the whole
-        # schedule), so it does not restart the dwell time: that runs from the hand-over,
-        # and a re-check or a new hand-over may act as soon as the hold is over
-        self._change(k + 1, pr.trusted, round(s.revert_blend / self.dt), dwell=False)
-        self.probation = None
-        self._log(k, "handback", cur, pr.trusted, float(pr.cum_c[-1]), float(pr.cum_b[-1]),
-                  realised,
-                  f"timed hand-over held {pr.cum_c.size * self.dt:g} s (realised "
-                  f"{realised:.3g}, predicted {pr.cum_c[-1]:.3g})", prop.source)

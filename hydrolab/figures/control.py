@@ -238,7 +238,8 @@ def fig39_mass_disturbance(result, baselines=None, *, title=None) -> Figure:
                          ("err", "error (mm)", 1e3, lambda r: 1e3 * r.error), baselines)
 
 
-def fig_learned_parameters(results: dict, names=("ps", "cs", "m"), *, title=None) -> Figure:
+def fig_learned_parameters(results: dict, names=("ps", "cs", "m", "Emax"), *,
+                           title=None) -> Figure:
     """The learned simulator's estimates (± 2 standard errors) against the hidden truth, one
     row per scenario run of ``results`` (``{label: CosimResult}``), one column per parameter,
     as ratios to the truth in force."""

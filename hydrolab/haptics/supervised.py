@@ -329,9 +329,9 @@ class SwitchSupervisor:
             self._started = True
         else:
             self.est.update(meas)
-        e = float(row[COL.xref] - row[COL.xp])
-        reason = self.switch.monitor(j, e, meas.xp, p1, p2, abs(row[COL.v]) >= self.sat_umax,
-                                     ps=self.est.ps)
+        r = float(row[COL.xref])
+        reason = self.switch.monitor(j, r - float(row[COL.xp]), meas.xp, p1, p2,
+                                     abs(row[COL.v]) >= self.sat_umax, ps=self.est.ps, r=r)
         self._revert = reason is not None
 
     def _apply(self):

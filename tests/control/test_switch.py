@@ -79,6 +79,11 @@ def test_nominal_switch_starts_from_the_offline_tuned_controller_and_logs_events
     # the learned simulator's estimates are logged every 0.1 s
     t, v, sd = r.estimate("cs")
     assert t.size == 50 and np.all(np.isfinite(v)) and np.all(sd >= 0)
+    # the real oil is 8 % softer than the simulator's (TRUTH_MISMATCH): the learned Emax must
+    # find it (measured within 1 % of the hidden truth from 1 s on, seed 1; band 3 %)
+    t, v, _ = r.estimate("Emax")
+    assert r.scenario.sim.Emax / r.true_value("Emax", t[0]) > 1.08
+    assert np.all(np.abs(v[t >= 1.0] / r.true_value("Emax", t[t >= 1.0]) - 1.0) < 0.03)
 
 
 ISSUE_PID = (120.0, 5000.0, 0.3)  # fixed gains for the scenario checks (no tuning needed)
@@ -319,3 +324,37 @@ def test_the_test_bed_drifts_a_true_parameter_through_its_public_setter():
         a.set_true_value("Fcc", 1.0)
     with pytest.raises(ParameterError, match="finite"):
         a.set_true_value("Fc", float("nan"))
+
+
+def test_a_reference_step_widens_the_committed_gains_error_bound():
+    """Gains committed on a quiet stretch (|e| 0.5 mm) fall back at once when |e| exceeds
+    2 x 1 mm + 10 mm; a 2 cm reference step moves the error 2 cm under any gains, so with the
+    reference given the bound is widened by the step for ``evidence`` seconds (measured on the
+    reference-change scenario: the unwidened bound reverted good gains at the first step),
+    while a ramp (no departure from its linear trend) leaves the bound as it was."""
+    safe = (100.0, 5000.0, 1.0)
+
+    def committed(ref=lambda k: 0.3):
+        sw = IntelligentSwitch(safe, SwitchSettings(), dt=1e-3, n_window=100, ps_nominal=14e6)
+        p = _proposal([90.0, 4000.0, 0.8])  # no decision horizon
+        assert sw.consider(5000, p, 0.5)
+        for k in range(5000, 5100):
+            sw.monitor(k, 5e-4, 0.5, 5e6, 5e6, False, r=ref(k))
+        assert sw.events[-1].kind == "commit"
+        return sw
+
+    sw = committed()
+    for k in range(7000, 7100):  # a 2 cm step at 7.05 s, smoothed over 10 ms
+        r = 0.3 + 0.02 * min(max((k - 7050) / 10, 0.0), 1.0)
+        e = r - 0.3 if k >= 7050 else 5e-4
+        assert sw.monitor(k, e, 0.3, 5e6, 5e6, False, r=r) is None
+    assert np.array_equal(sw.trusted, (90.0, 4000.0, 0.8))
+    sw = committed()  # without the reference: the same error is a fallback
+    assert sw.monitor(7000, 0.02, 0.3, 5e6, 5e6, False) is not None
+    def ramp(k):
+        return 0.3 + 1e-4 * (k - 5000)
+
+    sw = committed(ramp)  # on a 0.1 m/s ramp the bound stays 12 mm: 30 mm falls back
+    whys = [sw.monitor(k, 5e-4 if k < 7050 else 0.03, 0.5, 5e6, 5e6, False, r=ramp(k))
+            for k in range(5100, 7060)]
+    assert whys[-11] is None and whys[-10] is not None and "bound" in whys[-10]
