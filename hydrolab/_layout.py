@@ -14,6 +14,8 @@ import collections
 
 import numpy as np
 
+_SCALARS = (float, int, np.floating, np.integer)
+
 
 class _LayoutMethods:
     """The methods of every layout (mixed into the generated named tuple)."""
@@ -32,14 +34,17 @@ class _LayoutMethods:
         TypeError
             If a field is missing or unknown (a programming error, not a user's input).
         """
-        missing = [f for f in self._fields if f not in values]
-        unknown = [k for k in values if k not in self._fields]
-        if missing or unknown:
+        if values.keys() != self.fieldset:
+            missing = [f for f in self._fields if f not in values]
+            unknown = [k for k in values if k not in self._fields]
             raise TypeError(f"{type(self).__name__}.pack: missing {missing}, unknown {unknown}")
         out = np.empty(self.size)
-        for name, offset in zip(self._fields, self, strict=True):
-            width = self.widths[name]
-            out[offset:offset + width] = values[name]
+        for name, offset, width in self.slots:
+            value = values[name]
+            if width == 1 and isinstance(value, _SCALARS):
+                out[offset] = value  # a scalar: item assignment, ~4x cheaper than a slice
+            else:
+                out[offset:offset + width] = value
         return out
 
     def unpack(self, array) -> dict:
@@ -76,5 +81,7 @@ def layout(name: str, fields):
         widths[fname] = width
         at += width
     base = collections.namedtuple(name, names)
-    cls = type(name, (_LayoutMethods, base), {"__slots__": (), "size": at, "widths": widths})
+    slots = tuple((f, o, widths[f]) for f, o in zip(names, offsets, strict=True))
+    cls = type(name, (_LayoutMethods, base), {"__slots__": (), "size": at, "widths": widths,
+                                              "slots": slots, "fieldset": frozenset(names)})
     return cls(*offsets)

@@ -24,6 +24,17 @@ def test_pack_and_unpack_by_name():
     assert np.array_equal(DS.zeros(), np.zeros(11))
 
 
+def test_a_scalar_slot_takes_every_scalar_type_and_one_element_arrays_alike():
+    # scalars take the item-assignment path of pack, arrays the slice path: same bytes
+    ref = DS.pack(x=[1, 2, 3], v=[4, 5, 6], q=-0.0, lim=0.1, f=[9, 10, 11])
+    for q, lim in ((np.float64(-0.0), 0.1), (np.array([-0.0]), np.float64(0.1)),
+                   (np.array(-0.0), [0.1])):
+        a = DS.pack(x=[1, 2, 3], v=[4, 5, 6], q=q, lim=lim, f=[9, 10, 11])
+        assert a.tobytes() == ref.tobytes()
+    assert DS.pack(x=[0] * 3, v=[0] * 3, q=True, lim=np.int64(3), f=[0] * 3)[6:8].tolist() \
+        == [1.0, 3.0]
+
+
 @pytest.mark.parametrize("kw", [dict(x=[0, 0, 0], v=[0, 0, 0], q=0, lim=0),
                                 dict(x=[0, 0, 0], v=[0, 0, 0], q=0, lim=0, f=[0] * 3, g=1)])
 def test_pack_refuses_a_missing_or_unknown_field(kw):

@@ -165,7 +165,7 @@ def run_window(th, ctrl, win, sig, pl, met, c_end, xrec, urec):
     w = win[WIN.w:WIN.w + N_WEIGHTS]
     n = int(win[WIN.n])
     nrec = int(win[WIN.n_rec])
-    P, O, h, cache = pk.plant_views(pl)
+    P, O, h, cache = pk.plant_copies(pl)
     th_from = ctrl[CTRL.th_from:CTRL.th_from + MAX_GAINS]
     th_rec = ctrl[CTRL.th_rec:CTRL.th_rec + MAX_GAINS]
     n_blend = int(ctrl[CTRL.n_blend])

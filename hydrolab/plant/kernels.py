@@ -436,7 +436,8 @@ def plant_packs(PP, O, h):
 def plant_views(pl):
     """``(P, O, h, cache)`` of the plant pack ``pl`` (layout :data:`~hydrolab.plant.packs.PL`),
     the arguments of :func:`step_sample` (views, no copy). Take them once before a loop: a
-    view made per sample costs ~10 % of a closed-loop window, measured."""
+    view made per sample costs ~10 % of a closed-loop window, measured; a kernel that loops
+    over many samples takes :func:`plant_copies`."""
     return (pl[PL.P:PL.P + N_PARAMS], pl[PL.O:PL.O + N_OPTIONS], pl[PL.h],
             pl[PL.cache:PL.cache + N_CACHE])
 
@@ -445,9 +446,10 @@ def plant_views(pl):
 def plant_copies(pl):
     """:func:`plant_views` of the plant pack ``pl`` as fresh arrays, for a kernel that loops
     over many samples and writes output arrays: the compiled loop then knows that its stores
-    do not touch the parameters, options and cache. Measured on the 5 s profile (one core,
-    2 cores shared): :func:`run_open_loop` 0.93 ms with the copies, 1.17-1.30 ms (+25 %) with
-    the views."""
+    do not touch the parameters, options and cache. Measured (one core, 2 cores shared):
+    :func:`run_open_loop` on the 5 s profile 0.93 ms with the copies, 1.17-1.30 ms (+25 %)
+    with the views; :func:`hydrolab.control.loop.run_window` over 5000 samples 1.31-1.34 ms
+    against 1.41-1.43 ms."""
     P, O, h, cache = plant_views(pl)
     return P.copy(), O.copy(), h, cache.copy()
 
