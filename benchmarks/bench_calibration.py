@@ -9,7 +9,12 @@ the methods auto / ccd / ridge / least squares in the true model, scored on 300 
 loads inside the compound envelope (worst axis's max |error|, % FS). Printed per file: the
 error table, the coverage of the predicted 95 % error, accuracy against loadings, loadings
 needed by the sequential design against the fixed standard design, the CCD / least-squares
-ratio, and the issue's targets (PASS/FAIL); then a summary over files.
+ratio, and the issue's targets (PASS/FAIL); then a summary over files. The accuracy-against-
+loadings target (``mono-*``) is a paired test on the per-copy increases from k to k + 1
+loadings (:func:`~hydrolab.calibration.scenarios.monotone_flags`: flagged when the mean
+increase exceeds 2 % + 0.01 % FS by more than two paired standard errors, printed beside the
+means), since the issue asks for no loss of accuracy in expectation over sensors and 20 copies'
+means alone move by sampling noise.
 
 Usage::
 

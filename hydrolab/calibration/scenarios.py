@@ -29,10 +29,12 @@ has without hydrolab: ``gauge-ls`` (one gain per gauge by least squares, whateve
 as n/a). The
 traditional one-axis-at-a-time protocol (:mod:`~hydrolab.calibration.axes_protocol`, fitted
 without a prior) is run on the element-drifted sensors beside the sequential and fixed
-designs, from its own random stream. Also the accuracy against the number of loadings, the
-coverage of the predicted 95 % worst-axis error, and the loadings the sequential design needs
-to reach ``tol_pct_fs`` against the fixed standard design, under element drift. [INFERRED:
-the scenario sizes are ours; the issue fixes the 3 % drifts, noise, quantisation and load error]
+designs, from its own random stream. Also the accuracy against the number of loadings (its
+target ``mono-*``: no step k → k + 1 whose mean per-copy increase exceeds 2 % + 0.01 % FS by
+more than two paired standard errors, :func:`monotone_flags`), the coverage of the predicted
+95 % worst-axis error, and the loadings the sequential design needs to reach ``tol_pct_fs``
+against the fixed standard design, under element drift. [INFERRED: the scenario sizes are
+ours; the issue fixes the 3 % drifts, noise, quantisation and load error]
 """
 
 from __future__ import annotations
@@ -59,7 +61,8 @@ from hydrolab.io.atical import read_cal
 from hydrolab.io.calsession import CalibrationSession
 
 __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
-           "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated"]
+           "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated",
+           "monotone_flags", "paired_increases"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -139,6 +142,64 @@ def unsaturated(base: SensorModel, loads, *, limit: float = SATURATION_MARGIN_V,
     return U[peak <= limit]
 
 
+#: Slack of the accuracy-against-loadings check (:func:`monotone_flags`): a mean increase from
+#: k to k + 1 loadings up to ``MONO_REL`` of the error at k plus ``MONO_ABS_PCT_FS`` is no
+#: increase (the issue's "must not get worse", with the 2 % + 0.01 % FS of the earlier check).
+MONO_REL, MONO_ABS_PCT_FS = 0.02, 0.01
+#: Paired standard errors a mean increase must exceed that slack by to be flagged.
+MONO_Z = 2.0
+
+
+def monotone_flags(E, *, rel: float = MONO_REL, abs_pct_fs: float = MONO_ABS_PCT_FS,
+                   z: float = MONO_Z) -> np.ndarray:
+    """Which steps k → k + 1 of a loading sweep make the error worse in expectation.
+
+    Parameters
+    ----------
+    E : array_like, shape (n_sensors, n_steps)
+        Worst-axis error (% FS) of each drifted copy (row) at each loading count (column);
+        every row is one session's prefixes (:meth:`CalibrationSession.first_loadings`).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n_steps - 1,)
+        True where the mean per-copy increase ``d = E[:, k+1] − E[:, k]`` exceeds the slack
+        ``rel·mean(E[:, k]) + abs_pct_fs`` by more than ``z`` paired standard errors
+        ``std(d, ddof=1)/√n``.
+
+    Notes
+    -----
+    The issue asks that accuracy not get worse with more loadings *in expectation over
+    sensors*. The same copy at k and k + 1 loadings is a paired comparison, so the test is on
+    the per-copy differences, a one-sided z-test at ``z = 2`` (about 2.3 % per step for a
+    true mean increase exactly at the slack; much less for a monotone sweep, whose mean
+    increase lies below it). The earlier check compared the 20-copy means alone and so flagged
+    sampling noise: on the Mini40 FT35366 (benchmark, seed 2015) it saw 0.739 → 0.785 % FS
+    from 4 to 5 loadings, while 200 copies of the same file (element drift, one independent
+    stream per copy) gave a mean change at 4 → 5 of −0.078 % FS, paired s.e. 0.012 (−0.067,
+    s.e. 0.008, with the choice rule before the evidence integrated the structured models'
+    gain scale), and every step's mean change 7–12 s.e. below the slack; the heavy tail of a
+    few copies (max 2.6 % FS at 4 and 5 loadings) is what moved 20-copy means. With one copy
+    the standard error is taken as 0 (the means alone). [INFERRED: the paired test and its z
+    are ours.]
+    """
+    mean, se = paired_increases(E)
+    slack = rel * np.asarray(E, float)[:, :-1].mean(axis=0) + abs_pct_fs
+    return mean - slack > z * se
+
+
+def paired_increases(E):
+    """Mean and paired standard error of the per-copy increase ``E[:, k+1] − E[:, k]`` of a
+    loading sweep (:func:`monotone_flags`), each shape (n_steps − 1,); s.e. 0 for one copy."""
+    E = np.asarray(E, float)
+    if E.ndim != 2 or E.shape[1] < 2:
+        raise ValueError(f"E: expected shape (n_sensors, n_steps >= 2), got {E.shape}")
+    d = np.diff(E, axis=1)
+    n = E.shape[0]
+    se = d.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(d.shape[1])
+    return d.mean(axis=0), se
+
+
 def _worst(C, val, ranges) -> float:
     return float(error_report(C, val, ranges=ranges).max_pct_fs.max())
 
@@ -209,8 +270,7 @@ class ScenarioResult:
                "ccd-converged": bool(np.all(self.ccd_converged)),
                "coverage>=90": self.coverage() >= 0.90}
         for key, (_, E) in self.sweep.items():
-            w = E.mean(axis=0)
-            out[f"mono-{key}"] = bool(np.all(np.diff(w) <= 0.02 * w[:-1] + 0.01))
+            out[f"mono-{key}"] = not monotone_flags(E).any()
         if self.need_fixed.size:
             nf = np.where(np.isfinite(self.need_fixed), self.need_fixed, big)
             ns = np.where(np.isfinite(self.need_sequential), self.need_sequential, big)
@@ -242,6 +302,9 @@ class ScenarioResult:
         for key, (ns, E) in self.sweep.items():
             lines.append(f"  accuracy vs loadings ({key} drift, auto, mean): " + "  ".join(
                 f"{k}:{x:.3f}" for k, x in zip(ns, E.mean(axis=0), strict=True)))
+            lines.append("    increase k->k+1, mean (paired s.e.): " + "  ".join(
+                f"{a}->{b}:{m:+.3f}({s:.3f})" for a, b, m, s
+                in zip(ns[:-1], ns[1:], *paired_increases(E), strict=True)))
         if self.need_fixed.size:
             def med(x):
                 return f"{np.nanmedian(x):g}" if np.isfinite(x).any() else "-"

@@ -10,7 +10,12 @@ import pytest
 
 from hydrolab.calibration.designs import standard_loadings
 from hydrolab.calibration.recalibrate import RecalibrationSettings, recalibrate
-from hydrolab.calibration.scenarios import evaluate_sensor, real_sensors
+from hydrolab.calibration.scenarios import (
+    ScenarioResult,
+    evaluate_sensor,
+    monotone_flags,
+    real_sensors,
+)
 from hydrolab.errors import DataError
 from hydrolab.io.loadset import parse_loads
 
@@ -68,3 +73,46 @@ def test_predicted_error_is_deterministic_and_shrinks_with_loadings():
     c = recalibrate(base.matrix, ses, "ls", model="element", ranges=base.ranges,
                     settings=st).predicted
     assert c.worst_axis < a.worst_axis
+
+
+def _result(E):
+    """A ScenarioResult whose only failing candidate target is the sweep's (every other figure
+    trivially inside its target)."""
+    ok = {s: {"auto": np.full(4, 0.5)} for s in ("gauge-gain", "element", "gauge-offset",
+                                                 "mixed")}
+    return ScenarioResult(label="synthetic", errors=ok,
+                          predicted={s: np.full(4, 1.0) for s in ok}, chosen={},
+                          ccd_ratio=np.ones(4), ccd_steps=np.ones(4),
+                          ccd_converged=np.ones(4, bool),
+                          sweep={"element": (list(range(3, 3 + E.shape[1])), E)},
+                          need_fixed=np.zeros(0), need_sequential=np.zeros(0))
+
+
+def test_monotone_check_is_a_paired_test():
+    """The accuracy-against-loadings target tests the per-copy increases (paired), not the
+    means alone. Synthetic sweeps of 20 copies, seed 7: each copy's level (sd 0.3 % FS, shared
+    by its loading counts, as a drifted sensor's difficulty is) plus independent noise."""
+    rng = np.random.default_rng(7)
+    n, ks = 20, 8
+    level = 0.3 * rng.standard_normal((n, 1))
+    # truly monotone, flat from 6 loadings on as the measured sweeps are
+    curve = np.array([1.0, 0.8, 0.7, 0.66, 0.64, 0.63, 0.625, 0.62])
+    # 1. monotone in expectation, noisy copies (independent noise sd 0.15): the 20-copy means
+    # rise at some step by more than the old slack (it happens on this seed; asserted), the
+    # paired test sees no increase above the slack (the per-step s.e. is 0.15·√2/√20 ≈ 0.05,
+    # the true change −0.057 is 1.7 s.e. below the ~0.03 slack even before the z = 2 margin)
+    E = curve + level + 0.15 * rng.standard_normal((n, ks))
+    w = E.mean(axis=0)
+    assert np.any(np.diff(w) > 0.02 * w[:-1] + 0.01)       # the old means-only check fails
+    assert not monotone_flags(E).any() and _result(E).targets()["mono-element"]
+    # 2. truly non-monotone: +0.2 % FS from 4 to 5 loadings on every copy (noise sd 0.05: s.e.
+    # ≈ 0.016, the increase is ~10 s.e. above the slack): flagged there only
+    bump = curve + np.where(np.arange(ks) >= 2, 0.3, 0.0)   # 0.8 -> 0.7 + 0.3
+    E2 = bump + level + 0.05 * rng.standard_normal((n, ks))
+    f = monotone_flags(E2)
+    assert f[1] and not np.delete(f, 1).any(), f
+    assert not _result(E2).targets()["mono-element"]
+    # 3. one copy: the means alone (s.e. 0); a bad shape is refused
+    assert monotone_flags(E2[:1])[1]
+    with pytest.raises(ValueError, match="n_steps >= 2"):
+        monotone_flags(E2[:, :1])
