@@ -437,7 +437,8 @@ def plant_views(pl):
     """``(P, O, h, cache)`` of the plant pack ``pl`` (layout :data:`~hydrolab.plant.packs.PL`),
     the arguments of :func:`step_sample` (views, no copy). Take them once before a loop: a
     view made per sample costs ~10 % of a closed-loop window, measured; a kernel that loops
-    over many samples takes :func:`plant_copies`."""
+    over many samples passes them to a loop of its own (:func:`run_open_loop`) or takes
+    :func:`plant_copies`."""
     return (pl[PL.P:PL.P + N_PARAMS], pl[PL.O:PL.O + N_OPTIONS], pl[PL.h],
             pl[PL.cache:PL.cache + N_CACHE])
 
@@ -447,9 +448,10 @@ def plant_copies(pl):
     """:func:`plant_views` of the plant pack ``pl`` as fresh arrays, for a kernel that loops
     over many samples and writes output arrays: the compiled loop then knows that its stores
     do not touch the parameters, options and cache. Measured (one core, 2 cores shared):
-    :func:`run_open_loop` on the 5 s profile 0.93 ms with the copies, 1.17-1.30 ms (+25 %)
-    with the views; :func:`hydrolab.control.loop.run_window` over 5000 samples 1.31-1.34 ms
-    against 1.41-1.43 ms."""
+    :func:`hydrolab.control.loop.run_window` over 5000 samples 1.31-1.34 ms against
+    1.41-1.43 ms with the views; the open-loop kernel, the same sample loop, 0.93 ms against
+    1.17-1.30 ms (+25 %) with the views read in the loop's own function (it now takes them
+    out of line, :func:`run_open_loop`)."""
     P, O, h, cache = plant_views(pl)
     return P.copy(), O.copy(), h, cache.copy()
 
@@ -497,10 +499,28 @@ def run_open_loop(x0, sig, pl, out, forces):
     as a supply-pressure step). ``pl`` is the plant pack (:func:`plant_pack`). ``forces[k]``
     gets the contact force at sample ``k``. Returns ``(status, k_fail, substeps,
     stop_samples)`` (the slots of :data:`~hydrolab.plant.packs.RUN`).
+
+    Passes views of ``pl`` to the out-of-line :func:`integrate_open_loop`, no copies. Measured
+    (one process, best of process_time, one thread, 2 cores shared, 16 sets x 5 s): inside
+    :func:`run_batch`'s ``prange`` the same compiled loop reads its parameters 6-8 % faster
+    from the batch's pack matrix than from copies made per set in the worker thread (14.7 ms
+    against 15.6-16.0 ms, whatever the copies' offset or alignment); called alone (the
+    thread of :func:`~hydrolab.plant.simulate.simulate`) views and copies time the same
+    (15.9-16.0 ms for the 16 sets). Views read *inside* the loop's own function cost
+    +25-38 %, which is why the loop is a function of its own.
     """
+    P, O, h, cache = plant_views(pl)
+    return integrate_open_loop(x0, sig, P, O, h, cache, out, forces)
+
+
+@_jit
+def integrate_open_loop(x0, sig, P, O, h, cache, out, forces):
+    """The sample loop of :func:`run_open_loop` on its plant pack's parts ``(P, O, h, cache)``
+    (:func:`plant_views`): :func:`step_fast` per sample, a stiff sample redone by
+    :func:`step_multi` from its saved start, the first failure ending the run (NaN from there
+    on). Arguments and result otherwise as :func:`run_open_loop`."""
     n = out.shape[0]
     x = x0.copy()
-    P, O, h, cache = plant_copies(pl)
     u, dps, dpt, dm, fext = sig[SIG.u], sig[SIG.dps], sig[SIG.dpt], sig[SIG.dm], sig[SIG.fext]
     out[0, :] = x
     forces[0] = contact_force(x[0], x[1], O)
