@@ -1,0 +1,368 @@
+"""The Bayes-optimal element re-calibration in closed form, and its failure probability.
+
+Under the ``element`` drift of the issue (every element ``c_ij·(1 + θ_ij)``, ``θ_ij ~ N(0,
+σ_d²)``) with standard loads known to ``σ_L`` of full scale per component, gauge noise ``σ_v``
+and ADC quantisation, a re-calibration session with one tare row is a linear-Gaussian problem
+in the matrix itself. With ``ΔV_k = V_k − V_tare`` and the true matrix ``C``,
+
+    U_k = C·ΔV_k − e_k − C·(n_k − n_0),      e_k ~ N(0, diag(σ_L·FS)²),
+
+(``n`` the reading noise of a gauge, variance ``σ_q² = σ_v² + lsb²/12``, the quantisation as
+independent uniform rounding), so for ``δ = vec(C − C0)`` (row-major, 36 unknowns)
+
+    y_k = U_k − C0·ΔV_k = (I ⊗ ΔV_kᵀ)·δ + ε_k,
+    Cov(ε_k, ε_l) = Σ_e·[k = l] + σ_q²·C·Cᵀ·(1 + [k = l])
+
+(the tare reading is common to every loading). The load error enters the equation of its own
+axis unchanged, so no propagation through the fit is needed; the likelihood in ``C`` is this
+Gaussian times ``|det C|ⁿ``, whose gradient (≈ n per unit relative change) is negligible next
+to the data precision (~10⁵). The posterior is ``N(δ̂, (XᵀR⁻¹X + Λ⁻¹)⁻¹)`` with
+``Λ = diag(σ_d·c0_ij)²``; its mean is the Bayes estimate under squared loss, and the estimation
+error ``δ̂ − δ`` is Gaussian with that covariance whatever the drift drawn from the prior.
+
+The error of the corrected matrix at a validation load ``u`` (read after its own tare) is
+
+    Ĉ·ΔV(u) − u = (Ĉ − C)·K·u + Ĉ·(n − n_0),
+
+a Gaussian vector over all validation loads and axes, so the probability that a copy's
+worst-axis max error exceeds a tolerance is a Gaussian orthant probability, evaluated here by
+Monte Carlo over the 36-dimensional error (cheap: no session is simulated). This is the floor
+of *any* estimator under the issue's noise model: no re-calibration from these loads can do
+better than the posterior mean with the true prior (:func:`failure_probability`).
+
+:func:`minimax_design` searches the loadings (from a candidate set, then free inside the
+compound envelope and below the saturation limit) that minimise that failure probability.
+[INFERRED: the closed form is the standard Bayesian linear regression (Gelman et al., *Bayesian
+Data Analysis*, 2013, §14.8); its use as a design criterion (a Bayesian G-/minimax design that
+scores the worst-axis max over the envelope) is ours; Chaloner & Verdinelli, "Bayesian
+experimental design: a review", Statist. Sci. 10 (1995) 273–304.]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hydrolab._rng import as_generator
+from hydrolab.calibration.designs import random_design, scale_into_envelope
+from hydrolab.calibration.envelope import ATI_COMPOUND_LIMIT, compound_utilisation
+from hydrolab.errors import ParameterError
+
+__all__ = ["ElementNoise", "element_posterior", "posterior_mean", "error_covariance",
+           "failure_probability", "FailureProbability", "validation_sets", "minimax_design",
+           "all_pass_probability"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ElementNoise:
+    """The issue's noise model of an element re-calibration session.
+
+    Attributes
+    ----------
+    drift_pct : float
+        σ_d, standard deviation of each element's relative drift (%).
+    load_error_pct_fs : float
+        σ_L, standard deviation of each applied load component (% FS).
+    noise_std : float
+        Gauge noise σ_v (V).
+    lsb : float
+        ADC step (V); its rounding adds ``lsb²/12`` to every reading's variance (0: none).
+    """
+
+    drift_pct: float = 3.0
+    load_error_pct_fs: float = 0.5
+    noise_std: float = 1e-3
+    lsb: float = 20.0 / 2 ** 16
+
+    @property
+    def read_var(self) -> float:
+        """σ_q² = σ_v² + lsb²/12 (V²)."""
+        return self.noise_std ** 2 + self.lsb ** 2 / 12.0
+
+
+def _loads(U, ncol=6):
+    U = np.atleast_2d(np.asarray(U, float))
+    if U.ndim != 2 or U.shape[1] != ncol or not np.all(np.isfinite(U)):
+        raise ParameterError(f"loads must be a finite (n, 6) array, got shape {U.shape}")
+    return U
+
+
+def _equation_cov(C, n: int, full_scale, noise: ElementNoise) -> np.ndarray:
+    """Cov of the 6n equation errors ε (loading-major): load error, reading noise, shared tare."""
+    CC = noise.read_var * (C @ C.T)
+    Se = np.diag((noise.load_error_pct_fs / 100.0 * np.asarray(full_scale, float)) ** 2)
+    return np.kron(np.eye(n), Se + CC) + np.kron(np.ones((n, n)), CC)
+
+
+def _design_matrix(dV) -> np.ndarray:
+    """X (6n, 36) of ``y_k = (I ⊗ ΔV_kᵀ)·vec(δ)`` (row-major vec)."""
+    return np.vstack([np.kron(np.eye(6), dv[None, :]) for dv in dV])
+
+
+def element_posterior(C0, loads, full_scale, noise: ElementNoise = ElementNoise(), *, dV=None):
+    """Posterior covariance of ``δ = vec(C − C0)`` (36, 36) and the gain of its mean.
+
+    Parameters
+    ----------
+    C0 : array_like, shape (6, 6)
+        Prior matrix (SI per volt).
+    loads : array_like, shape (n, 6)
+        Nominal loads of the loadings (tare excluded).
+    full_scale : array_like, shape (6,)
+    noise : ElementNoise
+    dV : array_like, shape (n, 6), optional
+        Measured voltage increments; default the prior's ``C0⁻¹·U`` (the design-stage value).
+
+    Returns
+    -------
+    cov : numpy.ndarray, shape (36, 36)
+        ``(XᵀR⁻¹X + Λ⁻¹)⁻¹``, computed as ``Λ½ (Λ½XᵀR⁻¹XΛ½ + I)⁻¹ Λ½`` (zero elements allowed).
+    gain : numpy.ndarray, shape (36, 6n)
+        ``δ̂ = gain·y`` with ``y_k = U_k − C0·ΔV_k``.
+    """
+    C0 = np.asarray(C0, float)
+    U = _loads(loads)
+    dV = np.linalg.solve(C0, U.T).T if dV is None else _loads(dV)
+    X = _design_matrix(dV)
+    R = _equation_cov(C0, U.shape[0], full_scale, noise)
+    lam_half = (noise.drift_pct / 100.0) * np.abs(C0).ravel()
+    Ri_X = np.linalg.solve(R, X)
+    Xs = X * lam_half[None, :]
+    Az = lam_half[:, None] * (X.T @ Ri_X) * lam_half[None, :] + np.eye(36)
+    Azi = np.linalg.inv(Az)
+    cov = lam_half[:, None] * Azi * lam_half[None, :]
+    gain = lam_half[:, None] * (Azi @ np.linalg.solve(R, Xs).T)
+    return 0.5 * (cov + cov.T), gain
+
+
+def posterior_mean(C0, loads, dV, full_scale, noise: ElementNoise = ElementNoise()):
+    """The Bayes estimate (posterior mean) of the drifted matrix from one session (6, 6).
+
+    ``dV``: voltages minus the tare reading, one row per loading.
+    """
+    C0 = np.asarray(C0, float)
+    U, dV = _loads(loads), _loads(dV)
+    _, gain = element_posterior(C0, U, full_scale, noise, dV=dV)
+    y = (U - dV @ C0.T).ravel()
+    return C0 + (gain @ y).reshape(6, 6)
+
+
+def error_covariance(C0, loads, full_scale, noise: ElementNoise = ElementNoise(), *,
+                     estimator: str = "bayes") -> np.ndarray:
+    """Covariance (36, 36) of ``vec(Ĉ − C)`` over the prior and the noise, closed form.
+
+    ``estimator="bayes"``: the posterior mean (the posterior covariance). ``"diagonal"``: the
+    posterior mean under the stated prior but with the equations weighted by
+    ``1/(σ_v²·‖c0_i‖² + (σ_L·FS_i)²)`` only (no cross-axis or tare correlation), as
+    :meth:`~hydrolab.calibration.drift.DriftProblem.design` weights them; its error is
+    ``(BX − I)δ + Bε`` with ``Cov = (BX − I)Λ(BX − I)ᵀ + B·R·Bᵀ``.
+    """
+    C0 = np.asarray(C0, float)
+    U = _loads(loads)
+    if estimator == "bayes":
+        return element_posterior(C0, U, full_scale, noise)[0]
+    if estimator != "diagonal":
+        raise ParameterError(f"estimator must be 'bayes' or 'diagonal', got {estimator!r}")
+    dV = np.linalg.solve(C0, U.T).T
+    X = _design_matrix(dV)
+    R = _equation_cov(C0, U.shape[0], full_scale, noise)
+    fs = np.asarray(full_scale, float)
+    s2 = noise.noise_std ** 2 * np.sum(C0 ** 2, axis=1) + (noise.load_error_pct_fs / 100 * fs) ** 2
+    w = np.tile(1.0 / s2, U.shape[0])
+    lam = ((noise.drift_pct / 100.0) * C0.ravel()) ** 2
+    A = X.T @ (X * w[:, None]) + np.diag(1.0 / np.maximum(lam, 1e-300))
+    B = np.linalg.solve(A, X.T * w[None, :])
+    M = B @ X - np.eye(36)
+    cov = (M * lam[None, :]) @ M.T + B @ R @ B.T
+    return 0.5 * (cov + cov.T)
+
+
+def validation_sets(sensor, n_sets: int, n_validation: int = 300, *, seed=0, fill: float = 0.95,
+                    limit_v: float = 9.5):
+    """Validation load sets as the scenarios draw them: uniform in the coded cube, scaled so the
+    most extreme uses ``fill`` of the compound envelope, loads saturating a gauge of ``sensor``
+    above ``limit_v`` dropped (:func:`~hydrolab.calibration.scenarios.unsaturated`)."""
+    rng = as_generator(seed)
+    out = []
+    for _ in range(n_sets):
+        vl = scale_into_envelope(random_design(n_validation, seed=rng), sensor.ranges,
+                                 fill=fill).physical
+        out.append(vl[np.abs(sensor.ideal_voltages(vl)).max(axis=1) <= limit_v])
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class FailureProbability:
+    """Outcome of :func:`failure_probability`.
+
+    Attributes
+    ----------
+    p_fail : float
+        Probability that a copy's worst-axis max error over the validation loads exceeds the
+        tolerance.
+    se : float
+        Monte Carlo standard error of ``p_fail``.
+    mean_worst : float
+        Expected worst-axis max error (% FS).
+    quantiles : dict
+        Quantiles 0.5, 0.9, 0.99, 0.999 of the worst-axis max error (% FS).
+    n_draws : int
+    worst : numpy.ndarray
+        The drawn worst-axis max errors (% FS).
+    """
+
+    p_fail: float
+    se: float
+    mean_worst: float
+    quantiles: dict
+    n_draws: int
+    worst: np.ndarray
+
+    def all_pass(self, n_copies: int) -> float:
+        """Probability that ``n_copies`` independent copies all pass."""
+        return all_pass_probability(self.p_fail, n_copies)
+
+
+def all_pass_probability(p_fail: float, n_copies: int) -> float:
+    """``(1 − p_fail)^n_copies``: every one of ``n_copies`` independent copies passes."""
+    return float((1.0 - p_fail) ** n_copies)
+
+
+def failure_probability(C0, cov, full_scale, val_sets, noise: ElementNoise = ElementNoise(), *,
+                        tol_pct_fs: float = 1.0, n_draws: int = 20000, seed=0,
+                        validation_noise: bool = True) -> FailureProbability:
+    """P(max over validation loads and axes of |error| > tol), the error Gaussian (closed form).
+
+    Parameters
+    ----------
+    C0 : array_like, shape (6, 6)
+        Prior matrix (the validation voltages are ``C0⁻¹·u``; the 3 % drift changes them by
+        a second-order amount).
+    cov : array_like, shape (36, 36)
+        Covariance of ``vec(Ĉ − C)`` (:func:`error_covariance`).
+    full_scale : array_like, shape (6,)
+    val_sets : list of arrays (m, 6)
+        Validation load sets (:func:`validation_sets`); the draws cycle through them, one set
+        per copy as in the scenarios.
+    noise : ElementNoise
+        The validation readings' own noise (gauge noise after their own tare).
+    tol_pct_fs : float
+    n_draws : int
+    seed : int or Generator
+    validation_noise : bool
+        Include the validation readings' noise (as the benchmark does).
+    """
+    C0 = np.asarray(C0, float)
+    fs = np.asarray(full_scale, float)
+    rng = as_generator(seed)
+    w, V = np.linalg.eigh(0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T))
+    root = V * np.sqrt(np.maximum(w, 0.0))[None, :]
+    worst = np.empty(n_draws)
+    n_sets = len(val_sets)
+    per = int(np.ceil(n_draws / n_sets))
+    sq = np.sqrt(noise.read_var)
+    scale = (100.0 / fs)[None, :, None]
+    done = 0
+    for vl in val_sets:
+        m_set = min(per, n_draws - done)
+        dVt = np.linalg.solve(C0, np.asarray(vl, float).T)                # (6, p)
+        for m in [min(2000, m_set - a) for a in range(0, m_set, 2000)]:
+            D = rng.standard_normal((m, 36)) @ root.T                     # vec(Ĉ − C) per draw
+            E = (D.reshape(m * 6, 6) @ dVt).reshape(m, 6, -1)             # (m, axis, load)
+            if validation_noise:
+                nz = (rng.standard_normal((m, 6, dVt.shape[1]))
+                      - rng.standard_normal((m, 6, 1)))
+                E = E + sq * (C0[None] @ nz)
+            worst[done:done + m] = np.max(np.abs(E) * scale, axis=(1, 2))
+            done += m
+    worst = worst[:done]
+    p = float(np.mean(worst > tol_pct_fs))
+    return FailureProbability(
+        p_fail=p, se=float(np.sqrt(max(p * (1 - p), 1.0 / done) / done)),
+        mean_worst=float(worst.mean()),
+        quantiles={q: float(np.quantile(worst, q)) for q in (0.5, 0.9, 0.99, 0.999)},
+        n_draws=done, worst=worst)
+
+
+def _scaled_to_limits(dirs, sensor, fill, limit_v):
+    """Loads along ``dirs`` (k, 6) at ``fill`` of the compound limit, shrunk below ``limit_v``
+    on every gauge of ``sensor`` (bias included), as the scenarios' fixtures are."""
+    util = compound_utilisation(dirs, sensor.ranges).max(axis=1)
+    U = dirs * (fill * ATI_COMPOUND_LIMIT / np.maximum(util, 1e-300))[:, None]
+    dv = np.abs(U @ sensor.sensitivity.T).max(axis=1)
+    room = limit_v - np.abs(sensor.bias).max()
+    return U * np.minimum(1.0, room / np.maximum(dv, 1e-300))[:, None]
+
+
+def _union_score(C0, cov, fs, pts_dV, tol):
+    """Design score: the union bound ``Σ_{load, axis} P(|error| > tol)`` of the Gaussian error
+    at the voltages ``pts_dV`` (k, 6) of validation-like loads. It bounds the failure
+    probability from above, is smooth in the design, and needs no draws."""
+    from scipy.special import erfc
+    var = np.column_stack([np.sum((pts_dV @ cov[6 * i:6 * i + 6, 6 * i:6 * i + 6]) * pts_dV,
+                                  axis=1) for i in range(6)])
+    z = tol / 100.0 * fs[None, :] / np.sqrt(np.maximum(var, 1e-300))
+    return float(np.sum(erfc(z / np.sqrt(2.0))))
+
+
+def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, candidates=None,
+                   start=None, fill: float = 0.95, limit_v: float = 9.5, tol_pct_fs: float = 1.0,
+                   n_points: int = 2000, seed=0, maxiter: int = 3000):
+    """Loadings that minimise the failure probability of the Bayes estimate (module docstring).
+
+    The score is the union bound of :func:`_union_score` over about ``n_points`` validation
+    loads (sets of 300 drawn as :func:`validation_sets` draws them). First an exchange over
+    ``candidates`` (rows of loads) from ``start`` (their indices; default the first ``n``),
+    then (``maxiter`` > 0) a Powell search over the directions of the loads, each kept at
+    ``fill`` of the compound limit and below ``limit_v`` volts on every gauge of ``sensor``
+    (bias included), as the scenarios' fixtures are. The result is scored by
+    :func:`failure_probability` by the caller (a local search: the best design *found*).
+
+    Returns
+    -------
+    loads : numpy.ndarray, shape (n, 6)
+    score : float
+        The union-bound score of the returned loads.
+    """
+    from scipy.optimize import minimize
+    C0 = sensor.matrix
+    fs = sensor.ranges.vector
+    pts = np.vstack(validation_sets(sensor, max(1, n_points // 300), seed=seed))
+    pdV = np.linalg.solve(C0, pts.T).T
+
+    def score(U):
+        return _union_score(C0, element_posterior(C0, U, fs, noise)[0], fs, pdV, tol_pct_fs)
+
+    if candidates is not None:
+        cand = _loads(candidates)
+        chosen = list(start) if start is not None else list(range(n))
+        cur = score(cand[chosen])
+        for _ in range(4):
+            improved = False
+            for pos in range(n):
+                for k in range(cand.shape[0]):
+                    if k in chosen:
+                        continue
+                    trial = chosen.copy()
+                    trial[pos] = k
+                    s = score(cand[trial])
+                    if s < cur * (1 - 1e-9):
+                        chosen, cur, improved = trial, s, True
+            if not improved:
+                break
+        U = cand[chosen]
+    else:
+        U = _loads(start)
+    best = score(U)
+    if maxiter > 0:
+        def f(x):
+            U = _scaled_to_limits(x.reshape(n, 6) * fs, sensor, fill, limit_v)
+            return np.log(max(score(U), 1e-300))
+
+        res = minimize(f, (U / fs).ravel(), method="Powell",
+                       options={"maxiter": maxiter, "xtol": 1e-3, "ftol": 1e-4})
+        Uf = _scaled_to_limits(res.x.reshape(n, 6) * fs, sensor, fill, limit_v)
+        if score(Uf) < best:
+            U, best = Uf, score(Uf)
+    return U, best
