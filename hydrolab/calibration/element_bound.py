@@ -352,8 +352,8 @@ def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, cand
             if not improved:
                 break
         U = cand[chosen]
-    else:
-        U = _loads(start)
+    else:                   # free loads: their directions, at ``fill`` and below ``limit_v``
+        U = _scaled_to_limits(_loads(start), sensor, fill, limit_v)
     best = score(U)
     if maxiter > 0:
         def f(x):
