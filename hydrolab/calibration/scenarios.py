@@ -74,7 +74,13 @@ SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
 #: predicted variance over the envelope (per axis, relative to FS²) gave 8 / 13 copies above
 #: 1 % FS of 1400 against 20 / 19, but a larger worst case on the Nano43 (1.36 / 1.19 against
 #: 1.23 / 0.96), the Omega160 and the Gamma; fixtures at the compound limit (fill 1.0 instead of
-#: 0.95) gave 21 / 28 (Nano17 17 / 25 against 8 / 13). Neither was kept.]
+#: 0.95) gave 21 / 28 (Nano17 17 / 25 against 8 / 13). Neither was kept.
+#: The floor of the element target under the issue's own noise model is computed in closed form
+#: by :mod:`~hydrolab.calibration.element_bound` (``benchmarks/bench_element_bound.py``): for
+#: these plans the Bayes-optimal estimate exceeds 1 % FS on 0.07–5.0 % of copies (Nano17 the
+#: worst), so 20 copies of all 7 files pass together with probability 17 %; the best 6-loading
+#: designs found by a free search give 0.05–1.0 % per copy at 0.95 of the compound limit (57 %)
+#: and 0.02–0.53 % at the limit itself (75 %), never below 0.1 % on every file.]
 PLAN_POINTS = 300
 #: Methods compared in every scenario.
 METHODS = ("auto", "ccd", "ridge", "ls-true", "gauge-ls", "plain-ls")
