@@ -68,6 +68,18 @@ def check_choice(name, value, choices):
     return value
 
 
+def lookup(kind: str, name, table):
+    """``table[name]``, or a :class:`ParameterError` naming the ``kind`` and what is available.
+
+    The one lookup of a named item (scenario, experiment, environment) in its registry.
+    """
+    try:
+        return table[name]
+    except (KeyError, TypeError):
+        raise ParameterError(f"unknown {kind} {name!r}; available: "
+                             f"{', '.join(table)}") from None
+
+
 def check_step(name, value):
     """A run length: ``None``, a positive number, or a sequence of positive numbers."""
     if value is None:

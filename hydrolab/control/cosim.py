@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from hydrolab._checks import lookup
 from hydrolab._json import jsonable
 from hydrolab.control import law
 from hydrolab.control.closedloop import param_matrix, rest_state, valve_cache
@@ -273,11 +274,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 
 def get_scenario(name: str) -> Scenario:
     """A scenario of :data:`SCENARIOS` by name."""
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise ParameterError(f"unknown scenario {name!r}; available: "
-                             f"{', '.join(SCENARIOS)}") from None
+    return lookup("scenario", name, SCENARIOS)
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from hydrolab._checks import check_real
+from hydrolab._checks import check_real, lookup
 from hydrolab.calibration.dynamic import BallContact
 from hydrolab.errors import ParameterError
 
@@ -271,8 +271,4 @@ ENVIRONMENTS = {"ball": TestBall(), "wall": StiffWall(), "free": FreeSpace()}
 
 def get_environment(name: str):
     """An environment of :data:`ENVIRONMENTS` by name."""
-    try:
-        return ENVIRONMENTS[name]
-    except KeyError:
-        raise ParameterError(f"unknown environment {name!r}; available: "
-                             f"{', '.join(ENVIRONMENTS)}") from None
+    return lookup("environment", name, ENVIRONMENTS)

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from hydrolab._checks import lookup
 from hydrolab._rng import as_generator
 from hydrolab._version import __version__
 from hydrolab.errors import ParameterError, SimulationError
@@ -98,11 +99,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 
 def get_scenario(name: str) -> Scenario:
     """A scenario of :data:`SCENARIOS` by name."""
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise ParameterError(f"unknown scenario {name!r}; available: "
-                             f"{', '.join(SCENARIOS)}") from None
+    return lookup("scenario", name, SCENARIOS)
 
 
 def _env_dict(env):

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from hydrolab._checks import lookup
 from hydrolab._rng import as_generator
 from hydrolab._version import __version__
 from hydrolab.errors import ParameterError
@@ -427,8 +428,4 @@ EXPERIMENTS: dict[str, NamedExperiment] = {
 
 def get_experiment(name: str) -> NamedExperiment:
     """Look up a named experiment (``hydrolab testbed --list`` shows them)."""
-    try:
-        return EXPERIMENTS[name]
-    except KeyError:
-        raise ParameterError(f"unknown experiment {name!r}; available: "
-                             f"{', '.join(EXPERIMENTS)}") from None
+    return lookup("experiment", name, EXPERIMENTS)
