@@ -42,11 +42,11 @@ from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import RecalibrationSettings, prior_problem, recalibrate
 from hydrolab.calibration.scenarios import (
     PLAN_POINTS,
-    _worst,
     drifted_copy,
     real_sensors,
     scenario_session,
     unsaturated,
+    worst_error,
 )
 
 ATI_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "ati"
@@ -66,9 +66,9 @@ def sessions(base, plan, n, seed):
         val = true.session(vl, seed=rng)
         ses = scenario_session(true, plan, "element", load_error_pct_fs=0.5, seed=rng)
         ld = ses.loaded()
-        wb.append(_worst(eb.posterior_mean(base.matrix, ld.loads, ld.voltages - ses.bias(),
+        wb.append(worst_error(eb.posterior_mean(base.matrix, ld.loads, ld.voltages - ses.bias(),
                                            R.vector), val, R))
-        wh.append(_worst(recalibrate(base.matrix, ses, "ls", model="element", ranges=R,
+        wh.append(worst_error(recalibrate(base.matrix, ses, "ls", model="element", ranges=R,
                                      settings=ST, predict=False).matrix, val, R))
     return np.array(wb), np.array(wh)
 

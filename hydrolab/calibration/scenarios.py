@@ -62,7 +62,7 @@ from hydrolab.io.calsession import CalibrationSession
 
 __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
            "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated",
-           "monotone_flags", "paired_increases"]
+           "monotone_flags", "paired_increases", "worst_error"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -206,7 +206,12 @@ def paired_increases(E):
     return d.mean(axis=0), se
 
 
-def _worst(C, val, ranges) -> float:
+def worst_error(C, val, ranges) -> float:
+    """Worst-axis max error of matrix ``C`` over the validation loads ``val`` (% FS).
+
+    The figure every scenario, benchmark and target of the re-calibration reports: the largest
+    :attr:`ErrorReport.max_pct_fs` over the six axes of :func:`error_report`.
+    """
     return float(error_report(C, val, ranges=ranges).max_pct_fs.max())
 
 
@@ -375,21 +380,21 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             ses = scenario_session(true, plans[sc], sc, load_error_pct_fs=load_error_pct_fs,
                                    seed=rng)
             r = fit(ses)
-            errors[sc]["auto"].append(_worst(r.matrix, val, R))
+            errors[sc]["auto"].append(worst_error(r.matrix, val, R))
             pred[sc].append(r.predicted.worst_axis)
             chosen[sc].append(r.model)
             rc = fit(ses, "ccd", model=r.model, predict=False)
-            errors[sc]["ccd"].append(_worst(rc.matrix, val, R))
+            errors[sc]["ccd"].append(worst_error(rc.matrix, val, R))
             steps.append(len(rc.iterations))
             conv.append(bool(rc.success))
             ratio.append(errors[sc]["ccd"][-1] / errors[sc]["auto"][-1])
-            errors[sc]["ridge"].append(_worst(fit(ses, "ridge").matrix, val, R))
-            errors[sc]["ls-true"].append(_worst(fit(ses, "ls", model=mtrue,
+            errors[sc]["ridge"].append(worst_error(fit(ses, "ridge").matrix, val, R))
+            errors[sc]["ls-true"].append(worst_error(fit(ses, "ls", model=mtrue,
                                                     predict=False).matrix, val, R))
             for m, model in (("gauge-ls", "gauge-gain"), ("plain-ls", "full")):
                 try:
                     C = fit(ses, "ls", model=model, predict=False).matrix
-                    errors[sc][m].append(_worst(C, val, R))
+                    errors[sc][m].append(worst_error(C, val, R))
                 except UnderdeterminedError:
                     errors[sc][m].append(np.nan)
         for key, ns in sweeps.items():
@@ -397,7 +402,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             val = true.session(vl, seed=rng)
             ses = scenario_session(true, plan_el, key, load_error_pct_fs=load_error_pct_fs,
                                    seed=rng)
-            sweep_err[key].append([_worst(fit(ses.first_loadings(k), predict=False).matrix,
+            sweep_err[key].append([worst_error(fit(ses.first_loadings(k), predict=False).matrix,
                                           val, R) for k in ns])
         if not sequential:
             continue
@@ -407,7 +412,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
                            load_error_pct_fs=load_error_pct_fs)
         nf = np.nan
         for k in range(1, 13):
-            if _worst(fit(std.first_loadings(k), predict=False).matrix, val, R) <= tol_pct_fs:
+            if worst_error(fit(std.first_loadings(k), predict=False).matrix, val, R) <= tol_pct_fs:
                 nf = k
                 break
         need_f.append(nf)
@@ -416,7 +421,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
             loads, _ = axes_protocol(lv, R, signs=sg, unload=un)
             ses_a = true.session(unsaturated(base, loads), seed=rng_axes, tare_rows=0,
                                  load_error_pct_fs=load_error_pct_fs)
-            if _worst(fit_traditional(ses_a, ranges=R).matrix, val, R) <= tol_pct_fs:
+            if worst_error(fit_traditional(ses_a, ranges=R).matrix, val, R) <= tol_pct_fs:
                 na = axes_protocol_loadings(lv, signs=sg, unload=un)
                 break
         need_a.append(na)
@@ -431,7 +436,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
                                tare_rows=1 if ses is None else 0)
             ses = new if ses is None else CalibrationSession.concatenate([ses, new])
             C = fit(ses, predict=False).matrix
-            if _worst(C, val, R) <= tol_pct_fs:
+            if worst_error(C, val, R) <= tol_pct_fs:
                 nsq = k
                 break
         need_s.append(nsq)

@@ -15,11 +15,11 @@ from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import RecalibrationSettings, prior_problem
 from hydrolab.calibration.scenarios import (
     PLAN_POINTS,
-    _worst,
     drifted_copy,
     real_sensors,
     scenario_session,
     unsaturated,
+    worst_error,
 )
 
 ATI = Path(__file__).resolve().parents[1] / "data" / "ati"
@@ -152,7 +152,7 @@ def test_failure_probability_matches_simulated_sessions():
     for _, ses, val in _sessions(base, plan, 1500, 21):
         ld = ses.loaded()
         Ch = eb.posterior_mean(C0, ld.loads, ld.voltages - ses.bias(), fs)
-        worst.append(_worst(Ch, val, base.ranges))
+        worst.append(worst_error(Ch, val, base.ranges))
     k = int(np.sum(np.array(worst) > 1.0))
     n = len(worst)
     se = np.sqrt(fp.p_fail * (1 - fp.p_fail) * n)
