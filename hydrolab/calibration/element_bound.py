@@ -45,8 +45,8 @@ import dataclasses
 import numpy as np
 
 from hydrolab._rng import as_generator
-from hydrolab.calibration.designs import random_design, scale_into_envelope
 from hydrolab.calibration.envelope import ATI_COMPOUND_LIMIT, compound_utilisation
+from hydrolab.calibration.scenarios import SATURATION_MARGIN_V, unsaturated, validation_loads
 from hydrolab.errors import ParameterError
 
 __all__ = ["ElementNoise", "element_posterior", "posterior_mean", "error_covariance",
@@ -179,17 +179,12 @@ def error_covariance(C0, loads, full_scale, noise: ElementNoise = ElementNoise()
 
 
 def validation_sets(sensor, n_sets: int, n_validation: int = 300, *, seed=0, fill: float = 0.95,
-                    limit_v: float = 9.5):
-    """Validation load sets as the scenarios draw them: uniform in the coded cube, scaled so the
-    most extreme uses ``fill`` of the compound envelope, loads saturating a gauge of ``sensor``
-    above ``limit_v`` dropped (:func:`~hydrolab.calibration.scenarios.unsaturated`)."""
+                    limit_v: float = SATURATION_MARGIN_V):
+    """``n_sets`` validation load sets, each drawn as the scenarios draw one copy's
+    (:func:`~hydrolab.calibration.scenarios.validation_loads`)."""
     rng = as_generator(seed)
-    out = []
-    for _ in range(n_sets):
-        vl = scale_into_envelope(random_design(n_validation, seed=rng), sensor.ranges,
-                                 fill=fill).physical
-        out.append(vl[np.abs(sensor.ideal_voltages(vl)).max(axis=1) <= limit_v])
-    return out
+    return [validation_loads(sensor, n_validation, seed=rng, fill=fill, limit=limit_v)
+            for _ in range(n_sets)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,12 +282,11 @@ def failure_probability(C0, cov, full_scale, val_sets, noise: ElementNoise = Ele
 
 def _scaled_to_limits(dirs, sensor, fill, limit_v):
     """Loads along ``dirs`` (k, 6) at ``fill`` of the compound limit, shrunk below ``limit_v``
-    on every gauge of ``sensor`` (bias included), as the scenarios' fixtures are."""
+    on every gauge of ``sensor`` (bias included) as the scenarios' fixtures are
+    (:func:`~hydrolab.calibration.scenarios.unsaturated`)."""
     util = compound_utilisation(dirs, sensor.ranges).max(axis=1)
     U = dirs * (fill * ATI_COMPOUND_LIMIT / np.maximum(util, 1e-300))[:, None]
-    dv = np.abs(U @ sensor.sensitivity.T).max(axis=1)
-    room = limit_v - np.abs(sensor.bias).max()
-    return U * np.minimum(1.0, room / np.maximum(dv, 1e-300))[:, None]
+    return unsaturated(sensor, U, limit=limit_v)
 
 
 def _union_score(C0, cov, fs, pts_dV, tol):
@@ -307,8 +301,8 @@ def _union_score(C0, cov, fs, pts_dV, tol):
 
 
 def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, candidates=None,
-                   start=None, fill: float = 0.95, limit_v: float = 9.5, tol_pct_fs: float = 1.0,
-                   n_points: int = 2000, seed=0, maxiter: int = 3000):
+                   start=None, fill: float = 0.95, limit_v: float = SATURATION_MARGIN_V,
+                   tol_pct_fs: float = 1.0, n_points: int = 2000, seed=0, maxiter: int = 3000):
     """Loadings that minimise the failure probability of the Bayes estimate (module docstring).
 
     The score is the union bound of :func:`_union_score` over about ``n_points`` validation

@@ -62,7 +62,8 @@ from hydrolab.io.calsession import CalibrationSession
 
 __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
            "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated",
-           "monotone_flags", "paired_increases", "worst_error"]
+           "monotone_flags", "paired_increases", "worst_error",
+           "validation_loads"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -146,6 +147,16 @@ def unsaturated(base: SensorModel, loads, *, limit: float = SATURATION_MARGIN_V,
         f = np.where(peak > limit, room / np.maximum(dv, 1e-300), 1.0)
         return U * np.minimum(f, 1.0)[:, None]
     return U[peak <= limit]
+
+
+def validation_loads(base: SensorModel, n: int, *, seed=None, fill: float = 0.95,
+                     limit: float = SATURATION_MARGIN_V) -> np.ndarray:
+    """The validation loads of one drifted copy: ``n`` uniform in the coded cube, scaled so the
+    most extreme uses ``fill`` of the compound envelope, the loads that would take a gauge of
+    ``base`` above ``limit`` volts dropped (:func:`unsaturated`)."""
+    vl = scale_into_envelope(random_design(n, seed=as_generator(seed)), base.ranges,
+                             fill=fill).physical
+    return unsaturated(base, vl, limit=limit, scale=False)
 
 
 #: Slack of the accuracy-against-loadings check (:func:`monotone_flags`): a mean increase from
@@ -372,8 +383,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
         return recalibrate(base.matrix, ses, method, ranges=R, settings=st, **kw)
 
     for _ in range(n_sensors):
-        vl = unsaturated(base, scale_into_envelope(random_design(n_validation, seed=rng), R,
-                                                   fill=0.95).physical, scale=False)
+        vl = validation_loads(base, n_validation, seed=rng)
         for sc, (mtrue, _) in SCENARIOS.items():
             true = drifted_copy(base, sc, rng)
             val = true.session(vl, seed=rng)
