@@ -41,17 +41,19 @@ experimental design: a review", Statist. Sci. 10 (1995) 273–304.]
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+from scipy.special import erfc
 
 from hydrolab._rng import as_generator
 from hydrolab.calibration.envelope import ATI_COMPOUND_LIMIT, compound_utilisation
-from hydrolab.calibration.scenarios import SATURATION_MARGIN_V, unsaturated, validation_loads
+from hydrolab.calibration.loadlimits import SATURATION_MARGIN_V, unsaturated, validation_loads
 from hydrolab.errors import ParameterError
 
 __all__ = ["ElementNoise", "element_posterior", "posterior_mean", "error_covariance",
            "failure_probability", "FailureProbability", "validation_sets", "minimax_design",
-           "all_pass_probability"]
+           "all_pass_probability", "element_plan", "plan_union_bound"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,7 +295,6 @@ def _union_score(C0, cov, fs, pts_dV, tol):
     """Design score: the union bound ``Σ_{load, axis} P(|error| > tol)`` of the Gaussian error
     at the voltages ``pts_dV`` (k, 6) of validation-like loads. It bounds the failure
     probability from above, is smooth in the design, and needs no draws."""
-    from scipy.special import erfc
     var = np.column_stack([np.sum((pts_dV @ cov[6 * i:6 * i + 6, 6 * i:6 * i + 6]) * pts_dV,
                                   axis=1) for i in range(6)])
     z = tol / 100.0 * fs[None, :] / np.sqrt(np.maximum(var, 1e-300))
@@ -307,7 +308,8 @@ def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, cand
 
     The score is the union bound of :func:`_union_score` over about ``n_points`` validation
     loads (sets of 300 drawn as :func:`validation_sets` draws them). First an exchange over
-    ``candidates`` (rows of loads) from ``start`` (their indices; default the first ``n``),
+    ``candidates`` (rows of loads) from ``start`` (their indices; default the first ``n``;
+    best improvement per pass, as :func:`element_plan` exchanges),
     then (``maxiter`` > 0) a Powell search over the directions of the loads, each kept at
     ``fill`` of the compound limit and below ``limit_v`` volts on every gauge of ``sensor``
     (bias included), as the scenarios' fixtures are. The result is scored by
@@ -330,21 +332,8 @@ def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, cand
 
     if candidates is not None:
         cand = _loads(candidates)
-        chosen = list(start) if start is not None else list(range(n))
-        cur = score(cand[chosen])
-        for _ in range(4):
-            improved = False
-            for pos in range(n):
-                for k in range(cand.shape[0]):
-                    if k in chosen:
-                        continue
-                    trial = chosen.copy()
-                    trial[pos] = k
-                    s = score(cand[trial])
-                    if s < cur * (1 - 1e-9):
-                        chosen, cur, improved = trial, s, True
-            if not improved:
-                break
+        ub = _FixtureBound(C0, cand, fs, pts, noise, tol_pct_fs)
+        chosen, _ = ub.exchange(list(start) if start is not None else list(range(n)))
         U = cand[chosen]
     else:                   # free loads: their directions, at ``fill`` and below ``limit_v``
         U = _scaled_to_limits(_loads(start), sensor, fill, limit_v)
@@ -360,3 +349,171 @@ def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, cand
         if score(Uf) < best:
             U, best = Uf, score(Uf)
     return U, best
+
+
+def _validation_points(sensor, n_points, seed):
+    """About ``n_points`` validation-like loads (sets of 300, :func:`validation_sets`)."""
+    return np.vstack(validation_sets(sensor, max(1, math.ceil(n_points / 300)), seed=seed))
+
+
+class _FixtureBound:
+    """The union bound of :func:`_union_score` for designs drawn from a candidate set, batched.
+
+    The information of a design ``S`` (n loads, one shared tare) is, with ``A = Σ_e + σ_q²CCᵀ``,
+    ``B = σ_q²CCᵀ`` and ``R = I⊗A + 11ᵀ⊗B`` (:func:`_equation_cov`), whose inverse is
+    ``I⊗A⁻¹ + (11ᵀ/n)⊗((A + nB)⁻¹ − A⁻¹)``,
+
+        XᵀR⁻¹X = A⁻¹ ⊗ Σ_k ΔV_kΔV_kᵀ + ((A + nB)⁻¹ − A⁻¹) ⊗ (Σ_k ΔV_k)(Σ_k ΔV_k)ᵀ / n,
+
+    so a design is scored from two sums over its loads (no 6n × 6n solve); the posterior is then
+    formed as :func:`element_posterior` forms it. The per-axis error variance at a validation
+    load is the quadratic form ``ΔV(u)ᵀ Σ_ii ΔV(u)``, evaluated for a batch of designs by one
+    product with the 21 distinct products ``ΔV_j ΔV_k`` of every load.
+    """
+
+    def __init__(self, C0, candidates, full_scale, pts, noise: ElementNoise, tol_pct_fs):
+        C0 = np.asarray(C0, float)
+        fs = np.asarray(full_scale, float)
+        self.dv = np.linalg.solve(C0, _loads(candidates).T).T                # (k, 6)
+        self.G = self.dv[:, :, None] * self.dv[:, None, :]
+        CC = noise.read_var * (C0 @ C0.T)
+        self.A = np.diag((noise.load_error_pct_fs / 100.0 * fs) ** 2) + CC
+        self.B = CC
+        self.Ai = np.linalg.inv(self.A)
+        self.lam_half = (noise.drift_pct / 100.0) * np.abs(C0).ravel()
+        pdV = np.linalg.solve(C0, np.asarray(pts, float).T).T
+        self.iu = np.triu_indices(6)
+        self.phi = pdV[:, self.iu[0]] * pdV[:, self.iu[1]] * np.where(
+            self.iu[0] == self.iu[1], 1.0, 2.0)[None, :]                       # (p, 21)
+        self.z = tol_pct_fs / 100.0 * fs
+
+    def covariances(self, designs) -> np.ndarray:
+        """Posterior covariances (K, 36, 36) of the designs (K, n) (rows of candidate indices)."""
+        D = np.asarray(designs, int)
+        K, n = D.shape
+        M = np.linalg.inv(self.A + n * self.B) - self.Ai
+        G = self.G[D].sum(axis=1)
+        s = self.dv[D].sum(axis=1)
+        info = (np.einsum("ab,kcd->kacbd", self.Ai, G)
+                + np.einsum("ab,kc,kd->kacbd", M, s, s) / n).reshape(K, 36, 36)
+        lh = self.lam_half
+        Az = lh[None, :, None] * info * lh[None, None, :] + np.eye(36)[None]
+        return lh[None, :, None] * np.linalg.inv(Az) * lh[None, None, :]
+
+    def scores(self, designs, chunk: int = 128) -> np.ndarray:
+        """Union bound of every design (K,)."""
+        D = np.asarray(designs, int)
+        out = np.empty(D.shape[0])
+        r = 6 * np.arange(6)
+        for a in range(0, D.shape[0], chunk):
+            cov = self.covariances(D[a:a + chunk])
+            W = cov[:, r[:, None] + self.iu[0][None, :], r[:, None] + self.iu[1][None, :]]
+            var = self.phi @ W.reshape(-1, 21).T                           # (p, 6K)
+            var = var.reshape(var.shape[0], -1, 6)
+            z = self.z[None, None, :] / np.sqrt(np.maximum(var, 1e-300))
+            out[a:a + cov.shape[0]] = erfc(z / np.sqrt(2.0)).sum(axis=(0, 2))
+        return out
+
+    def exchange(self, chosen, max_passes: int = 50):
+        """Best-improvement exchange: each pass scores every swap of one chosen load for an
+        unused candidate and takes the best, until no swap lowers the bound."""
+        chosen = [int(c) for c in chosen]
+        cur = float(self.scores([chosen])[0])
+        k = self.dv.shape[0]
+        for _ in range(max_passes):
+            trials = [chosen[:p] + [c] + chosen[p + 1:] for p in range(len(chosen))
+                      for c in range(k) if c not in chosen]
+            if not trials:
+                break
+            sc = self.scores(trials)
+            b = int(np.argmin(sc))
+            if not sc[b] < cur * (1 - 1e-9):
+                break
+            chosen, cur = trials[b], float(sc[b])
+        return chosen, cur
+
+
+#: Random starts of the exchange in :func:`element_plan`.
+PLAN_STARTS = 8
+
+
+def element_plan(sensor, candidates, n: int = 6, noise: ElementNoise = ElementNoise(), *,
+                 start=None, n_starts: int = PLAN_STARTS, tol_pct_fs: float = 1.0,
+                 n_points: int = 600, seed=0) -> list[int]:
+    """The ``n`` candidate loads that minimise the element target's failure probability.
+
+    The a-priori plan of an element re-calibration: it uses the prior matrix, the ranges, the
+    noise model and the candidate fixtures only (no measurement), so it is planned before the
+    session like :func:`~hydrolab.calibration.nextload.plan_loadings`, with the target itself
+    as the criterion instead of the variance: the union bound
+    ``Σ_{load, axis} P(|error| > tol)`` of the Bayes estimate's Gaussian error over about
+    ``n_points`` validation-like loads (:func:`_union_score`, an upper bound of the failure
+    probability of :func:`failure_probability`, nearly tight at the small probabilities that
+    matter since failures are single-load events).
+
+    Search: a best-improvement exchange over ``candidates`` (:class:`_FixtureBound`) from
+    ``start`` (indices into ``candidates``, e.g. the I-optimal plan), if given, and from
+    ``n_starts`` random subsets drawn from ``seed``; the lowest bound wins (ties: the earlier
+    start). Deterministic: the validation-like loads and the random starts come from ``seed``.
+
+    Parameters
+    ----------
+    sensor : SensorModel
+        The prior sensor (its matrix, ranges and bias; the validation-like loads are drawn and
+        limited as the scenarios' are).
+    candidates : array_like, shape (k, 6)
+        Feasible fixture loads (SI), e.g. ``unsaturated(sensor, standard_fixtures(ranges))``.
+    n : int
+    noise : ElementNoise
+    start : sequence of int, optional
+    n_starts : int
+    tol_pct_fs : float
+    n_points : int
+    seed : int
+
+    Returns
+    -------
+    list of int
+        Rows of ``candidates``.
+
+    Notes
+    -----
+    Measured on the benchmark's seven sensors (``benchmarks/bench_element_bound.py``, 6 loads
+    among the 58 standard fixtures) in the module's closed form: see that benchmark's output
+    for the per-file failure probabilities of this plan and of the I-optimal one. The designs
+    found pair the loads, two axes at full scale, one from each compound group, each pair
+    applied with both signs of one axis (e.g. (Fx, ±Fz), (Fy, ±Ty), (Tx, ±Tz) on the Nano17),
+    which the variance criterion of the I-optimal plan does not find. [INFERRED: a Bayesian
+    design for the target's own loss (Chaloner & Verdinelli, "Bayesian experimental design: a
+    review", Statist. Sci. 10 (1995) 273–304); multi-start exchange (Atkinson, Donev & Tobias
+    2007 §12.6); the search is local, so the plan is the best *found*.]
+    """
+    if not (isinstance(n, int) and n >= 1):
+        raise ParameterError(f"n must be a positive int, got {n!r}")
+    cand = _loads(candidates)
+    k = cand.shape[0]
+    if n > k:
+        raise ParameterError(f"n = {n} loadings from only {k} candidates")
+    rng = as_generator(seed)
+    ub = _FixtureBound(sensor.matrix, cand, sensor.ranges.vector,
+                       _validation_points(sensor, n_points, rng), noise, tol_pct_fs)
+    starts = []
+    if start is not None:
+        st = [int(i) for i in start]
+        if len(st) != n or len(set(st)) != n or min(st) < 0 or max(st) >= k:
+            raise ParameterError(f"start must be {n} distinct candidate indices, got {st}")
+        starts.append(st)
+    starts += [list(rng.choice(k, n, replace=False)) for _ in range(n_starts)]
+    if not starts:
+        starts.append(list(range(n)))
+    found = [ub.exchange(s0) for s0 in starts]
+    return min(found, key=lambda t: t[1])[0]
+
+
+def plan_union_bound(sensor, loads, noise: ElementNoise = ElementNoise(), *,
+                     tol_pct_fs: float = 1.0, n_points: int = 1800, seed=0) -> float:
+    """The union bound :func:`element_plan` minimises, for given loads (n, 6)."""
+    U = _loads(loads)
+    ub = _FixtureBound(sensor.matrix, U, sensor.ranges.vector,
+                       _validation_points(sensor, n_points, seed), noise, tol_pct_fs)
+    return float(ub.scores([list(range(U.shape[0]))])[0])

@@ -7,16 +7,24 @@ For one sensor (a published ATI matrix read from its ``.cal`` file, or the synth
 loads known to ``load_error_pct_fs`` per component), re-calibrated from the loadings of each
 scenario, and scored on ``n_validation`` independent loads spread inside the compound envelope:
 the worst axis's max |error|, % FS. Loads that would drive a gauge of the prior sensor above
-:data:`SATURATION_MARGIN_V` are shrunk (planned loadings) or dropped (validation loads).
+:data:`~hydrolab.calibration.loadlimits.SATURATION_MARGIN_V` are shrunk (planned loadings) or
+dropped (validation loads).
 
-Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone by
-:func:`~hydrolab.calibration.nextload.plan_loadings` among
-:func:`~hydrolab.calibration.nextload.standard_fixtures`, I-optimal for the named model):
+Scenarios (:data:`SCENARIOS`; loadings planned from the prior alone among
+:func:`~hydrolab.calibration.nextload.standard_fixtures`):
 
 * ``gauge-gain`` — gains ±3 % (uniform) per gauge, 3 loadings;
 * ``element`` — every element N(0, 3 %), 6 loadings;
 * ``gauge-offset`` — gains ±3 % plus gauge zeros moved N(0, 20 mV) after the tare, 3 loadings;
 * ``mixed`` — gains ±3 % plus elements N(0, 0.3 %), 3 loadings.
+
+The structured scenarios' loadings are the I-optimal plans of
+:func:`~hydrolab.calibration.nextload.plan_loadings` for the named model (``gauge-gain`` for the
+hierarchical mixture). The element scenario's 6 loadings minimise the failure probability of
+its target instead (:func:`~hydrolab.calibration.element_bound.element_plan`: the union bound
+of P(worst-axis max error > 1 % FS) for the Bayes estimate, computed from the prior matrix,
+the ranges, the noise model and the fixtures alone, started from the I-optimal plan and from
+the best fold-over design; :data:`PLAN_POINTS` records why).
 
 Methods: ``auto`` (model chosen from the session, least squares), ``ccd`` (the Fig. 21 loop over
 the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-true`` (least
@@ -46,9 +54,11 @@ import numpy as np
 
 from hydrolab._rng import as_generator
 from hydrolab.calibration.axes_protocol import SWEEP, axes_protocol, axes_protocol_loadings
-from hydrolab.calibration.designs import random_design, scale_into_envelope, standard_loadings
+from hydrolab.calibration.designs import standard_loadings
 from hydrolab.calibration.drift import HIERARCHICAL, UnderdeterminedError
+from hydrolab.calibration.element_bound import ElementNoise, element_plan
 from hydrolab.calibration.fits import error_report, fit_traditional
+from hydrolab.calibration.loadlimits import SATURATION_MARGIN_V, unsaturated, validation_loads
 from hydrolab.calibration.nextload import next_loading, plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import (
     RecalibrationSettings,
@@ -63,7 +73,7 @@ from hydrolab.io.calsession import CalibrationSession
 __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
            "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated",
            "monotone_flags", "paired_increases", "worst_error",
-           "validation_loads"]
+           "validation_loads", "scenario_plans"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -76,13 +86,18 @@ SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
 #: 1 % FS of 1400 against 20 / 19, but a larger worst case on the Nano43 (1.36 / 1.19 against
 #: 1.23 / 0.96), the Omega160 and the Gamma; fixtures at the compound limit (fill 1.0 instead of
 #: 0.95) gave 21 / 28 (Nano17 17 / 25 against 8 / 13). Neither was kept.
-#: The floor of the element target under the issue's own noise model is computed in closed form
-#: by :mod:`~hydrolab.calibration.element_bound` (``benchmarks/bench_element_bound.py``): for
-#: these plans the Bayes-optimal estimate exceeds 1 % FS on 0.07–5.0 % of copies (Nano17 the
-#: worst), so 20 copies of all 7 files pass together with probability 17 %; the best 6-loading
-#: designs found by a free search give 0.05–1.0 % per copy at 0.95 of the compound limit (57 %)
-#: and 0.02–0.53 % at the limit itself (75 %), never below 0.1 % on every file.]
+#: The element scenario's plan is no longer this one: the floor of the element target under
+#: the issue's own noise model, computed in closed form by
+#: :mod:`~hydrolab.calibration.element_bound` (``benchmarks/bench_element_bound.py``), showed
+#: that for the I-optimal plan the Bayes-optimal estimate exceeds 1 % FS on 0.07–5.0 % of
+#: copies (Nano17 the worst), so 20 copies of all 7 files pass together with probability 17 %.
+#: The element plan is therefore :func:`~hydrolab.calibration.element_bound.element_plan`,
+#: which minimises that failure probability (its union bound) over the same fixtures, from the
+#: prior alone (a Bayesian design, Chaloner & Verdinelli 1995); its figures are printed by
+#: that benchmark.]
 PLAN_POINTS = 300
+#: Seed of the element plan's validation-like loads and random starts (a-priori: no session).
+PLAN_SEED = 0
 #: Methods compared in every scenario.
 METHODS = ("auto", "ccd", "ridge", "ls-true", "gauge-ls", "plain-ls")
 
@@ -123,40 +138,6 @@ def scenario_session(true: SensorModel, loads, scenario: str, *, load_error_pct_
         V = ses.voltages + (~ses.tare_mask)[:, None] * db[None, :]
         ses = CalibrationSession(ses.loads, V, ses.metadata, ses.run_ids)
     return ses
-
-
-#: Gauge voltage (V) a planned load may reach on the prior sensor: real ATI matrices (the Nano17
-#: FT8884, the Nano25 FT4931) reach the ±10 V ADC limit inside the compound envelope, and a
-#: saturated reading is flagged by ATI's DAQ software and never used.
-SATURATION_MARGIN_V = 9.5
-
-
-def unsaturated(base: SensorModel, loads, *, limit: float = SATURATION_MARGIN_V,
-                scale: bool = True) -> np.ndarray:
-    """Loads kept below ``limit`` volts on every gauge of ``base`` (bias included).
-
-    ``scale=True`` shrinks an offending load until it fits (fixtures: the same direction,
-    smaller); ``False`` drops it (validation loads).
-    """
-    U = np.atleast_2d(np.asarray(loads, float))
-    V = np.abs(base.ideal_voltages(U))
-    peak = V.max(axis=1)
-    if scale:
-        dv = np.abs(U @ base.sensitivity.T).max(axis=1)
-        room = limit - np.abs(base.bias).max()
-        f = np.where(peak > limit, room / np.maximum(dv, 1e-300), 1.0)
-        return U * np.minimum(f, 1.0)[:, None]
-    return U[peak <= limit]
-
-
-def validation_loads(base: SensorModel, n: int, *, seed=None, fill: float = 0.95,
-                     limit: float = SATURATION_MARGIN_V) -> np.ndarray:
-    """The validation loads of one drifted copy: ``n`` uniform in the coded cube, scaled so the
-    most extreme uses ``fill`` of the compound envelope, the loads that would take a gauge of
-    ``base`` above ``limit`` volts dropped (:func:`unsaturated`)."""
-    vl = scale_into_envelope(random_design(n, seed=as_generator(seed)), base.ranges,
-                             fill=fill).physical
-    return unsaturated(base, vl, limit=limit, scale=False)
 
 
 #: Slack of the accuracy-against-loadings check (:func:`monotone_flags`): a mean increase from
@@ -353,6 +334,40 @@ class ScenarioResult:
         return "\n".join(lines)
 
 
+def scenario_plans(base: SensorModel, settings: RecalibrationSettings | None = None) -> dict:
+    """The loadings of every scenario, planned from the prior sensor alone (module docstring).
+
+    Parameters
+    ----------
+    base : SensorModel
+        The prior sensor.
+    settings : RecalibrationSettings, optional
+        Noise, load error and drift prior of the plans (default: the scenarios' 1 mV, 0.5 % FS
+        and 3 %).
+
+    Returns
+    -------
+    dict
+        scenario -> loads (n, 6), rows of ``unsaturated(base, standard_fixtures(ranges))``:
+        the I-optimal plan of :func:`~hydrolab.calibration.nextload.plan_loadings` for the
+        structured scenarios, :func:`~hydrolab.calibration.element_bound.element_plan` (started
+        from the I-optimal element plan, seed :data:`PLAN_SEED`) for ``element``.
+    """
+    st = settings or RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=0.5,
+                                           drift_prior_pct=3.0)
+    R = base.ranges
+    fixtures = unsaturated(base, standard_fixtures(R))
+    p0 = prior_problem(base.matrix, R, st)
+    plans = {s: plan_loadings(p0, fixtures, n, model="gauge-gain" if m in HIERARCHICAL else m,
+                              n_points=PLAN_POINTS)
+             for s, (m, n) in SCENARIOS.items()}
+    noise = ElementNoise(drift_pct=st.drift_prior_pct, load_error_pct_fs=st.load_std_pct_fs,
+                         noise_std=st.noise_std, lsb=base.lsb)
+    plans["element"] = element_plan(base, fixtures, SCENARIOS["element"][1], noise,
+                                    start=plans["element"], seed=PLAN_SEED)
+    return {s: fixtures[ix] for s, ix in plans.items()}
+
+
 def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=0,
                     load_error_pct_fs: float = 0.5, n_validation: int = 300,
                     tol_pct_fs: float = 1.0, sequential: bool = True,
@@ -365,9 +380,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     R = base.ranges
     fixtures = unsaturated(base, standard_fixtures(R))
     p0 = prior_problem(base.matrix, R, st)
-    plans = {s: fixtures[plan_loadings(p0, fixtures, n, model="gauge-gain" if m in HIERARCHICAL
-                                       else m, n_points=PLAN_POINTS)]
-             for s, (m, n) in SCENARIOS.items()}
+    plans = scenario_plans(base, st)
     # growing sessions: a greedy plan, whose every prefix is the greedy design of its size
     plan_el = (fixtures[plan_loadings(p0, fixtures, 10, model="element", exchange=False)]
                if sweep else None)
