@@ -5,19 +5,27 @@ Under the issue's noise model (element drift N(0, 3 %), loads known to 0.5 % FS 
 1 mV gauge noise, 16-bit ADC, one tare row) the re-calibration is linear-Gaussian, so the
 Bayes-optimal estimate (the posterior mean under the true prior) has a Gaussian error with a
 closed-form covariance (:mod:`hydrolab.calibration.element_bound`). For every file this prints,
-for the planner's 6 loadings (:func:`~hydrolab.calibration.nextload.plan_loadings`, the plan of
-``bench_calibration.py``):
+for two 6-loading plans among the same fixtures, both planned from the prior alone:
 
-* the probability that a copy's worst-axis max error over its 300 validation loads exceeds
-  1 % FS, for the exact posterior mean and for the diagonal weighting hydrolab's drift fit uses;
+* the I-optimal plan of :func:`~hydrolab.calibration.nextload.plan_loadings` (the element plan
+  of ``bench_calibration.py`` until issue 11's element plan changed);
+* the element plan of the scenarios (:func:`~hydrolab.calibration.scenarios.scenario_plans`:
+  :func:`~hydrolab.calibration.element_bound.element_plan`, which minimises the union bound of
+  the failure probability), the plan ``bench_calibration.py`` uses;
+
+the probability that a copy's worst-axis max error over its 300 validation loads exceeds
+1 % FS (``--sets`` validation sets, ``--draws`` Gaussian draws; its Monte Carlo s.e. is the
+batch-means s.e. over the sets), for the exact posterior mean and, for the scenarios' plan, for
+the diagonal weighting hydrolab's drift fit uses; then
+
 * with ``--sessions N``: the same rate measured on N sessions simulated by the scenarios'
-  machinery, for the posterior mean and for hydrolab's ``element`` fit (its scale inferred);
-* with ``--search``: the best 6-loading design found (exchange over the fixtures, then a free
-  search inside the compound envelope and below the saturation limit, with the loads at the
-  compound limit and at the planner's 0.95 of it, the latter also started from the former)
-  and its probability;
+  machinery on the scenarios' plan, for the posterior mean and for hydrolab's ``element`` fit
+  (its scale inferred);
+* with ``--search``: the best 6-loading design found by the free search (inside the compound
+  envelope and below the saturation limit, loads at the compound limit and at the fixtures'
+  0.95 of it, the latter also started from the former), started from the scenarios' plan;
 
-then the probability that all 20 copies of every file pass: ``Π_files (1 − p_f)^20``.
+and the probability that all 20 copies of every file pass: ``Π_files (1 − p_f)^20``.
 
 Usage::
 
@@ -37,15 +45,16 @@ from pathlib import Path
 import numpy as np
 
 from hydrolab.calibration import element_bound as eb
-from hydrolab.calibration.designs import random_design, scale_into_envelope
 from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
 from hydrolab.calibration.recalibrate import RecalibrationSettings, prior_problem, recalibrate
 from hydrolab.calibration.scenarios import (
     PLAN_POINTS,
     drifted_copy,
     real_sensors,
+    scenario_plans,
     scenario_session,
     unsaturated,
+    validation_loads,
     worst_error,
 )
 
@@ -60,8 +69,7 @@ def sessions(base, plan, n, seed):
     R = base.ranges
     wb, wh = [], []
     for _ in range(n):
-        vl = unsaturated(base, scale_into_envelope(random_design(300, seed=rng), R,
-                                                   fill=0.95).physical, scale=False)
+        vl = validation_loads(base, 300, seed=rng)
         true = drifted_copy(base, "element", rng)
         val = true.session(vl, seed=rng)
         ses = scenario_session(true, plan, "element", load_error_pct_fs=0.5, seed=rng)
@@ -73,43 +81,57 @@ def sessions(base, plan, n, seed):
     return np.array(wb), np.array(wh)
 
 
+def _pct(U, fs):
+    return "; ".join(" ".join(f"{x:.0f}" for x in u) for u in U / fs * 100)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sessions", type=int, default=0, help="simulated sessions per file")
     ap.add_argument("--search", nargs="*", default=None,
                     help="design search on these files (serial numbers; none: every file)")
-    ap.add_argument("--draws", type=int, default=40000, help="Monte Carlo draws of the error")
+    ap.add_argument("--draws", type=int, default=100000, help="Monte Carlo draws of the error")
+    ap.add_argument("--sets", type=int, default=400, help="validation sets per file")
     ap.add_argument("--copies", type=int, default=20, help="copies per file of the target")
     args = ap.parse_args(argv)
     t00 = time.perf_counter()
-    p_plan, p_best = {}, {1.0: {}, 0.95: {}}
+    p_plan, p_new, p_best = {}, {}, {1.0: {}, 0.95: {}}
     for i, (label, base) in enumerate(real_sensors(ATI_DIR)):
         t0 = time.perf_counter()
         R, C0, fs = base.ranges, base.matrix, base.ranges.vector
         fx = unsaturated(base, standard_fixtures(R))
         idx = plan_loadings(prior_problem(C0, R, ST), fx, 6, model="element",
                             n_points=PLAN_POINTS)
-        vs = eb.validation_sets(base, 50, seed=12345 + i)
+        t1 = time.perf_counter()
+        plan = scenario_plans(base, ST)["element"]
+        t_plan = time.perf_counter() - t1
+        vs = eb.validation_sets(base, args.sets, seed=12345 + i)
 
         def prob(U, estimator="bayes", *, vs=vs, base=base):
             cov = eb.error_covariance(base.matrix, U, base.ranges.vector, estimator=estimator)
             return eb.failure_probability(base.matrix, cov, base.ranges.vector, vs,
                                           n_draws=args.draws, seed=2)
 
-        fb, fd = prob(fx[idx]), prob(fx[idx], "diagonal")
-        p_plan[label] = fb.p_fail
-        print(f"--- {label}: planner's 6 loadings ---")
-        print(f"  closed form, posterior mean: P(worst > 1 % FS) = {100 * fb.p_fail:.2f} "
-              f"± {100 * fb.se:.2f} %; worst-axis max mean {fb.mean_worst:.3f}, quantiles "
-              + ", ".join(f"{q:g}: {v:.3f}" for q, v in fb.quantiles.items())
-              + f"; all {args.copies} copies pass: {100 * fb.all_pass(args.copies):.1f} %")
-        print(f"  closed form, diagonal weights (hydrolab's drift fit, stated scale): "
-              f"P = {100 * fd.p_fail:.2f} %, mean {fd.mean_worst:.3f}")
+        print(f"--- {label} ---")
+        for name, U, store in (("I-optimal plan (plan_loadings)", fx[idx], p_plan),
+                               ("scenarios' element plan (element_plan)", plan, p_new)):
+            fb = prob(U)
+            store[label] = fb.p_fail
+            print(f"  {name}: P(worst > 1 % FS) = {100 * fb.p_fail:.2f} ± {100 * fb.se:.2f} %; "
+                  f"worst-axis max mean {fb.mean_worst:.3f}, quantiles "
+                  + ", ".join(f"{q:g}: {v:.3f}" for q, v in fb.quantiles.items())
+                  + f"; all {args.copies} copies pass: {100 * fb.all_pass(args.copies):.1f} %")
+            print(f"    loads (% FS): {_pct(U, fs)}")
+        fd = prob(plan, "diagonal")
+        print(f"  scenarios' plan, diagonal weights (hydrolab's drift fit, stated scale): "
+              f"P = {100 * fd.p_fail:.2f} %, mean {fd.mean_worst:.3f}; the plan took "
+              f"{t_plan:.1f} s")
         if args.sessions:
-            wb, wh = sessions(base, fx[idx], args.sessions, 777 + i)
+            wb, wh = sessions(base, plan, args.sessions, 777 + i)
             k, kh = int(np.sum(wb > 1)), int(np.sum(wh > 1))
-            e = fb.p_fail * args.sessions
-            sd = np.sqrt(fb.p_fail * (1 - fb.p_fail) * args.sessions)
+            pn = p_new[label]
+            e = pn * args.sessions
+            sd = np.sqrt(pn * (1 - pn) * args.sessions)
             d = wh - wb
             print(f"  {args.sessions} simulated sessions: posterior mean {k} above 1 % FS "
                   f"(closed form expects {e:.1f} ± {sd:.1f}), mean {wb.mean():.3f}, max "
@@ -118,17 +140,13 @@ def main(argv=None) -> int:
                   f"{d.mean():+.4f} ± {d.std(ddof=1) / np.sqrt(d.size):.4f} % FS")
         if args.search is not None and (not args.search
                                         or any(s in label for s in args.search)):
-            Uc, _ = eb.minimax_design(base, 6, candidates=fx, start=idx, maxiter=0)
-            fc = prob(Uc)
-            print(f"  exchange over the fixtures (union bound): P = {100 * fc.p_fail:.2f} %, "
-                  f"mean {fc.mean_worst:.3f}")
-            starts = [Uc]
+            starts = [plan]
             for fill in (1.0, 0.95):      # the 0.95 search also starts from the 1.0 design
                 found = [eb.minimax_design(base, 6, start=s0, fill=fill)[0] for s0 in starts]
                 scored = [(prob(U), U) for U in found]
                 ff, Uf = min(scored, key=lambda t: t[0].p_fail)
                 starts.append(Uf)
-                p_best[fill][label] = min(fc.p_fail, fb.p_fail, ff.p_fail)
+                p_best[fill][label] = min(p_new[label], ff.p_fail)
                 print(f"  free search, loads at {fill:g} of the compound limit and below 9.5 V: "
                       f"P = {100 * ff.p_fail:.2f} ± {100 * ff.se:.2f} %, mean "
                       f"{ff.mean_worst:.3f}, 0.99 quantile {ff.quantiles[0.99]:.3f}; all "
@@ -137,13 +155,14 @@ def main(argv=None) -> int:
                     print("    " + " ".join(f"{x:7.1f}" for x in u))
         print(f"  ({time.perf_counter() - t0:.1f} s)")
     n = args.copies
-    print(f"=== summary ({time.perf_counter() - t00:.0f} s; 2 shared cores) ===")
-    rows = [("planner's loadings", p_plan)]
+    print(f"=== summary ({time.perf_counter() - t00:.0f} s; 2 shared cores; {args.sets} "
+          f"validation sets and {args.draws} draws per plan and file) ===")
+    rows = [("I-optimal plan", p_plan), ("scenarios' element plan", p_new)]
     for fill, pb in p_best.items():
         if pb:
             rows.append((f"best designs found, loads at {fill:g} of the compound limit "
                          f"({len(pb)} files searched)",
-                         {k: pb.get(k, v) for k, v in p_plan.items()}))
+                         {k: pb.get(k, v) for k, v in p_new.items()}))
     for name, ps in rows:
         tot = float(np.prod([(1 - p) ** n for p in ps.values()]))
         per = ", ".join(f"{100 * p:.2f}" for p in ps.values())

@@ -9,9 +9,10 @@ choice), :mod:`~hydrolab.calibration.hierarchical` (drift scales inferred from t
 :mod:`~hydrolab.calibration.ccd_drift` (the Fig. 21 CCD loop over a drift model),
 :mod:`~hydrolab.calibration.uncertainty` (predicted 95 % error over the envelope),
 :mod:`~hydrolab.calibration.nextload` (the next best loading),
-:mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices),
+:mod:`~hydrolab.calibration.scenarios` (drift scenarios on real ATI matrices) with
+:mod:`~hydrolab.calibration.loadlimits` (the gauges' saturation limit, validation loads),
 :mod:`~hydrolab.calibration.element_bound` (the Bayes-optimal element re-calibration in closed
-form: its error covariance, failure probability and a design search),
+form: its error covariance, failure probability, the element plan and a design search),
 :mod:`~hydrolab.calibration.validity` (validity tests of
 §6.3), :mod:`~hydrolab.calibration.dynamic` (the slider squeezing a ball, on hydrolab's plant)
 and :mod:`~hydrolab.calibration.evaluation` (loadings needed per method, Table 9).

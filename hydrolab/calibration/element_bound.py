@@ -30,8 +30,11 @@ Monte Carlo over the 36-dimensional error (cheap: no session is simulated). This
 of *any* estimator under the issue's noise model: no re-calibration from these loads can do
 better than the posterior mean with the true prior (:func:`failure_probability`).
 
-:func:`minimax_design` searches the loadings (from a candidate set, then free inside the
-compound envelope and below the saturation limit) that minimise that failure probability.
+:func:`element_plan` chooses the loadings among a candidate set of fixtures that minimise that
+failure probability (its union bound), from the prior alone: the element plan of the scenarios
+(:func:`~hydrolab.calibration.scenarios.scenario_plans`). :func:`minimax_design` searches the
+loadings (from a candidate set, then free inside the compound envelope and below the saturation
+limit) by the same criterion.
 [INFERRED: the closed form is the standard Bayesian linear regression (Gelman et al., *Bayesian
 Data Analysis*, 2013, §14.8); its use as a design criterion (a Bayesian G-/minimax design that
 scores the worst-axis max over the envelope) is ours; Chaloner & Verdinelli, "Bayesian
@@ -199,7 +202,10 @@ class FailureProbability:
         Probability that a copy's worst-axis max error over the validation loads exceeds the
         tolerance.
     se : float
-        Monte Carlo standard error of ``p_fail``.
+        Monte Carlo standard error of ``p_fail``: over several validation sets with as many
+        draws each (``n_draws`` a multiple of the sets), the batch-means s.e. over the sets (it
+        includes the spread between sets), never below the binomial s.e. of the draws;
+        otherwise the binomial s.e.
     mean_worst : float
         Expected worst-axis max error (% FS).
     quantiles : dict
@@ -275,8 +281,14 @@ def failure_probability(C0, cov, full_scale, val_sets, noise: ElementNoise = Ele
             done += m
     worst = worst[:done]
     p = float(np.mean(worst > tol_pct_fs))
+    se = np.sqrt(max(p * (1 - p), 1.0 / done) / done)          # binomial, one set
+    if n_sets > 1 and done == per * n_sets:
+        # batch means over the sets: the draws of one set share its loads, so the binomial
+        # s.e. would leave out the spread between validation sets
+        ps = np.mean(worst.reshape(n_sets, per) > tol_pct_fs, axis=1)
+        se = max(se, ps.std(ddof=1) / np.sqrt(n_sets))
     return FailureProbability(
-        p_fail=p, se=float(np.sqrt(max(p * (1 - p), 1.0 / done) / done)),
+        p_fail=p, se=float(se),
         mean_worst=float(worst.mean()),
         quantiles={q: float(np.quantile(worst, q)) for q in (0.5, 0.9, 0.99, 0.999)},
         n_draws=done, worst=worst)

@@ -19,6 +19,7 @@ from hydrolab.calibration.scenarios import (
     real_sensors,
     scenario_session,
     unsaturated,
+    validation_loads,
     worst_error,
 )
 
@@ -32,26 +33,31 @@ def _sensor(serial):
 
 
 @functools.cache
-def _plan_of(serial):
+def _plan_ix(serial):
+    """The fixtures and the I-optimal element plan's rows of them."""
     base = _sensor(serial)
     fx = unsaturated(base, standard_fixtures(base.ranges))
     p0 = prior_problem(base.matrix, base.ranges, ST)
-    return fx[plan_loadings(p0, fx, 6, model="element", n_points=PLAN_POINTS)]
+    return fx, plan_loadings(p0, fx, 6, model="element", n_points=PLAN_POINTS)
+
+
+def _plan_of(serial):
+    fx, ix = _plan_ix(serial)
+    return fx[ix]
 
 
 def _plan(base):
-    """The scenarios' 6-loading element plan (the planner's, as the benchmark plans it)."""
+    """The I-optimal 6-loading element plan (:func:`plan_loadings`, the scenarios' element plan
+    until :func:`~hydrolab.calibration.element_bound.element_plan` replaced it)."""
     return _plan_of(base.serial)
 
 
 def _sessions(base, plan, n, seed):
     """n element-drifted copies, their sessions and their validation sessions, exactly as
     :func:`~hydrolab.calibration.scenarios.evaluate_sensor` draws them."""
-    from hydrolab.calibration.designs import random_design, scale_into_envelope
     rng = np.random.default_rng(seed)
     for _ in range(n):
-        vl = unsaturated(base, scale_into_envelope(random_design(300, seed=rng), base.ranges,
-                                                   fill=0.95).physical, scale=False)
+        vl = validation_loads(base, 300, seed=rng)
         true = drifted_copy(base, "element", rng)
         val = true.session(vl, seed=rng)
         ses = scenario_session(true, plan, "element", load_error_pct_fs=0.5, seed=rng)
@@ -140,7 +146,7 @@ def test_error_covariance_matches_simulated_sessions():
 
 @pytest.mark.slow
 def test_failure_probability_matches_simulated_sessions():
-    """The closed-form failure probability of the current 6-loading plan on the Nano17 (the
+    """The closed-form failure probability of the I-optimal 6-loading plan on the Nano17 (the
     worst file, about 4.7 %) against 1500 simulated sessions' worst-axis max errors of the
     posterior mean: within 3.5 binomial standard errors."""
     base = _sensor("FT8884")
@@ -200,3 +206,61 @@ def test_design_search_stays_feasible_and_lowers_the_bound():
     # the union bound is nearly tight at these small probabilities (failures are single-load
     # events): 3 Monte Carlo s.e. of slack
     assert fp.p_fail <= s1 + 3 * fp.se
+
+
+def test_fixture_bound_matches_the_posterior_and_the_union_score():
+    """The batched score of the design search forms the information from two sums over the
+    loads (the Kronecker form of the shared-tare covariance's inverse); checked against the
+    direct 6n × 6n solve of :func:`element_posterior` and the per-design
+    :func:`_union_score`, on designs of 5 and 6 loads of the Omega160 (whose zero elements
+    have a zero prior) and the Nano17. Both are exact linear algebra: 1e-9 of the prior scale."""
+    for base in (real_sensors(ATI)[-1][1], _sensor("FT8884")):
+        C0, fs = base.matrix, base.ranges.vector
+        fx = unsaturated(base, standard_fixtures(base.ranges))
+        pts = eb.validation_sets(base, 1, 300, seed=4)[0]
+        ub = eb._FixtureBound(C0, fx, fs, pts, eb.ElementNoise(), 1.0)
+        designs = [[0, 13, 30, 41, 57], [2, 7, 12, 20, 33, 44]]
+        for d in designs:
+            cov = ub.covariances([d])[0]
+            ref = eb.element_posterior(C0, fx[d], fs)[0]
+            sd = 0.03 * np.abs(C0).ravel()
+            assert np.max(np.abs(cov - ref)) <= 1e-9 * np.max(sd) ** 2
+            u = eb._union_score(C0, ref, fs, np.linalg.solve(C0, pts.T).T, 1.0)
+            assert ub.scores([d])[0] == pytest.approx(u, rel=1e-9)
+
+
+def test_element_plan_is_deterministic():
+    """Same seed, same plan (the validation-like loads and the random starts come from it)."""
+    base = _sensor("FT11712")
+    fx = unsaturated(base, standard_fixtures(base.ranges))
+    a = eb.element_plan(base, fx, 6, n_starts=2, n_points=300, seed=7)
+    b = eb.element_plan(base, fx, 6, n_starts=2, n_points=300, seed=7)
+    assert a == b and len(set(a)) == 6
+
+
+def test_element_plan_lowers_the_nano17_failure_probability():
+    """The scenarios' element plan (:func:`element_plan` from the I-optimal plan, as
+    :func:`~hydrolab.calibration.scenarios.scenario_plans` makes it) against the I-optimal
+    plan it replaced, in the closed form, on the Nano17 (the worst file).
+
+    Closed form, 40 validation sets: the I-optimal plan fails about 5.0 % of copies, the new
+    plan about 1.1 % (benchmarks/bench_element_bound.py). The bound 2 % is the failure rate at
+    which 20 copies of the file all pass with probability 2/3 (0.98²⁰ = 0.67; at 5 % it is
+    0.36); its margins are about 9 Monte Carlo s.e. (0.1 %) on the new plan and 30 on the
+    old. The union bound the search minimises is never above its start's."""
+    from hydrolab.calibration.scenarios import PLAN_SEED
+    base = _sensor("FT8884")
+    C0, fs = base.matrix, base.ranges.vector
+    fx, old_ix = _plan_ix("FT8884")
+    new_ix = eb.element_plan(base, fx, 6, start=old_ix, seed=PLAN_SEED)
+    assert eb.plan_union_bound(base, fx[new_ix], seed=PLAN_SEED) \
+        <= eb.plan_union_bound(base, fx[old_ix], seed=PLAN_SEED)
+    vs = eb.validation_sets(base, 40, seed=5)
+
+    def p(U):
+        return eb.failure_probability(C0, eb.error_covariance(C0, U, fs), fs, vs,
+                                      n_draws=20000, seed=2)
+
+    old, new = p(fx[old_ix]), p(fx[new_ix])
+    assert old.p_fail > 0.02
+    assert new.p_fail < 0.02
