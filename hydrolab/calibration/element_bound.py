@@ -309,8 +309,13 @@ def _union_score(C0, cov, fs, pts_dV, tol):
     probability from above, is smooth in the design, and needs no draws."""
     var = np.column_stack([np.sum((pts_dV @ cov[6 * i:6 * i + 6, 6 * i:6 * i + 6]) * pts_dV,
                                   axis=1) for i in range(6)])
-    z = tol / 100.0 * fs[None, :] / np.sqrt(np.maximum(var, 1e-300))
-    return float(np.sum(erfc(z / np.sqrt(2.0))))
+    return float(np.sum(_tails(var, tol / 100.0 * np.asarray(fs, float))))
+
+
+def _tails(var, thr):
+    """``P(|e| > thr)`` of zero-mean Gaussian errors of variance ``var`` (…, 6): the terms of
+    the union bound, ``thr`` (6,) per axis (SI)."""
+    return erfc(thr / np.sqrt(2.0 * np.maximum(var, 1e-300)))
 
 
 def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, candidates=None,
@@ -421,9 +426,8 @@ class _FixtureBound:
             cov = self.covariances(D[a:a + chunk])
             W = cov[:, r[:, None] + self.iu[0][None, :], r[:, None] + self.iu[1][None, :]]
             var = self.phi @ W.reshape(-1, 21).T                           # (p, 6K)
-            var = var.reshape(var.shape[0], -1, 6)
-            z = self.z[None, None, :] / np.sqrt(np.maximum(var, 1e-300))
-            out[a:a + cov.shape[0]] = erfc(z / np.sqrt(2.0)).sum(axis=(0, 2))
+            out[a:a + cov.shape[0]] = _tails(var.reshape(var.shape[0], -1, 6),
+                                             self.z).sum(axis=(0, 2))
         return out
 
     def exchange(self, chosen, max_passes: int = 50):

@@ -23,8 +23,8 @@ The structured scenarios' loadings are the I-optimal plans of
 hierarchical mixture). The element scenario's 6 loadings minimise the failure probability of
 its target instead (:func:`~hydrolab.calibration.element_bound.element_plan`: the union bound
 of P(worst-axis max error > 1 % FS) for the Bayes estimate, computed from the prior matrix,
-the ranges, the noise model and the fixtures alone, started from the I-optimal plan and from
-the best fold-over design; :data:`PLAN_POINTS` records why).
+the ranges, the noise model and the fixtures alone, by an exchange started from the I-optimal
+plan and from seeded random subsets; :data:`PLAN_POINTS` records why).
 
 Methods: ``auto`` (model chosen from the session, least squares), ``ccd`` (the Fig. 21 loop over
 the same model's unknowns, to convergence), ``ridge`` (relative ridge), ``ls-true`` (least

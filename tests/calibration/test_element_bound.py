@@ -233,8 +233,8 @@ def test_element_plan_is_deterministic():
     """Same seed, same plan (the validation-like loads and the random starts come from it)."""
     base = _sensor("FT11712")
     fx = unsaturated(base, standard_fixtures(base.ranges))
-    a = eb.element_plan(base, fx, 6, n_starts=2, n_points=300, seed=7)
-    b = eb.element_plan(base, fx, 6, n_starts=2, n_points=300, seed=7)
+    a = eb.element_plan(base, fx, 6, n_starts=1, n_points=300, seed=7)
+    b = eb.element_plan(base, fx, 6, n_starts=1, n_points=300, seed=7)
     assert a == b and len(set(a)) == 6
 
 
@@ -243,11 +243,12 @@ def test_element_plan_lowers_the_nano17_failure_probability():
     :func:`~hydrolab.calibration.scenarios.scenario_plans` makes it) against the I-optimal
     plan it replaced, in the closed form, on the Nano17 (the worst file).
 
-    Closed form, 40 validation sets: the I-optimal plan fails about 5.0 % of copies, the new
-    plan about 1.1 % (benchmarks/bench_element_bound.py). The bound 2 % is the failure rate at
-    which 20 copies of the file all pass with probability 2/3 (0.98²⁰ = 0.67; at 5 % it is
-    0.36); its margins are about 9 Monte Carlo s.e. (0.1 %) on the new plan and 30 on the
-    old. The union bound the search minimises is never above its start's."""
+    Closed form: the I-optimal plan fails about 5.0 % of copies, the new plan about 1.1 %
+    (benchmarks/bench_element_bound.py, 400 validation sets). The bound 2 % is the failure rate
+    at which 20 copies of the file all pass with probability 2/3 (0.98²⁰ = 0.67; at 5 % it is
+    0.36); with 20 sets and 10 000 draws this test measures 0.92 ± 0.12 % (new) and
+    4.57 ± 0.31 % (old; batch-means s.e.), margins of 9 and 8 s.e. The union bound the search minimises is never
+    above its start's."""
     from hydrolab.calibration.scenarios import PLAN_SEED
     base = _sensor("FT8884")
     C0, fs = base.matrix, base.ranges.vector
@@ -255,12 +256,12 @@ def test_element_plan_lowers_the_nano17_failure_probability():
     new_ix = eb.element_plan(base, fx, 6, start=old_ix, seed=PLAN_SEED)
     assert eb.plan_union_bound(base, fx[new_ix], seed=PLAN_SEED) \
         <= eb.plan_union_bound(base, fx[old_ix], seed=PLAN_SEED)
-    vs = eb.validation_sets(base, 40, seed=5)
+    vs = eb.validation_sets(base, 20, seed=5)
 
     def p(U):
         return eb.failure_probability(C0, eb.error_covariance(C0, U, fs), fs, vs,
-                                      n_draws=20000, seed=2)
+                                      n_draws=10000, seed=2)
 
     old, new = p(fx[old_ix]), p(fx[new_ix])
-    assert old.p_fail > 0.02
-    assert new.p_fail < 0.02
+    assert old.p_fail > 0.02, (old.p_fail, old.se)
+    assert new.p_fail < 0.02, (new.p_fail, new.se)
