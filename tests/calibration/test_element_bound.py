@@ -247,8 +247,8 @@ def test_element_plan_lowers_the_nano17_failure_probability():
     (benchmarks/bench_element_bound.py, 400 validation sets). The bound 2 % is the failure rate
     at which 20 copies of the file all pass with probability 2/3 (0.98²⁰ = 0.67; at 5 % it is
     0.36); with 20 sets and 10 000 draws this test measures 0.92 ± 0.12 % (new) and
-    4.57 ± 0.31 % (old; batch-means s.e.), margins of 9 and 8 s.e. The union bound the search minimises is never
-    above its start's."""
+    4.57 ± 0.31 % (old; batch-means s.e.), margins of 9 and 8 s.e. The union bound the
+    search minimises is never above its start's."""
     from hydrolab.calibration.scenarios import PLAN_SEED
     base = _sensor("FT8884")
     C0, fs = base.matrix, base.ranges.vector
