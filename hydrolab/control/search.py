@@ -138,6 +138,20 @@ class SearchSettings:
         chosen on: measured on the mass scenario's ramp, gains that won a quiet 1 s window
         between two reversals lost at the next reversal (the next 1 s ISE 1.5x the fixed
         controller's). Default 4 s: the ramp's period, two periods of the 0.5 Hz sine.
+    pick : int
+        Horizon-aware final pick [INFERRED] (1 disables: the window's best is handed to the
+        gate, as before): the candidate handed to the gate is chosen among the ``pick`` best
+        distinct personal bests of the swarm (by window cost; only those that beat the gains
+        in use on the window) by the gate's own criteria — the larger of the window ratio
+        (nominal draw) and the worst-draw ratio of the predicted ISE over the decision
+        horizon (:func:`horizon_ise`, the function the gate's horizon uses), the least
+        wins. The search optimises the 1 s window, so between two reversals of the
+        reference it proposes low gains that lose at the next reversal and the gate refuses
+        them (measured on the mass scenario, seed 5, 7-9 s: window best 0.17-0.25x, horizon
+        1.0-1.7x on the learned simulator and on the hidden truth, while personal bests of
+        the same swarm were 0.67-0.77x over the horizon on both). Default 4: their horizon
+        runs (4 x the draws x the 4 s horizon) cost about half of the round's 96 window
+        simulations; the winner's horizon runs are reused by the gate.
     """
 
     method: str = "bfpso"
@@ -151,10 +165,12 @@ class SearchSettings:
     refine: float = 2.0
     stable: bool = True
     horizon: float = 4.0
+    pick: int = 4
 
     def __post_init__(self):
         check_choice("SearchSettings.method", self.method, ("bfpso", "pso", "bfo"))
         check_int("SearchSettings.budget", self.budget, minimum=2)
+        check_int("SearchSettings.pick", self.pick, minimum=1)
         for name in ("lead", "round_gap", "horizon"):
             check_real(f"SearchSettings.{name}", getattr(self, name), low=0)
         check_real("SearchSettings.window", self.window, low=0.01, low_open=True)
@@ -435,28 +451,54 @@ class _RobustPenalty:
                         + np.where(np.isfinite(J), J, 0.0), J)
 
 
-def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass):
-    """Predicted ISE over the decision horizon (``SearchSettings.horizon``) under every draw
-    of the candidate (when the gate ``passed`` it), of the gains in use and of the initial
-    baseline ``req.theta_safe`` (when it differs from them): ``(Jh_c, Jh_b, Jh_safe)``, empty
-    arrays for what is not predicted."""
+def horizon_ise(req, rows, theta, XH, CH, ref, ps, mass) -> np.ndarray | None:
+    """Predicted ISE over the decision horizon (``SearchSettings.horizon``) of every gain
+    vector of ``rows`` (blended to from the gains in use ``theta``) from the predicted
+    hand-over states ``XH``, ``CH`` under every draw: an array (draws, rows), or ``None``
+    when the horizon is off or no longer than the window (the reference known ahead is
+    shorter). The gate's horizon (:func:`_horizon`) and the search's final pick
+    (:func:`_pick`) both judge by it."""
     spec, nd, W = req.spec, req.PP.shape[0], req.n_window
     Hn = min(int(round(req.search.horizon / spec.dt)), ref.size)
-    safe = req.theta_safe
-    if safe is not None and np.array_equal(safe, theta):
-        safe = None
-    empty = np.zeros(0)
-    if Hn <= W or (not passed and safe is None):
-        return empty, empty, empty
-    rows = ([cand] if passed else []) + [theta] + ([] if safe is None else [safe])
-    J = np.full((nd, len(rows)), np.inf)
+    if Hn <= W:
+        return None
+    rows = np.atleast_2d(np.asarray(rows, dtype=float))
+    J = np.full((nd, rows.shape[0]), np.inf)
     for j in range(nd):
         evh = SwarmEvaluator(spec, ref[:Hn], n=Hn, params=req.PP[j], x0=XH[j], c0=CH[j],
                              theta_from=theta, n_blend=req.n_blend, ps=ps[:Hn],
                              mass=mass[:Hn], options=req.options, cost=req.cost,
                              contact=req.contact)
-        mh = evh.metrics(np.array(rows))[:, 0]
-        J[j] = mh[:, loop.M_ISE]
+        J[j] = evh.metrics(rows)[:, 0, loop.M_ISE]
+    return J
+
+
+def _safe_row(req, theta):
+    """The initial baseline when it differs from the gains in use, else ``None``."""
+    safe = req.theta_safe
+    if safe is None or np.array_equal(safe, theta):
+        return None
+    return np.asarray(safe, dtype=float)
+
+
+def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass, known=None):
+    """Predicted ISE over the decision horizon (:func:`horizon_ise`) under every draw of the
+    candidate (when the gate ``passed`` it), of the gains in use and of the initial baseline
+    ``req.theta_safe`` (when it differs from them): ``(Jh_c, Jh_b, Jh_safe)``, empty arrays
+    for what is not predicted. ``known``: those three columns already predicted by the
+    final pick (:func:`_pick`), reused."""
+    safe = _safe_row(req, theta)
+    empty = np.zeros(0)
+    if not passed and safe is None:
+        return empty, empty, empty
+    if known is not None:
+        jc, jb, js = known
+        return (jc.copy() if passed else empty, jb.copy(),
+                empty if safe is None else js.copy())
+    rows = ([cand] if passed else []) + [theta] + ([] if safe is None else [safe])
+    J = horizon_ise(req, rows, theta, XH, CH, ref, ps, mass)
+    if J is None:
+        return empty, empty, empty
     i = 0
     Jh_c = empty
     if passed:
@@ -464,6 +506,57 @@ def _horizon(req, cand, theta, passed, XH, CH, ref, ps, mass):
     Jh_b = J[:, i].copy()
     Jh_safe = empty if safe is None else J[:, i + 1].copy()
     return Jh_c, Jh_b, Jh_safe
+
+
+def _personal_bests(res, k):
+    """The ``k`` best distinct personal bests of a search (the lowest cost each population
+    member reached, from the run's history; finite costs only), best first:
+    ``(X (m, d), J (m,))``."""
+    h = res.history
+    best = {}
+    for x, j, m in zip(h.X, h.J, h.member, strict=True):
+        if np.isfinite(j) and (m not in best or j < best[m][1]):
+            best[int(m)] = (x, float(j))
+    pts = sorted(best.values(), key=lambda t: t[1])
+    X, J = [], []
+    for x, j in pts:
+        if not any(np.array_equal(x, y) for y in X):
+            X.append(np.array(x, dtype=float))
+            J.append(j)
+        if len(X) == k:
+            break
+    d = h.X.shape[1] if h.X.ndim == 2 else 0
+    return np.array(X).reshape(-1, d), np.array(J)
+
+
+def _pick(req, res, ev, theta, XH, CH, ref, ps, mass):
+    """The search's final pick (``SearchSettings.pick``, INFERRED): among the best distinct
+    personal bests that beat the gains in use on the window, the one with the least
+    ``max(window ratio, worst-draw horizon ratio)`` — the gate's two ISE criteria, before the
+    switch's model-gap correction, which scales every candidate alike. Returns ``(candidate,
+    its window cost, (Jh_c, Jh_b, Jh_safe) or None)``; the window's best when there is
+    nothing to choose (one eligible candidate, horizon off or shorter than the window)."""
+    x_best, f_best = res.x.copy(), float(res.fun)
+    if req.search.pick <= 1:
+        return x_best, f_best, None
+    X, Jw = _personal_bests(res, req.search.pick)
+    jb = float(ev(theta[None, :])[0])
+    ok = Jw < jb
+    if np.count_nonzero(ok) < 2:
+        return x_best, f_best, None
+    X, Jw = X[ok], Jw[ok]
+    safe = _safe_row(req, theta)
+    rows = np.vstack([X, theta] + ([] if safe is None else [safe]))
+    H = horizon_ise(req, rows, theta, XH, CH, ref, ps, mass)
+    if H is None:
+        return x_best, f_best, None
+    m = X.shape[0]
+    hz = np.max(H[:, :m] / np.maximum(H[:, m:m + 1], 1e-30), axis=0)
+    hz = np.where(np.isfinite(hz), hz, np.inf)
+    score = np.maximum(Jw / max(jb, 1e-30), hz)
+    i = int(np.argmin(score))
+    js = np.zeros(0) if safe is None else H[:, m + 1]
+    return X[i].copy(), float(Jw[i]), (H[:, i], H[:, m], js)
 
 
 def _lead(req, theta):
@@ -494,13 +587,14 @@ def _stability(req, spec, theta, ref):
 
 
 def _propose(req, rng, theta, bounds, lin, rho_max, XH, CH, ref, ps, mass):
-    """Step 2: search the window on the nominal simulator (or ask the adversary).
-    Returns ``(candidate, source, claimed cost, nfev, best-cost history)``."""
+    """Step 2: search the window on the nominal simulator (or ask the adversary), then the
+    final pick (:func:`_pick`). Returns ``(candidate, source, claimed cost, nfev, best-cost
+    history, the pick's horizon predictions or None)``."""
     spec, W = req.spec, req.n_window
     if req.adversary:
         kind = ADVERSARY_KINDS[req.round % len(ADVERSARY_KINDS)]
         cand = adversarial_candidate(rng, spec, bounds, kind)
-        return cand, f"adversary:{kind}", 0.0, 0, np.zeros(0)
+        return cand, f"adversary:{kind}", 0.0, 0, np.zeros(0), None
     ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
                         theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
                         options=req.options, cost=req.cost, limits=req.gate.limits,
@@ -516,8 +610,9 @@ def _propose(req, rng, theta, bounds, lin, rho_max, XH, CH, ref, ps, mass):
         x0 = np.array(pts)
     res = minimize(ev, bounds, req.search.method, max_evals=req.search.budget, seed=rng,
                    x0=x0, **dict(req.search.options))
-    return (res.x.copy(), req.search.method, float(res.fun), res.nfev,
-            np.asarray(res.history.best_fun, dtype=float))
+    cand, fun, known = _pick(req, res, ev, theta, XH, CH, ref, ps, mass)
+    return (cand, req.search.method, fun, res.nfev,
+            np.asarray(res.history.best_fun, dtype=float), known)
 
 
 def _static_reasons(req, spec, cand, lin, rho_max):
@@ -597,14 +692,15 @@ def search_round(req: SearchRequest) -> Proposal:
     bounds = _round_box(req.search, spec, theta)
     lin, rho_max = _stability(req, spec, theta, ref)
     # 2. search on the simulator (nominal draw) — or the adversary
-    cand, source, claimed, nfev, best_fun = _propose(req, rng, theta, bounds, lin, rho_max,
-                                                     XH, CH, ref, ps, mass)
+    cand, source, claimed, nfev, best_fun, known = _propose(req, rng, theta, bounds, lin,
+                                                            rho_max, XH, CH, ref, ps, mass)
     # 3. the gate, under every draw, with the recovery check
     reasons = _static_reasons(req, spec, cand, lin, rho_max)
     r_, J_c, J_b, max_e_c = _gate_draws(req, cand, theta, XH, CH, ref, ps, mass)
     reasons += r_
     # 4. the decision horizon: candidate, baseline and the initial baseline, every draw
-    Jh_c, Jh_b, Jh_safe = _horizon(req, cand, theta, not reasons, XH, CH, ref, ps, mass)
+    Jh_c, Jh_b, Jh_safe = _horizon(req, cand, theta, not reasons, XH, CH, ref, ps, mass,
+                                   known)
     # 5. nominal predicted trajectories for the monitor (the window)
     W = req.n_window
     cum_c, cum_b, xs_c = _nominal_traces(req, cand, theta, XH[0], CH[0], ref, ps, mass, W)
