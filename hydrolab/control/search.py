@@ -124,9 +124,17 @@ class SearchSettings:
         Penalise in the search, and refuse in the gate, candidates whose sampled loop on the
         linearised *simulator* (the learned one; also with ``MASS_MARGIN`` times its mass,
         and with the valve gain scaled by the gain margin both ways) has a larger spectral
-        radius than ``max(1, that of the gains in use)`` (:func:`robust_radius`): a 1 s
-        window hides a slowly growing oscillation, and a candidate must not be less robustly
-        stable than the gains it replaces (Simplex). P/PI/PD/PID only; default ``True``.
+        radius than ``max(1, that of the gains in use, that of the initial baseline)``
+        (:func:`robust_radius`): a 1 s window hides a slowly growing oscillation, and a
+        candidate must not be less robustly stable than the gains it replaces or, when those
+        are committed gains with more margin than it, than the offline-tuned controller the
+        switch started from and falls back to (Simplex's trusted controller) [INFERRED:
+        before, committed gains with more margin raised the bar for every later round;
+        measured on the mass scenario, seed 4, 9.75-11.25 s, personal bests 0.75-0.89x the
+        committed gains over the decision horizon (on the learned simulator and on the
+        hidden truth alike) were all penalised as less robust than the committed gains,
+        though not less robust than the offline-tuned PID]. P/PI/PD/PID only; default
+        ``True``.
     options : tuple of (name, value)
         Method options for :func:`hydrolab.optim.minimize` (default: the library's; the
         on-line rounds keep BF-PSO's default population S = 24, unlike :func:`tune`).
@@ -533,29 +541,30 @@ def _pick(req, res, ev, theta, XH, CH, ref, ps, mass):
     """The search's final pick (``SearchSettings.pick``, INFERRED): among the best distinct
     personal bests that beat the gains in use on the window, the one with the least
     ``max(window ratio, worst-draw horizon ratio)`` — the gate's two ISE criteria, before the
-    switch's model-gap correction, which scales every candidate alike. Returns ``(candidate,
-    its window cost, (Jh_c, Jh_b, Jh_safe) or None)``; the window's best when there is
-    nothing to choose (one eligible candidate, horizon off or shorter than the window)."""
-    x_best, f_best = res.x.copy(), float(res.fun)
+    switch's model-gap correction, which scales every candidate alike. Returns
+    ``(candidate, its window cost, (Jh_c, Jh_b, Jh_safe) or None)``; the window's best when
+    there is nothing to choose (one eligible candidate, horizon off or shorter than the
+    window)."""
+    only = (res.x.copy(), float(res.fun), None)
     if req.search.pick <= 1:
-        return x_best, f_best, None
+        return only
     X, Jw = _personal_bests(res, req.search.pick)
     jb = float(ev(theta[None, :])[0])
     ok = Jw < jb
     if np.count_nonzero(ok) < 2:
-        return x_best, f_best, None
+        return only
     X, Jw = X[ok], Jw[ok]
     safe = _safe_row(req, theta)
     rows = np.vstack([X, theta] + ([] if safe is None else [safe]))
     H = horizon_ise(req, rows, theta, XH, CH, ref, ps, mass)
     if H is None:
-        return x_best, f_best, None
+        return only
     m = X.shape[0]
     hz = np.max(H[:, :m] / np.maximum(H[:, m:m + 1], 1e-30), axis=0)
     hz = np.where(np.isfinite(hz), hz, np.inf)
     score = np.maximum(Jw / max(jb, 1e-30), hz)
-    i = int(np.argmin(score))
     js = np.zeros(0) if safe is None else H[:, m + 1]
+    i = int(np.argmin(score))
     return X[i].copy(), float(Jw[i]), (H[:, i], H[:, m], js)
 
 
@@ -579,22 +588,27 @@ def _lead(req, theta):
 
 def _stability(req, spec, theta, ref):
     """The linearisations of the stability check and the largest robust spectral radius a
-    candidate may have (:class:`SearchSettings` ``stable``), or ``(None, None)``."""
+    candidate may have (:class:`SearchSettings` ``stable``): that of the gains in use or of
+    the initial baseline ``req.theta_safe``, whichever is larger, and at least
+    ``1 + MARGINAL``; or ``(None, None)``."""
     if req.search.stable and spec.kind in ("p", "pi", "pd", "pid") and req.contact is None:
         lin = _linearised(req, spec, ref)
-        return lin, max(1.0 + MARGINAL, robust_radius(lin, spec, theta))
+        rho = robust_radius(lin, spec, theta)
+        if req.theta_safe is not None:
+            rho = max(rho, robust_radius(lin, spec, np.asarray(req.theta_safe, dtype=float)))
+        return lin, max(1.0 + MARGINAL, rho)
     return None, None
 
 
 def _propose(req, rng, theta, bounds, lin, rho_max, XH, CH, ref, ps, mass):
     """Step 2: search the window on the nominal simulator (or ask the adversary), then the
-    final pick (:func:`_pick`). Returns ``(candidate, source, claimed cost, nfev, best-cost
-    history, the pick's horizon predictions or None)``."""
+    final pick (:func:`_pick`). Returns ``((candidate, claimed cost, its horizon
+    predictions or None), source, nfev, best-cost history)``."""
     spec, W = req.spec, req.n_window
     if req.adversary:
         kind = ADVERSARY_KINDS[req.round % len(ADVERSARY_KINDS)]
         cand = adversarial_candidate(rng, spec, bounds, kind)
-        return cand, f"adversary:{kind}", 0.0, 0, np.zeros(0), None
+        return (cand, 0.0, None), f"adversary:{kind}", 0, np.zeros(0)
     ev = SwarmEvaluator(spec, ref[:W], n=W, params=req.PP[0], x0=XH[0], c0=CH[0],
                         theta_from=theta, n_blend=req.n_blend, ps=ps[:W], mass=mass[:W],
                         options=req.options, cost=req.cost, limits=req.gate.limits,
@@ -610,9 +624,8 @@ def _propose(req, rng, theta, bounds, lin, rho_max, XH, CH, ref, ps, mass):
         x0 = np.array(pts)
     res = minimize(ev, bounds, req.search.method, max_evals=req.search.budget, seed=rng,
                    x0=x0, **dict(req.search.options))
-    cand, fun, known = _pick(req, res, ev, theta, XH, CH, ref, ps, mass)
-    return (cand, req.search.method, fun, res.nfev,
-            np.asarray(res.history.best_fun, dtype=float), known)
+    return (_pick(req, res, ev, theta, XH, CH, ref, ps, mass), req.search.method, res.nfev,
+            np.asarray(res.history.best_fun, dtype=float))
 
 
 def _static_reasons(req, spec, cand, lin, rho_max):
@@ -691,9 +704,9 @@ def search_round(req: SearchRequest) -> Proposal:
     ref, ps, mass = req.ref[L:], req.ps[L:], req.mass[L:]
     bounds = _round_box(req.search, spec, theta)
     lin, rho_max = _stability(req, spec, theta, ref)
-    # 2. search on the simulator (nominal draw) — or the adversary
-    cand, source, claimed, nfev, best_fun, known = _propose(req, rng, theta, bounds, lin,
-                                                            rho_max, XH, CH, ref, ps, mass)
+    # 2. search on the simulator (nominal draw) — or the adversary — and the final pick
+    (cand, claimed, known), source, nfev, best_fun = _propose(req, rng, theta, bounds, lin,
+                                                              rho_max, XH, CH, ref, ps, mass)
     # 3. the gate, under every draw, with the recovery check
     reasons = _static_reasons(req, spec, cand, lin, rho_max)
     r_, J_c, J_b, max_e_c = _gate_draws(req, cand, theta, XH, CH, ref, ps, mass)
