@@ -1,7 +1,9 @@
 """The search's horizon-aware final pick (``SearchSettings.pick``): on the mass scenario's
 long ramp leg, between two reversals, the window's best gains lose over the decision horizon
 while another personal best of the same swarm wins there; the pick hands the gate the latter,
-and the gate's horizon predictions of it are the pick's own (one function, ``horizon_ise``)."""
+and the gate's horizon predictions of it are the pick's own (one function, ``horizon_ise``).
+And the round's stability bar: committed gains with more margin than the offline-tuned
+controller do not bar candidates as robust as that controller."""
 
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ from hydrolab.control.search import (
     SearchSettings,
     _horizon,
     _lead,
+    _stability,
+    _static_reasons,
+    robust_radius,
     search_round,
 )
 from hydrolab.errors import ParameterError
@@ -30,7 +35,7 @@ BASE = np.array([68.64, 5811.0, 0.647])
 T_HANDOVER = 6.5
 
 
-def _request(pick):
+def _request(pick=None):
     sc = get_scenario("mass-disturbance")
     dt = sc.spec.dt
     sim = sc.sim.replace(m=238.0)  # the learned simulator after the mass step
@@ -39,7 +44,7 @@ def _request(pick):
     L = int(round(T_HANDOVER / dt))
     n = L + int(round(sc.search.horizon / dt)) + 2
     ref = sc.reference.sample(dt * np.arange(n))
-    search = dataclasses.replace(sc.search, pick=pick)
+    search = sc.search if pick is None else dataclasses.replace(sc.search, pick=pick)
     return SearchRequest(
         round=0, k_snapshot=0, n_lead=L, n_window=int(round(search.window / dt)),
         n_blend=int(round(sc.switch.blend / dt)),
@@ -98,3 +103,28 @@ def test_the_gate_horizon_is_the_picks_own_prediction_and_matches_closed_loop(ro
 def test_pick_is_checked():
     with pytest.raises(ParameterError, match="pick"):
         SearchSettings(pick=0)
+
+
+def test_committed_robust_gains_do_not_raise_the_stability_bar_above_the_offline_pid():
+    # gains committed on the mass run (seed 4, 8.55 s) and a later personal best that wins
+    # over the horizon against them (0.75x on the learned simulator and the truth, 9.75 s)
+    committed = np.array([66.15, 4489.0, 0.872])
+    cand = np.array([71.91, 4508.0, 1.53])
+    req = dataclasses.replace(_request(), theta=committed)
+    ref = req.ref[req.n_lead:]
+    lin, _ = _stability(req, req.spec, committed, ref)
+    rho = {k: robust_radius(lin, req.spec, v) for k, v in
+           (("committed", committed), ("offline", BASE), ("candidate", cand))}
+    # the candidate has less margin than the committed gains, more than the offline PID
+    assert rho["committed"] < rho["candidate"] < rho["offline"]
+    # without the initial baseline in the request the committed gains set the bar: refused
+    _, bar = _stability(dataclasses.replace(req, theta_safe=None), req.spec, committed, ref)
+    assert bar == rho["committed"]
+    assert _static_reasons(req, req.spec, cand, lin, bar)
+    # with it (what the switch sends every round) the bar is the offline PID's: passed
+    r2 = dataclasses.replace(req, theta_safe=BASE)
+    _, bar2 = _stability(r2, r2.spec, committed, ref)
+    assert bar2 == rho["offline"]
+    assert _static_reasons(r2, r2.spec, cand, lin, bar2) == []
+    # and a candidate less robust than both is still refused
+    assert _static_reasons(r2, r2.spec, np.array([68.64, 9000.0, 0.3]), lin, bar2)
