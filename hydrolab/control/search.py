@@ -5,7 +5,9 @@ A round starts from a *snapshot* of the real system taken at sample ``k_s`` — 
 plant state, the controller state, the gains in use — and proposes a hand-over at
 ``k_h = k_s + n_lead``: it predicts the state at ``k_h`` by simulating the gains in use over the
 lead (under every parameter draw), searches on the simulator for better gains over the window
-``[k_h, k_h + W)`` (BF-PSO by default, a small budget), and runs the gate on the best candidate:
+``[k_h, k_h + W)`` (BF-PSO by default, a small budget), picks among the swarm's best personal
+bests the one that does best by the gate's window and decision-horizon criteria
+(``SearchSettings.pick``), and runs the gate on it:
 predicted limits, divergence and recovery of the baseline, under every draw. The result is a
 :class:`Proposal`. The same function runs inline (lock-step mode) or in a worker process (real
 time), so both modes make the same decisions from the same snapshot.
