@@ -22,6 +22,12 @@ Usage::
     python benchmarks/bench_calibration.py --quick    # 3 sensors per file
     python benchmarks/bench_calibration.py --table9   # the older Table 9 scenarios (issue 5)
     python benchmarks/bench_calibration.py --seed 3015 --scenarios-only   # another 20 copies
+    python benchmarks/bench_calibration.py --load-error 0.289  # loads known to ±0.5 % FS (uniform)
+
+``--load-error`` is the standard deviation of each applied load component (% FS). The default,
+0.5, reads the issue's "load errors of 0.5 % FS" as a standard deviation (the stricter reading);
+0.289 = 0.5/√3 reads it as a bound, errors uniform within ±0.5 % FS (the sessions' errors stay
+Gaussian, with that standard deviation). The plans and fits are told the same figure.
 
 Wall-clock times are printed as measured (2 shared cores while developing: noisy).
 """
@@ -58,7 +64,12 @@ def main(argv=None) -> int:
                     help="the scenario table, CCD ratio and coverage only (no accuracy-vs-"
                          "loadings sweep, no sequential/fixed/one-axis designs): a fast second "
                          "seed")
+    ap.add_argument("--load-error", type=float, default=0.5, metavar="PCT",
+                    help="standard deviation of each applied load component, %% FS (default "
+                         "0.5; 0.289 = a ±0.5 %% FS bound read as uniform)")
     args = ap.parse_args(argv)
+    if not args.load_error > 0:
+        ap.error(f"--load-error: expected a positive % FS, got {args.load_error}")
     if args.table9:
         table9(args.quick, args.seed)
         return 0
@@ -68,11 +79,13 @@ def main(argv=None) -> int:
     for i, (label, base) in enumerate(real_sensors(ATI_DIR)):
         t0 = time.perf_counter()
         full = not args.scenarios_only
-        res = evaluate_sensor(label, base, n, seed=args.seed + i, sequential=full, sweep=full)
+        res = evaluate_sensor(label, base, n, seed=args.seed + i, sequential=full, sweep=full,
+                             load_error_pct_fs=args.load_error)
         print(res.summary())
         print(f"  ({time.perf_counter() - t0:.1f} s)")
         verdicts[label] = res.targets()
-    print(f"=== summary over files ({time.perf_counter() - t00:.0f} s; 2 shared cores) ===")
+    print(f"=== summary over files ({time.perf_counter() - t00:.0f} s; 2 shared cores; loads "
+          f"known to {args.load_error:g} % FS, one standard deviation) ===")
     for k in next(iter(verdicts.values())):
         bad = [lab for lab, v in verdicts.items() if not v[k]]
         print(f"  {k:<15} {'PASS on every file' if not bad else 'FAIL on ' + '; '.join(bad)}")
