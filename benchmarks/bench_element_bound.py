@@ -32,6 +32,12 @@ Usage::
     python benchmarks/bench_element_bound.py                    # closed form, every file
     python benchmarks/bench_element_bound.py --sessions 1000    # plus simulated sessions
     python benchmarks/bench_element_bound.py --search FT8884    # design search on one file
+    python benchmarks/bench_element_bound.py --load-error 0.289 # loads known to ±0.5 % FS, uniform
+
+``--load-error`` is σ_L, the standard deviation of each applied load component (% FS; default
+0.5, the issue's "load errors of 0.5 % FS" read as a standard deviation; 0.289 = 0.5/√3 reads
+it as a bound, uniform within ±0.5 % FS, in its Gaussian approximation); the plans, the closed
+form and the simulated sessions all use it.
 
 Wall-clock times are printed as measured (2 shared cores while developing: noisy).
 """
@@ -59,10 +65,15 @@ from hydrolab.calibration.scenarios import (
 )
 
 ATI_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "ati"
-ST = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=0.5, drift_prior_pct=3.0)
 
 
-def sessions(base, plan, n, seed):
+def settings(load_error_pct_fs: float = 0.5) -> RecalibrationSettings:
+    """The scenarios' session settings (1 mV, 3 % drift prior) with loads known to σ_L."""
+    return RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
+                                 drift_prior_pct=3.0)
+
+
+def sessions(base, plan, n, seed, st):
     """Worst-axis max errors (% FS) of the posterior mean and of hydrolab's element fit on n
     simulated sessions (as :func:`~hydrolab.calibration.scenarios.evaluate_sensor` draws them)."""
     rng = np.random.default_rng(seed)
@@ -72,12 +83,13 @@ def sessions(base, plan, n, seed):
         vl = validation_loads(base, 300, seed=rng)
         true = drifted_copy(base, "element", rng)
         val = true.session(vl, seed=rng)
-        ses = scenario_session(true, plan, "element", load_error_pct_fs=0.5, seed=rng)
+        ses = scenario_session(true, plan, "element", load_error_pct_fs=st.load_std_pct_fs,
+                               seed=rng)
         ld = ses.loaded()
         wb.append(worst_error(eb.posterior_mean(base.matrix, ld.loads, ld.voltages - ses.bias(),
                                            R.vector), val, R))
         wh.append(worst_error(recalibrate(base.matrix, ses, "ls", model="element", ranges=R,
-                                     settings=ST, predict=False).matrix, val, R))
+                                     settings=st, predict=False).matrix, val, R))
     return np.array(wb), np.array(wh)
 
 
@@ -93,23 +105,31 @@ def main(argv=None) -> int:
     ap.add_argument("--draws", type=int, default=100000, help="Monte Carlo draws of the error")
     ap.add_argument("--sets", type=int, default=400, help="validation sets per file")
     ap.add_argument("--copies", type=int, default=20, help="copies per file of the target")
+    ap.add_argument("--load-error", type=float, default=0.5, metavar="PCT",
+                    help="σ_L, standard deviation of each applied load component, %% FS "
+                         "(default 0.5; 0.289 = a ±0.5 %% FS bound read as uniform)")
     args = ap.parse_args(argv)
+    if not args.load_error > 0:
+        ap.error(f"--load-error: expected a positive % FS, got {args.load_error}")
+    st = settings(args.load_error)
+    noise = eb.ElementNoise(load_error_pct_fs=args.load_error)
     t00 = time.perf_counter()
     p_plan, p_new, p_best = {}, {}, {1.0: {}, 0.95: {}}
     for i, (label, base) in enumerate(real_sensors(ATI_DIR)):
         t0 = time.perf_counter()
         R, C0, fs = base.ranges, base.matrix, base.ranges.vector
         fx = unsaturated(base, standard_fixtures(R))
-        idx = plan_loadings(prior_problem(C0, R, ST), fx, 6, model="element",
+        idx = plan_loadings(prior_problem(C0, R, st), fx, 6, model="element",
                             n_points=PLAN_POINTS)
         t1 = time.perf_counter()
-        plan = scenario_plans(base, ST)["element"]
+        plan = scenario_plans(base, st)["element"]
         t_plan = time.perf_counter() - t1
         vs = eb.validation_sets(base, args.sets, seed=12345 + i)
 
         def prob(U, estimator="bayes", *, vs=vs, base=base):
-            cov = eb.error_covariance(base.matrix, U, base.ranges.vector, estimator=estimator)
-            return eb.failure_probability(base.matrix, cov, base.ranges.vector, vs,
+            cov = eb.error_covariance(base.matrix, U, base.ranges.vector, noise,
+                                      estimator=estimator)
+            return eb.failure_probability(base.matrix, cov, base.ranges.vector, vs, noise,
                                           n_draws=args.draws, seed=2)
 
         print(f"--- {label} ---")
@@ -127,7 +147,7 @@ def main(argv=None) -> int:
               f"P = {100 * fd.p_fail:.2f} %, mean {fd.mean_worst:.3f}; the plan took "
               f"{t_plan:.1f} s")
         if args.sessions:
-            wb, wh = sessions(base, plan, args.sessions, 777 + i)
+            wb, wh = sessions(base, plan, args.sessions, 777 + i, st)
             k, kh = int(np.sum(wb > 1)), int(np.sum(wh > 1))
             pn = p_new[label]
             e = pn * args.sessions
@@ -142,7 +162,7 @@ def main(argv=None) -> int:
                                         or any(s in label for s in args.search)):
             starts = [plan]
             for fill in (1.0, 0.95):      # the 0.95 search also starts from the 1.0 design
-                found = [eb.minimax_design(base, 6, start=s0, fill=fill)[0] for s0 in starts]
+                found = [eb.minimax_design(base, 6, noise, start=s0, fill=fill)[0] for s0 in starts]
                 scored = [(prob(U), U) for U in found]
                 ff, Uf = min(scored, key=lambda t: t[0].p_fail)
                 starts.append(Uf)
@@ -156,7 +176,8 @@ def main(argv=None) -> int:
         print(f"  ({time.perf_counter() - t0:.1f} s)")
     n = args.copies
     print(f"=== summary ({time.perf_counter() - t00:.0f} s; 2 shared cores; {args.sets} "
-          f"validation sets and {args.draws} draws per plan and file) ===")
+          f"validation sets and {args.draws} draws per plan and file; loads known to "
+          f"{args.load_error:g} % FS) ===")
     rows = [("I-optimal plan", p_plan), ("scenarios' element plan", p_new)]
     for fill, pb in p_best.items():
         if pb:
