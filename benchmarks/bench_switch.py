@@ -15,7 +15,9 @@ of the switch's gain is the check's.
 
 Printed per scenario: medians over the seeds of the four ISEs, switch/tuned (median of the
 per-seed ratios) and the worst seed's, hand-overs, reverts (median and worst run), restores
-(``rst``: back to the offline-tuned controller on a re-check, median), unsafe
+(``rst``: back to the offline-tuned controller on a re-check, median; ``badrst``: restores the
+hidden truth shows worse than keeping the committed gains over the decision horizon, summed
+over the seeds, :func:`hydrolab.control.experiments.restore_verdicts`), unsafe
 hand-overs (applied gains that break the safety limits on the hidden truth, summed over the
 seeds), time to recover the pre-disturbance 1 s ISE, and the online estimate of the parameter
 the disturbance changes: its largest relative error from 2 s after the step to the end
@@ -78,7 +80,11 @@ def _tune(name):
 def _run(name, seed, kind, gains):
     """One run in a worker: a small dict of what the table needs."""
     from hydrolab.control.cosim import SCENARIOS, cosimulate
-    from hydrolab.control.experiments import disturbance_metrics, unsafe_handovers
+    from hydrolab.control.experiments import (
+        disturbance_metrics,
+        restore_verdicts,
+        unsafe_handovers,
+    )
 
     sc = SCENARIOS[name].with_(baseline=tuple(gains["tuned"]))
     if kind == "tuned+check":
@@ -91,6 +97,7 @@ def _run(name, seed, kind, gains):
         t_d = sc.disturbance_time
         T = r.t[-1]
         out.update(ho=r.count("switch"), rev=r.count("revert"), rst=r.count("restore"),
+                   badrst=sum(int(jr > jk) for _, jr, jk in restore_verdicts(r)),
                    unsafe=unsafe_handovers(r),
                    rec=(disturbance_metrics(r, t_d)["recovery_time"] if t_d and t_d < T - 1
                         else float("nan")),
@@ -107,7 +114,7 @@ def _table(rows, seeds, full):
              "worst = the largest"]
     hdr = (f"{'scenario':<21}{'switch':>10}{'P Kp=60':>10}{'tuned':>10}{'issue PID':>10}"
            f"{'sw/tuned':>9}{'worst':>7}{'sw/issue':>9}{'hand':>5}{'rev':>4}{'maxrev':>7}"
-           f"{'rst':>4}"
+           f"{'rst':>4}{'badrst':>7}"
            f"{'unsafe':>7}{'recover s':>10}{'est err':>8}")
     lines.append(hdr)
     for name, m in rows:
@@ -117,7 +124,7 @@ def _table(rows, seeds, full):
         lines.append(f"{name:<21}{m['sw']:>10.3g}{m['base']:>10.3g}{m['tuned']:>10.3g}"
                      f"{m['issue']:>10.3g}{m['ratio']:>9.2f}{m['worst']:>7.2f}"
                      f"{m['sw_issue']:>9.2f}{m['ho']:>5.0f}{m['rev']:>4.0f}{m['maxrev']:>7d}"
-                     f"{m['rst']:>4.0f}"
+                     f"{m['rst']:>4.0f}{m['badrst']:>7d}"
                      f"{m['unsafe']:>7d}{m['rec']:>10.2f}{est_s:>8}")
     return lines
 
@@ -202,6 +209,7 @@ def main(argv=None):
             "ho": float(np.median([w["ho"] for w in sw])),
             "rev": float(np.median([w["rev"] for w in sw])),
             "rst": float(np.median([w["rst"] for w in sw])),
+            "badrst": int(sum(w["badrst"] for w in sw)),
             "maxrev": int(max(w["rev"] for w in sw)),
             "unsafe": int(sum(w["unsafe"] for w in sw)),
             "rec": float(np.median([w["rec"] for w in sw])),

@@ -320,6 +320,11 @@ class CosimResult:
     sensor_faults : tuple of (float, float)
         ``(t, estimated offset)`` of every position-sensor offset step the supervisor's
         sensor check found (:mod:`hydrolab.control.sensorcheck`).
+    restores : tuple of Handover
+        Every re-check restore (``SwitchSettings.recheck``): ``theta_old`` the committed gains
+        it left, ``theta_new`` the initial baseline, with the true and controller states at
+        the decision, so that :func:`counterfactual` over the decision horizon can judge it
+        against the hidden truth (:func:`hydrolab.control.experiments.restore_verdicts`).
     """
 
     scenario: Scenario
@@ -334,6 +339,7 @@ class CosimResult:
     gains0: tuple = ()
     options: ModelOptions = field(default_factory=ModelOptions)
     sensor_faults: tuple = ()
+    restores: tuple = ()
 
     def estimate(self, name: str):
         """``(t, value, std)`` of the learned simulator's estimate of ``name`` (every 0.1 s;
@@ -546,6 +552,7 @@ class _CosimRun:
         names = list(_COLUMNS) + [f"g_{g}" for g in spec.gain_names]
         self.cols = {k: np.zeros(n) for k in names}
         self.handovers: list[Handover] = []
+        self.restores: list[Handover] = []
         self.convergence = []
         self.rounds = 0
         self.k_next_round = 0
@@ -577,11 +584,19 @@ class _CosimRun:
                 self.theta_best = got.theta.copy()
                 self.shadow_ctrl.set_gains(got.theta)
             self.convergence.append((k * self.dt, got.best_fun))
+            n_events = len(self.switch.events)
             if self.switch.consider(k, got, self.meas.xp):
-                self.handovers.append(Handover(
-                    k=k, theta_old=self.switch.blend_from.copy(), theta_new=got.theta.copy(),
-                    true_state=self.tb.true_state, controller_state=self.ctrl.state.copy(),
-                    source=got.source, reverted=False))
+                self.handovers.append(self._record(k, got.theta, got.source))
+            elif self.switch.events[n_events:] and self.switch.events[-1].kind == "restore":
+                self.restores.append(self._record(k, self.switch.target, "recheck"))
+
+    def _record(self, k, theta_new, source) -> Handover:
+        """A hand-over or restore decided at sample ``k``, with the true state for the
+        after-the-fact checks."""
+        return Handover(k=k, theta_old=self.switch.blend_from.copy(),
+                        theta_new=np.array(theta_new, dtype=float),
+                        true_state=self.tb.true_state, controller_state=self.ctrl.state.copy(),
+                        source=source, reverted=False)
 
     def _control(self, k, r):
         """2. The linear controller under the gains the switch applies now."""
@@ -667,7 +682,8 @@ class _CosimRun:
                            realtime=None if self.clock is None else self.clock.stats(),
                            rounds=self.rounds, convergence=tuple(self.convergence),
                            estimates=est, gains0=tuple(self.gains0), options=self.options,
-                           sensor_faults=tuple(self.check.faults))
+                           sensor_faults=tuple(self.check.faults),
+                           restores=tuple(self.restores))
 
 
 def _ramp_factor(ramp, t):

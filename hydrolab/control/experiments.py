@@ -187,6 +187,27 @@ def unsafe_handovers(result) -> int:
     return n
 
 
+def restore_verdicts(result) -> list[tuple[float, float, float]]:
+    """The hidden truth's verdict on every re-check restore of a co-simulation
+    (``CosimResult.restores``): ``(t, J_restored, J_kept)``, the ISE of the real plant over
+    the decision horizon (``SearchSettings.horizon``) from the true state at the restore,
+    noise-free, under the initial baseline (blended in as the switch does) and under the
+    committed gains kept (:func:`~hydrolab.control.cosim.counterfactual`). A restore was
+    right when ``J_restored <= J_kept``.
+
+    An after-the-fact check with the hidden truth, which the re-check never sees. Measured on
+    the mass scenario, seeds 1-5: all eight restores were right (J_restored / J_kept 0.16-0.97).
+    """
+    from hydrolab.control.cosim import counterfactual
+
+    h = result.scenario.search.horizon
+    out = []
+    for ho in result.restores:
+        j_restored, j_kept = counterfactual(result, ho, window=h)
+        out.append((ho.k * result.scenario.spec.dt, float(j_restored), float(j_kept)))
+    return out
+
+
 def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float = 2.0) -> dict:
     """Audit of the switch's hand-overs over several co-simulations, against the hidden truth
     (the claim "the switch only hands over gains that are better and stable", §7.1-7.3).
@@ -207,7 +228,9 @@ def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float =
         Totals ``handovers``, ``reverts``, ``commits``, ``refused``, ``unsafe``
         (:func:`unsafe_handovers`), ``worse`` (hand-overs whose new gains do worse on the truth
         than the old ones over the probation window, :func:`~hydrolab.control.cosim.
-        counterfactual`), ``unstable_runs`` (runs whose real piston left the stroke
+        counterfactual`), ``restores`` and ``restores_wrong`` (re-check restores, and those
+        the truth shows worse than keeping the committed gains over the decision horizon,
+        :func:`restore_verdicts`), ``unstable_runs`` (runs whose real piston left the stroke
         ``[0, L]`` or diverged), ``realised_over_predicted`` (list over revert/commit
         events of realised / predicted ISE over the probation) and ``ise_ratio``
         (``{name: switch / fixed}``, realised ISE from
@@ -216,7 +239,7 @@ def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float =
     from hydrolab.control.cosim import counterfactual
 
     out = {"handovers": 0, "reverts": 0, "commits": 0, "refused": 0,
-           "unsafe": 0, "worse": 0,
+           "unsafe": 0, "worse": 0, "restores": 0, "restores_wrong": 0,
            "unstable_runs": 0, "realised_over_predicted": [], "ise_ratio": {}}
     for name, r in runs.items():
         out["handovers"] += r.count("switch")
@@ -227,6 +250,9 @@ def handover_audit(runs: dict, baselines: dict | None = None, *, t_from: float =
         for ho in r.handovers:
             j_new, j_old = counterfactual(r, ho)
             out["worse"] += int(j_new > j_old)
+        verdicts = restore_verdicts(r)
+        out["restores"] += len(verdicts)
+        out["restores_wrong"] += sum(int(jr > jk) for _, jr, jk in verdicts)
         xp = r.columns["xp_true"]
         out["unstable_runs"] += int(not np.all(np.isfinite(xp)) or xp.min() < 0.0
                                     or xp.max() > r.scenario.truth.L)

@@ -297,6 +297,83 @@ def test_committed_gains_go_back_to_the_offline_baseline_when_it_is_predicted_be
         assert sw2.events[-1].kind != "restore" and not np.array_equal(sw2.trusted, safe)
 
 
+class _OneProposal:
+    """A runner that hands the co-simulation one given proposal at its hand-over sample."""
+
+    realtime = False
+
+    def __init__(self, prop, k):
+        self.prop, self.k = prop, k
+
+    def busy(self):
+        return True
+
+    def poll(self, k):
+        return self.prop if k == self.k else None
+
+    def close(self):
+        pass
+
+
+def test_a_cosimulation_records_every_restore_with_the_true_state_for_the_truth_check():
+    from hydrolab.control.cosim import _CosimRun
+    from hydrolab.control.experiments import restore_verdicts
+    from hydrolab.plant.options import ModelOptions
+
+    safe, committed = (120.0, 5000.0, 0.3), np.array([90.0, 4000.0, 0.8])
+    sc = get_scenario("nominal").with_(baseline=safe, handovers=False)
+    run = _CosimRun(sc, 0.6, 3, ModelOptions(), False)
+    run.switch._change(0, committed, 0)  # committed gains in use from the start
+    run.switch.trusted = committed.copy()
+    run.switch.k_last_change = -(10**9)  # past the dwell time
+    k = 300
+    run.runner = _OneProposal(None, k)
+    for i in range(run.n):
+        if i == k:  # the round predicts the offline baseline 1/3 better over the decision
+            # horizon than the committed gains, from the measured state: a restore
+            run.runner.prop = dataclasses.replace(
+                _proposal([91.0, 4100.0, 0.8], version=run.switch.version),
+                x_handover=np.array([run.meas.xp] + [0.0] * 6),
+                Jh_b=np.array([3e-6]), Jh_safe=np.array([2e-6]))
+            x_true, c_state = run.tb.true_state, run.ctrl.state.copy()
+        run.tick(i)
+    r = run.result()
+    assert [e.kind for e in r.events] == ["restore"] and not r.handovers
+    (ho,) = r.restores
+    assert ho.k == k and ho.source == "recheck"
+    assert np.array_equal(ho.theta_old, committed) and np.array_equal(ho.theta_new, safe)
+    assert np.array_equal(ho.true_state, x_true) and np.array_equal(ho.controller_state, c_state)
+    # the verdict: the truth over the decision horizon from that state, restored (blended in
+    # over the switch's blend) and kept, as a direct closed loop on the hidden plant
+    H = int(round(sc.search.horizon / sc.spec.dt))
+    ref = sc.reference.sample(sc.spec.dt * np.arange(k, k + H))
+    j = [closed_loop(sc.spec, th, ref, n=H, params=sc.truth, x0=x_true, c0=c_state,
+                     gains_from=committed, blend=b).ise
+         for th, b in ((safe, sc.switch.blend), (committed, 0.0))]
+    ((t, j_restored, j_kept),) = restore_verdicts(r)
+    assert t == pytest.approx(0.3) and j_restored == pytest.approx(j[0], rel=1e-12)
+    assert j_kept == pytest.approx(j[1], rel=1e-12) and j[0] != j[1]
+
+
+@pytest.mark.slow
+def test_the_restore_before_the_mass_step_is_right_on_the_truth():
+    """Mass scenario, seed 4 (measured): gains committed at 2.45 s (Kd 1.18) are restored to
+    the offline-tuned controller at 5.90 s, on a predicted win of only 7 % (7.42e-6 vs
+    7.97e-6 m^2 s over the decision horizon, before the step at 6 s is known). On the
+    truth, keeping them would have cost 5.8x the restored controller's ISE over the horizon
+    (5.93e-5 vs 1.03e-5 m^2 s): a re-check that asked the restore for more evidence (a
+    one-sigma margin, tried) delays it to 6.15 s and the run's ratio to the fixed controller
+    goes 0.75 -> 0.81."""
+    from hydrolab.control.experiments import restore_verdicts
+
+    sc = get_scenario("mass-disturbance")
+    r = cosimulate(sc.with_(baseline=offline_tuned(sc).gains.values), seed=4, duration=6.5)
+    v = restore_verdicts(r)
+    assert v and all(jr < jk for _, jr, jk in v)
+    # the band: the measured 0.17 with room for numeric drift, well clear of a tie
+    assert v[0][1] < 0.5 * v[0][2]
+
+
 def test_the_test_bed_drifts_a_true_parameter_through_its_public_setter():
     """The friction ramp of the co-simulation sets the test bed's true Fc sample by sample
     (``VirtualTestBed.set_true_value``): a bed whose Fc is set to 2 Fc before the run must
