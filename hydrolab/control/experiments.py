@@ -196,7 +196,10 @@ def restore_verdicts(result) -> list[tuple[float, float, float]]:
     right when ``J_restored <= J_kept``.
 
     An after-the-fact check with the hidden truth, which the re-check never sees. Measured on
-    the mass scenario, seeds 1-5: all eight restores were right (J_restored / J_kept 0.16-0.97).
+    the mass scenario, seeds 1-5, before the search's horizon-aware pick: all eight restores
+    were right (J_restored / J_kept 0.16-0.97). With the pick (``bench_switch.py``, column
+    ``badrst``): none wrong on seeds 1-5, four on seeds 6-8 (pressure 2, mass 1,
+    reference-change 1).
     """
     from hydrolab.control.cosim import counterfactual
 
