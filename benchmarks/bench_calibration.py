@@ -54,6 +54,23 @@ def table9(quick: bool, seed: int) -> None:
         print(table11(res, online="ccd"))
 
 
+def _positive_pct(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive % FS, got {text}")
+    return value
+
+
+def add_load_error(ap: argparse.ArgumentParser) -> None:
+    """The ``--load-error PCT`` option of the calibration benchmarks (module docstring)."""
+    ap.add_argument("--load-error", type=_positive_pct, default=0.5, metavar="PCT",
+                    help="standard deviation of each applied load component, %% FS (default "
+                         "0.5; 0.289 = a ±0.5 %% FS bound read as uniform)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 sensors per file")
@@ -64,12 +81,8 @@ def main(argv=None) -> int:
                     help="the scenario table, CCD ratio and coverage only (no accuracy-vs-"
                          "loadings sweep, no sequential/fixed/one-axis designs): a fast second "
                          "seed")
-    ap.add_argument("--load-error", type=float, default=0.5, metavar="PCT",
-                    help="standard deviation of each applied load component, %% FS (default "
-                         "0.5; 0.289 = a ±0.5 %% FS bound read as uniform)")
+    add_load_error(ap)
     args = ap.parse_args(argv)
-    if not args.load_error > 0:
-        ap.error(f"--load-error: expected a positive % FS, got {args.load_error}")
     if args.table9:
         table9(args.quick, args.seed)
         return 0

@@ -49,28 +49,24 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_calibration import add_load_error
 
 from hydrolab.calibration import element_bound as eb
 from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
-from hydrolab.calibration.recalibrate import RecalibrationSettings, prior_problem, recalibrate
+from hydrolab.calibration.recalibrate import prior_problem, recalibrate
 from hydrolab.calibration.scenarios import (
     PLAN_POINTS,
     drifted_copy,
     real_sensors,
     scenario_plans,
     scenario_session,
+    scenario_settings,
     unsaturated,
     validation_loads,
     worst_error,
 )
 
 ATI_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "ati"
-
-
-def settings(load_error_pct_fs: float = 0.5) -> RecalibrationSettings:
-    """The scenarios' session settings (1 mV, 3 % drift prior) with loads known to σ_L."""
-    return RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
-                                 drift_prior_pct=3.0)
 
 
 def sessions(base, plan, n, seed, st):
@@ -105,13 +101,9 @@ def main(argv=None) -> int:
     ap.add_argument("--draws", type=int, default=100000, help="Monte Carlo draws of the error")
     ap.add_argument("--sets", type=int, default=400, help="validation sets per file")
     ap.add_argument("--copies", type=int, default=20, help="copies per file of the target")
-    ap.add_argument("--load-error", type=float, default=0.5, metavar="PCT",
-                    help="σ_L, standard deviation of each applied load component, %% FS "
-                         "(default 0.5; 0.289 = a ±0.5 %% FS bound read as uniform)")
+    add_load_error(ap)
     args = ap.parse_args(argv)
-    if not args.load_error > 0:
-        ap.error(f"--load-error: expected a positive % FS, got {args.load_error}")
-    st = settings(args.load_error)
+    st = scenario_settings(args.load_error)
     noise = eb.ElementNoise(load_error_pct_fs=args.load_error)
     t00 = time.perf_counter()
     p_plan, p_new, p_best = {}, {}, {1.0: {}, 0.95: {}}

@@ -73,7 +73,7 @@ from hydrolab.io.calsession import CalibrationSession
 __all__ = ["SCENARIOS", "METHODS", "SATURATION_MARGIN_V", "ScenarioResult", "real_sensors",
            "drifted_copy", "scenario_session", "evaluate_sensor", "unsaturated",
            "monotone_flags", "paired_increases", "worst_error",
-           "validation_loads", "scenario_plans"]
+           "validation_loads", "scenario_plans", "scenario_settings"]
 
 #: Scenario -> (true drift model, loadings).
 SCENARIOS = {"gauge-gain": ("gauge-gain", 3), "element": ("element", 6),
@@ -334,6 +334,13 @@ class ScenarioResult:
         return "\n".join(lines)
 
 
+def scenario_settings(load_error_pct_fs: float = 0.5) -> RecalibrationSettings:
+    """The settings every scenario's plans and fits are told: 1 mV gauge noise, the 3 % drift
+    prior, and loads known to ``load_error_pct_fs`` (one standard deviation, % FS)."""
+    return RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
+                                 drift_prior_pct=3.0)
+
+
 def scenario_plans(base: SensorModel, settings: RecalibrationSettings | None = None) -> dict:
     """The loadings of every scenario, planned from the prior sensor alone (module docstring).
 
@@ -353,8 +360,7 @@ def scenario_plans(base: SensorModel, settings: RecalibrationSettings | None = N
         structured scenarios, :func:`~hydrolab.calibration.element_bound.element_plan` (started
         from the I-optimal element plan, seed :data:`PLAN_SEED`) for ``element``.
     """
-    st = settings or RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=0.5,
-                                           drift_prior_pct=3.0)
+    st = settings or scenario_settings()
     R = base.ranges
     fixtures = unsaturated(base, standard_fixtures(R))
     p0 = prior_problem(base.matrix, R, st)
@@ -375,8 +381,7 @@ def evaluate_sensor(label: str, base: SensorModel, n_sensors: int = 20, *, seed=
     """Run every scenario on ``n_sensors`` drifted copies of one sensor (module docstring)."""
     rng = as_generator(seed)
     rng_axes = rng.spawn(1)[0]        # its own stream: the other figures do not depend on it
-    st = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=load_error_pct_fs,
-                               drift_prior_pct=3.0)
+    st = scenario_settings(load_error_pct_fs)
     R = base.ranges
     fixtures = unsaturated(base, standard_fixtures(R))
     p0 = prior_problem(base.matrix, R, st)

@@ -12,19 +12,20 @@ from scipy.stats import norm
 from hydrolab.calibration import element_bound as eb
 from hydrolab.calibration.designs import standard_loadings
 from hydrolab.calibration.nextload import plan_loadings, standard_fixtures
-from hydrolab.calibration.recalibrate import RecalibrationSettings, prior_problem
+from hydrolab.calibration.recalibrate import prior_problem
 from hydrolab.calibration.scenarios import (
     PLAN_POINTS,
     drifted_copy,
     real_sensors,
     scenario_session,
+    scenario_settings,
     unsaturated,
     validation_loads,
     worst_error,
 )
 
 ATI = Path(__file__).resolve().parents[1] / "data" / "ati"
-ST = RecalibrationSettings(noise_std=1e-3, load_std_pct_fs=0.5, drift_prior_pct=3.0)
+ST = scenario_settings()
 
 
 @functools.cache
