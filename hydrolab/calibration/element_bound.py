@@ -341,7 +341,7 @@ def minimax_design(sensor, n: int, noise: ElementNoise = ElementNoise(), *, cand
     from scipy.optimize import minimize
     C0 = sensor.matrix
     fs = sensor.ranges.vector
-    pts = np.vstack(validation_sets(sensor, max(1, n_points // 300), seed=seed))
+    pts = _validation_points(sensor, n_points, seed)
     pdV = np.linalg.solve(C0, pts.T).T
 
     def score(U):
